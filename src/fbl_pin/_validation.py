@@ -1,0 +1,73 @@
+"""Private validators for user input; each names the argument in its message."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .exceptions import InvalidArgument
+
+
+def check_vector(name: str, value: Any, size: int | None = None) -> NDArray[np.float64]:
+    """Return ``value`` as a finite 1-D float array of length ``size``.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : array_like or float
+        Value to check. A scalar is broadcast to ``size`` entries.
+    size : int, optional
+        Expected length; any length is accepted when ``None``.
+
+    Raises
+    ------
+    InvalidArgument
+        If the value is not numeric, has the wrong shape or holds NaN or infinity.
+    """
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise InvalidArgument(f"{name} must be numeric; got {value!r}") from error
+    if array.ndim == 0 and size is not None:
+        array = np.full(size, float(array))
+    if array.ndim != 1:
+        raise InvalidArgument(f"{name} must be a 1-D vector; got an array of shape {array.shape}")
+    if size is not None and array.shape[0] != size:
+        raise InvalidArgument(
+            f"{name} has the wrong size; expected {size} instead of {array.shape[0]}"
+        )
+    if not np.all(np.isfinite(array)):
+        raise InvalidArgument(f"{name} must be finite; got {array}")
+    return array
+
+
+def check_positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
+    """Return ``value`` as a finite float, greater than zero (or equal if allowed).
+
+    Raises
+    ------
+    InvalidArgument
+        If the value is not a real number, not finite, or not positive.
+    """
+    try:
+        number = float(value)
+    except (TypeError, ValueError) as error:
+        raise InvalidArgument(f"{name} must be a number; got {value!r}") from error
+    if not math.isfinite(number):
+        raise InvalidArgument(f"{name} must be finite; got {number}")
+    if number < 0.0 or (number == 0.0 and not allow_zero):
+        bound = "non-negative" if allow_zero else "positive"
+        raise InvalidArgument(f"{name} must be {bound}; got {number}")
+    return number
+
+
+def check_nonnegative_vector(name: str, value: Any, size: int) -> NDArray[np.float64]:
+    """Return ``value`` as a finite, non-negative vector of length ``size``."""
+    array = check_vector(name, value, size)
+    if np.any(array < 0.0):
+        raise InvalidArgument(f"{name} must be non-negative; got {array}")
+    return array

@@ -1,0 +1,86 @@
+"""The interface shared by every controller."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..exceptions import InvalidArgument
+from ..gains import Gains
+
+
+class Controller(ABC):
+    """A control law: measured state and reference in, joint torque out.
+
+    Model-based, symbolic, compiled and neural controllers all implement this interface, so
+    the simulator and the command line treat them alike. The reference is that of the
+    controlled output: joint positions for joint-space laws, a Cartesian point for
+    task-space laws (see :meth:`output`).
+
+    Attributes
+    ----------
+    name : str
+        Short name used in results and plots (e.g. ``"ctc"``).
+    nq : int
+        Number of joints the law drives.
+    output_dimension : int
+        Size of the controlled output (``nq`` for joint-space laws).
+    """
+
+    name: str = "controller"
+    nq: int
+    output_dimension: int
+
+    @abstractmethod
+    def compute(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        y_desired: NDArray[np.float64],
+        dy_desired: NDArray[np.float64],
+        ddy_desired: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """Joint torque for the measured state and the reference at this instant.
+
+        Parameters
+        ----------
+        q, v : numpy.ndarray, shape (nq,)
+            Measured joint positions [rad] and velocities [rad/s].
+        y_desired, dy_desired, ddy_desired : numpy.ndarray, shape (output_dimension,)
+            Desired output, its velocity and acceleration.
+
+        Returns
+        -------
+        numpy.ndarray, shape (nq,)
+            Joint torque τ [N m].
+
+        Notes
+        -----
+        Called once per sample by the simulator: implementations validate nothing here
+        (the simulator validated the shapes once) and avoid allocations where they can.
+        """
+
+    def output(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Controlled output y = h(q) at joint positions ``q``; identity by default."""
+        return q
+
+    def reset(self) -> None:  # noqa: B027 (a no-op is the right default)
+        """Forget any internal state (filters, integrators, learning buffers)."""
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r}, nq={self.nq})"
+
+
+def check_gains(gains: Gains | None, dimension: int) -> Gains:
+    """Return ``gains`` (defaults when ``None``) after checking its dimension."""
+    if gains is None:
+        return Gains.from_natural_frequency(dimension)
+    if not isinstance(gains, Gains):
+        raise InvalidArgument(f"gains must be a fbl_pin.Gains; got {type(gains).__name__}")
+    if gains.dimension != dimension:
+        raise InvalidArgument(
+            f"gains have the wrong dimension; expected {dimension} instead of {gains.dimension}"
+        )
+    return gains

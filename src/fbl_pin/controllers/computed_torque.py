@@ -1,0 +1,49 @@
+"""Computed-torque control (thesis §3.4, eq. 3.14-3.17)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from ..gains import Gains
+from ..robot import Robot
+from .base import Controller, check_gains
+
+
+class ComputedTorque(Controller):
+    """τ = M̂(q) u + Ĥ(q, q̇) with u = q̈_d + K_v ė + K_p e.
+
+    Both terms come from one Pinocchio RNEA call on the controller's own model:
+    RNEA(q, q̇, u) = M̂(q) u + Ĥ(q, q̇). With an exact model the closed loop obeys
+    ë + K_v ė + K_p e = 0 (thesis eq. 3.24).
+
+    Parameters
+    ----------
+    robot : Robot
+        The controller's estimate of the arm: pass the plant itself for an exact model, or
+        an edited copy (``plant.with_masses(...)``) for a model error.
+    gains : Gains, optional
+        Outer-loop gains; ω_n = 10 rad/s, ρ = 1 by default.
+    """
+
+    name = "ctc"
+
+    def __init__(self, robot: Robot, gains: Gains | None = None):
+        self.robot = robot
+        self.nq = self.output_dimension = robot.nq
+        self.gains = check_gains(gains, robot.nq)
+        self._model, self._data = robot.model, robot.data
+        self._kp, self._kv = self.gains.kp, self.gains.kv
+
+    def compute(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        y_desired: NDArray[np.float64],
+        dy_desired: NDArray[np.float64],
+        ddy_desired: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """Computed torque [N m]; see :meth:`Controller.compute`."""
+        u = ddy_desired + self._kv * (dy_desired - v) + self._kp * (y_desired - q)
+        return pin.rnea(self._model, self._data, q, v, u)

@@ -1,0 +1,50 @@
+"""Joint-space PD control, with or without gravity compensation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from ..gains import Gains
+from ..robot import Robot
+from .base import Controller, check_gains
+
+
+class PD(Controller):
+    """τ = K_p e + K_v ė (+ Ĝ(q) with gravity compensation), e = q_d − q.
+
+    Parameters
+    ----------
+    robot : Robot
+        The controller's model of the arm (only its size is used without gravity
+        compensation; its gravity torque otherwise).
+    gains : Gains, optional
+        PD gains; ω_n = 10 rad/s, ρ = 1 by default (K_p = 100, K_v = 20).
+    gravity_compensation : bool
+        Add the estimated gravity torque Ĝ(q) from ``robot``.
+    """
+
+    def __init__(
+        self, robot: Robot, gains: Gains | None = None, gravity_compensation: bool = False
+    ):
+        self.robot = robot
+        self.nq = self.output_dimension = robot.nq
+        self.gains = check_gains(gains, robot.nq)
+        self.gravity_compensation = gravity_compensation
+        self.name = "pd-gravity" if gravity_compensation else "pd"
+        self._model, self._data = robot.model, robot.data
+
+    def compute(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        y_desired: NDArray[np.float64],
+        dy_desired: NDArray[np.float64],
+        ddy_desired: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """PD torque [N m]; see :meth:`Controller.compute`."""
+        tau = self.gains.kp * (y_desired - q) + self.gains.kv * (dy_desired - v)
+        if self.gravity_compensation:
+            tau += pin.computeGeneralizedGravity(self._model, self._data, q)
+        return tau
