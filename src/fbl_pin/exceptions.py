@@ -74,5 +74,9 @@ class CompilationError(FblError, RuntimeError):
     """The system C compiler is missing or failed; the message carries its output."""
 
 
+class NetworkNotFound(FblError, FileNotFoundError):
+    """A saved neural network file does not exist."""
+
+
 class NetworkMismatch(FblError, ValueError):
     """A saved neural network does not fit the robot or controller it is used with."""
