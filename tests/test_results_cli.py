@@ -72,7 +72,6 @@ def test_cli_mass_change(capsys):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["simulate", "--controller", "magic"], "unknown controller 'magic'"),
         (["simulate", "--dt", "0"], "dt must be positive"),
         (["simulate", "--robot", "/nowhere/arm.urdf"], "does not exist"),
         (["simulate", "--goal", "1,2,3"], "--goal needs 1 or 2 values"),
@@ -84,6 +83,29 @@ def test_cli_errors(argv, message, capsys):
     assert message in capsys.readouterr().err
 
 
+def test_cli_rejects_unknown_controller(capsys):
+    with pytest.raises(SystemExit) as caught:
+        main(["simulate", "--controller", "magic"])
+    assert caught.value.code == 2
+    assert "invalid choice: 'magic'" in capsys.readouterr().err
+
+
 def test_make_controller_unknown(two_link):
     with pytest.raises(InvalidArgument, match="choose one of"):
         make_controller("nope", two_link)
+
+
+def test_cli_animate_exports_offline_html(tmp_path, capsys):
+    assert main(["simulate", "--duration", "0.5", "--out", str(tmp_path / "run")]) == 0
+    page = tmp_path / "run" / "animation.html"
+    assert main(["animate", str(tmp_path / "run"), "--html", str(page)]) == 0
+    text = page.read_text()
+    # The whole meshcat viewer is inlined (~0.9 MB) and nothing is fetched from the network.
+    assert page.stat().st_size > 500_000
+    assert "<script src=\"http" not in text
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_cli_animate_needs_a_results_folder(tmp_path, capsys):
+    assert main(["animate", str(tmp_path), "--html", str(tmp_path / "a.html")]) == 2
+    assert "results folder" in capsys.readouterr().err

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -16,7 +17,7 @@ from .gains import DEFAULT_DAMPING, DEFAULT_NATURAL_FREQUENCY, Gains
 from .results import Results
 from .robot import load_robot
 from .simulate import simulate
-from .trajectory import Cubic, Quintic, Sinusoid, Trajectory
+from .trajectory import Circle, Cubic, Quintic, Sinusoid, Trajectory
 
 
 def _floats(text: str) -> list[float]:
@@ -41,19 +42,49 @@ def _add_simulate(commands: argparse._SubParsersAction) -> None:
         help="built-in name, URDF path or "
         "example-robot-data name (default: two_link, the thesis's arm)",
     )
-    parser.add_argument("--controller", default="ctc", help=f"one of {sorted(CONTROLLERS)}")
-    parser.add_argument("--trajectory", default="quintic", choices=["quintic", "cubic", "sinusoid"])
+    parser.add_argument(
+        "--controller",
+        default="ctc",
+        choices=sorted(CONTROLLERS),
+        help="control law (default: ctc); "
+        + "; ".join(f"{name}: {text}" for name, text in CONTROLLERS.items()),
+    )
+    parser.add_argument(
+        "--compiled",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="evaluate ctc/fl laws through generated, compiled C "
+        "(default: numeric Pinocchio for ctc, C for fl)",
+    )
+    parser.add_argument(
+        "--network", type=Path, default=None, help="trained network for nctc/nfl (fbl-pin train)"
+    )
+    parser.add_argument(
+        "--frame", default=None, help="frame controlled by fl-task (default: the last frame)"
+    )
+    parser.add_argument(
+        "--trajectory", default="quintic", choices=["quintic", "cubic", "sinusoid", "circle"]
+    )
+    parser.add_argument(
+        "--q0",
+        type=_floats,
+        default=None,
+        help="initial joint positions [rad] (default: the reference's start; needed by fl-task)",
+    )
     parser.add_argument(
         "--start",
         type=_floats,
         default=None,
-        help="start position per joint [rad] (default: zeros)",
+        help="start of the reference per output [rad, m for fl-task] "
+        "(default: zeros, or the output at --q0)",
     )
+    parser.add_argument("--centre", type=_floats, default=None, help="circle centre [m]")
+    parser.add_argument("--radius", type=float, default=0.2, help="circle radius [m]")
     parser.add_argument(
         "--goal",
         type=_floats,
         default=[1.0],
-        help="goal per joint [rad], one value for all (default: 1)",
+        help="goal per output [rad, m for fl-task], one value for all (default: 1)",
     )
     parser.add_argument("--amplitude", type=_floats, default=[0.5], help="sinusoid amplitude [rad]")
     parser.add_argument("--frequency", type=_floats, default=[0.5], help="sinusoid frequency [Hz]")
@@ -124,8 +155,16 @@ def _joint_vector(name: str, values: list[float] | None, nq: int, default: float
     return np.array(values)
 
 
-def _trajectory(args: argparse.Namespace, nq: int) -> Trajectory:
-    start = _joint_vector("start", args.start, nq, 0.0)
+def _trajectory(args: argparse.Namespace, nq: int, initial: np.ndarray | None) -> Trajectory:
+    if args.start is None and initial is not None:
+        start = initial
+    else:
+        start = _joint_vector("start", args.start, nq, 0.0)
+    if args.trajectory == "circle":
+        if args.centre is None:
+            raise InvalidArgument("--trajectory circle needs --centre")
+        centre = _joint_vector("centre", args.centre, nq, 0.0)
+        return Circle(centre, args.radius, args.duration, duration=args.duration)
     if args.trajectory == "sinusoid":
         return Sinusoid(
             start,
@@ -151,7 +190,18 @@ def _gains(args: argparse.Namespace, nq: int) -> Gains:
 def _run_simulate(args: argparse.Namespace) -> int:
     plant = load_robot(args.robot)
     estimate = plant if args.estimate_masses is None else plant.with_masses(args.estimate_masses)
-    controller = make_controller(args.controller, estimate, _gains(args, plant.nq))
+    controller = make_controller(
+        args.controller,
+        estimate,
+        _gains(args, plant.nq),
+        compiled=args.compiled,
+        frame=args.frame,
+        network=args.network,
+    )
+    q0 = None if args.q0 is None else _joint_vector("q0", args.q0, plant.nq, 0.0)
+    if q0 is None and not controller.joint_space:
+        raise InvalidArgument(f"--controller {args.controller} needs --q0, the initial joints")
+    initial_output = None if q0 is None else controller.output(q0)
     events: list[Event] = []
     if args.mass_change is not None:
         events.append(MassChange(args.mass_change_time, args.mass_change))
@@ -161,9 +211,10 @@ def _run_simulate(args: argparse.Namespace) -> int:
     results = simulate(
         plant,
         controller,
-        _trajectory(args, plant.nq),
+        _trajectory(args, controller.output_dimension, initial_output),
         args.duration,
         dt=args.dt,
+        q0=q0,
         evaluation=args.evaluation,
         integrator=args.integrator,
         substeps=args.substeps,
@@ -189,16 +240,17 @@ def format_metrics(results: Results) -> str:
     """A plain-text table of the tracking metrics of a run, one row per output."""
     metrics = results.metrics
     info = results.info
-    names = info.get("joint_names") or []
+    names = info.get("output_names") or []
     if len(names) != len(metrics.max_abs_error):
         names = [f"y{i + 1}" for i in range(len(metrics.max_abs_error))]
+    width = max(len("output"), *map(len, names)) + 2
     header = (
         f"{info.get('controller')} on {info.get('robot')}: dt = {info.get('dt')} s, "
         f"{info.get('duration')} s, {info.get('evaluation')}\n"
-        f"{'output':<16}{'max |e|':>12}{'at t [s]':>10}{'RMS e':>12}{'final e':>12}"
+        f"{'output':<{width}}{'max |e|':>12}{'at t [s]':>10}{'RMS e':>12}{'final e':>12}"
     )
     rows = [
-        f"{name:<16}{peak:>12.3e}{when:>10.3f}{rms:>12.3e}{final:>12.3e}"
+        f"{name:<{width}}{peak:>12.3e}{when:>10.3f}{rms:>12.3e}{final:>12.3e}"
         for name, peak, when, rms, final in zip(
             names,
             metrics.max_abs_error,
@@ -211,6 +263,77 @@ def format_metrics(results: Results) -> str:
     return "\n".join([header, *rows])
 
 
+def _add_animate(commands: argparse._SubParsersAction) -> None:
+    parser = commands.add_parser(
+        "animate",
+        help="show a saved run in 3-D (meshcat) or export it as an offline HTML page",
+        description="Animate the results folder written by `fbl-pin simulate --out`: the arm, "
+        "a ghost arm following the reference, and the trace of the last frame.",
+    )
+    parser.add_argument("results", type=Path, help="results folder (with results.npz)")
+    parser.add_argument("--html", type=Path, default=None,
+                        help="write a self-contained HTML page that plays offline")
+    parser.add_argument("--fps", type=float, default=30.0, help="frames per second")
+    parser.add_argument("--trace-frame", default=None,
+                        help="frame whose path is drawn (default: the model's last frame)")
+    parser.set_defaults(run=_run_animate)
+
+
+def _run_animate(args: argparse.Namespace) -> int:
+    from . import viz
+
+    results = Results.load(args.results)
+    source = results.info.get("robot_source") or results.info.get("robot")
+    if not source:
+        raise InvalidArgument(f"{args.results} does not say which robot it simulated")
+    robot = load_robot(source)
+    q_desired = results.y_desired if results.y_desired.shape == results.q.shape else None
+    trace = args.trace_frame or robot.frame_names()[-1]
+    if args.html is not None:
+        path = viz.export_html(robot, results.time, results.q, args.html, q_desired,
+                               fps=args.fps, trace_frame=trace)
+        print(f"wrote {path}")
+        return 0
+    visualizer = viz.animate(robot, results.time, results.q, q_desired, fps=args.fps,
+                             trace_frame=trace, open=True)
+    print(f"meshcat is serving the animation at {visualizer.viewer.url()}; Ctrl-C to stop")
+    try:
+        input()
+    except (EOFError, KeyboardInterrupt):
+        pass
+    viz.close_viewer(visualizer)
+    return 0
+
+
+def _add_reproduce(commands: argparse._SubParsersAction) -> None:
+    parser = commands.add_parser(
+        "reproduce",
+        help="rerun the thesis's two-link studies: figures, table, HTML report",
+        description="Rerun chapter 5 of the thesis on the embedded two-link arm (CTC, NCTC, "
+        "mass change and retraining, FL, NFL) and set every number it reports beside ours.",
+    )
+    parser.add_argument("--out", type=Path, default=Path("out/reproduce"),
+                        help="output folder (default: out/reproduce)")
+    parser.add_argument("--quick", action="store_true",
+                        help="train the networks on fewer samples (CI); runs stay 2 s long")
+    parser.add_argument("--seed", type=int, default=0, help="seed of all training (default 0)")
+    parser.add_argument("--no-animation", dest="animation", action="store_false",
+                        help="skip the meshcat animation page")
+    parser.set_defaults(run=_run_reproduce)
+
+
+def _run_reproduce(args: argparse.Namespace) -> int:
+    from .studies import reproduce
+
+    start = time.perf_counter()
+    reproduction = reproduce(args.out, quick=args.quick, seed=args.seed,
+                             animation=args.animation)
+    print(reproduction.markdown())
+    print(f"\nwrote {args.out / 'report.html'}, table.md, table.json and "
+          f"{len(reproduction.figures)} figures in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``fbl-pin`` with all its sub-commands."""
     parser = argparse.ArgumentParser(
@@ -220,6 +343,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     commands = parser.add_subparsers(dest="command", required=True)
     _add_simulate(commands)
+    _add_animate(commands)
+    _add_reproduce(commands)
     return parser
 
 

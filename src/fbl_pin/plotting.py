@@ -21,7 +21,13 @@ _LABELS = {
     "position": "position",
     "error": "tracking error e = y_d − y",
     "velocity": "velocity",
-    "torque": "torque [N m]",
+    "torque": "torque",
+}
+_UNITS = {  # (joint space, task space)
+    "position": ("[rad]", "[m]"),
+    "error": ("[rad]", "[m]"),
+    "velocity": ("[rad/s]", "[m/s]"),
+    "torque": ("[N m]", "[N m]"),
 }
 
 
@@ -78,16 +84,15 @@ def plot_comparison(
     columns = runs[0].y.shape[1]
     figure = Figure(figsize=(4.2 * columns, 2.6 * len(quantities)), layout="constrained")
     axes = figure.subplots(len(quantities), columns, squeeze=False, sharex=True)
-    names = runs[0].info.get("joint_names") or [f"{i + 1}" for i in range(columns)]
-    if runs[0].y.shape[1] != runs[0].q.shape[1]:
-        names = [f"axis {i + 1}" for i in range(columns)]
+    names = runs[0].info.get("output_names") or [f"y{i + 1}" for i in range(columns)]
     for row, quantity in enumerate(quantities):
         for column in range(columns):
             axis = axes[row][column]
             for run, label in zip(runs, labels, strict=True):
                 _draw(axis, run, quantity, column, label, reference=run is runs[0])
             axis.grid(True, alpha=0.3)
-            axis.set_ylabel(_LABELS[quantity])
+            unit = _UNITS[quantity][0 if runs[0].info.get("joint_space", True) else 1]
+            axis.set_ylabel(f"{_LABELS[quantity]} {unit}")
             if row == 0:
                 axis.set_title(str(names[column]))
             if row == len(quantities) - 1:

@@ -21,6 +21,8 @@ from .exceptions import InvalidArgument, InvalidRobot, RobotNotFound
 
 #: Names of the robots shipped in the package's ``urdf/`` folder.
 BUILTIN_ROBOTS: tuple[str, ...] = ("two_link",)
+#: Prefix of :attr:`Robot.source` for robots from example-robot-data.
+EXAMPLE_ROBOT_DATA_PREFIX = "example-robot-data:"
 
 
 class Robot:
@@ -230,7 +232,8 @@ def load_robot(source: str | Path) -> Robot:
     ----------
     source : str or Path
         ``"two_link"`` (the thesis's arm), a path to a ``.urdf`` file, or an
-        example-robot-data name such as ``"ur5"``, ``"panda"``, ``"double_pendulum"``.
+        example-robot-data name such as ``"ur5"``, ``"panda"``, ``"double_pendulum"``
+        (optionally prefixed ``"example-robot-data:"``, as in :attr:`Robot.source`).
 
     Raises
     ------
@@ -240,6 +243,8 @@ def load_robot(source: str | Path) -> Robot:
         If the URDF is malformed or describes no controllable arm.
     """
     text = str(source)
+    if text.startswith(EXAMPLE_ROBOT_DATA_PREFIX):
+        return _load_example_robot(text.removeprefix(EXAMPLE_ROBOT_DATA_PREFIX))
     if text in BUILTIN_ROBOTS:
         return load_urdf(builtin_urdf(text), name=text)
     if text.endswith(".urdf") or "/" in text or isinstance(source, Path):
@@ -311,7 +316,7 @@ def _load_example_robot(name: str) -> Robot:
     return Robot(
         wrapper.model,
         name,
-        f"example-robot-data:{name}",
+        f"{EXAMPLE_ROBOT_DATA_PREFIX}{name}",
         wrapper.visual_model,
         wrapper.collision_model,
     )

@@ -85,7 +85,8 @@ def simulate(
     substeps : int
         RK4 steps per sampling period.
     q0, v0 : array_like, shape (nq,), optional
-        Initial state [rad, rad/s]; the reference's start and zero by default.
+        Initial state [rad, rad/s]; the reference's start (joint-space controllers only)
+        and zero by default.
     events : sequence of MassChange, PlantChange, TorqueDisturbance
         Changes of the plant and external torques during the run.
     velocity_noise : float
@@ -138,8 +139,12 @@ def simulate(
     divergence_limit = check_positive("divergence_limit", divergence_limit)
     nq = plant.nq
     time = np.arange(samples + 1) * dt
-    reference_start = trajectory.sample(0.0).position
-    q = check_vector("q0", reference_start if q0 is None else q0, nq)
+    if q0 is None and not controller.joint_space:
+        raise InvalidArgument(
+            f"controller {controller.name!r} tracks a task-space output: give q0, the joint "
+            "positions [rad] to start from"
+        )
+    q = check_vector("q0", trajectory.sample(0.0).position if q0 is None else q0, nq)
     v = check_vector("v0", np.zeros(nq) if v0 is None else v0, nq)
     limit = _torque_limit(plant, torque_limit)
     schedule = _schedule(plant, events, samples, dt, velocity_noise, seed)
@@ -161,6 +166,7 @@ def simulate(
     )
     info = {
         "robot": plant.name,
+        "robot_source": plant.source,
         "controller": controller.name,
         "dt": dt,
         "duration": duration,
@@ -170,7 +176,10 @@ def simulate(
         "velocity_noise": velocity_noise,
         "seed": seed,
         "events": [_describe(event) for event in events],
+        "joint_space": controller.joint_space,
         "joint_names": plant.joint_names,
+        "output_names": plant.joint_names if controller.joint_space
+        else list(controller.output_labels) or [f"y{i + 1}" for i in range(trajectory.dimension)],
     }
     return Results(time=time.astype(np.float64), **histories, info=info)
 

@@ -27,11 +27,17 @@ class Controller(ABC):
         Number of joints the law drives.
     output_dimension : int
         Size of the controlled output (``nq`` for joint-space laws).
+    joint_space : bool
+        Whether the output is the joint positions themselves.
     """
 
     name: str = "controller"
     nq: int
     output_dimension: int
+    #: Whether the output is the joint positions themselves (False in task space).
+    joint_space: bool = True
+    #: Names of the output components in task space (joint names are used otherwise).
+    output_labels: tuple[str, ...] = ()
 
     @abstractmethod
     def compute(

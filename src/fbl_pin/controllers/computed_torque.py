@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
@@ -9,6 +10,7 @@ from numpy.typing import NDArray
 from ..gains import Gains
 from ..robot import Robot
 from .base import Controller, check_gains
+from .symbolic_law import LAW_INPUTS, SymbolicLaw
 
 
 class ComputedTorque(Controller):
@@ -47,3 +49,39 @@ class ComputedTorque(Controller):
         """Computed torque [N m]; see :meth:`Controller.compute`."""
         u = ddy_desired + self._kv * (dy_desired - v) + self._kp * (y_desired - q)
         return pin.rnea(self._model, self._data, q, v, u)
+
+
+class SymbolicComputedTorque(SymbolicLaw):
+    """Computed torque as a CasADi Function (Pinocchio's RNEA on symbols).
+
+    The same law as :class:`ComputedTorque`, in the form code generation and the compiled
+    simulator need: ports (q, v, y_d, dy_d, ddy_d, kp, kv, params) -> tau.
+
+    Parameters
+    ----------
+    robot : Robot
+        The controller's model of the arm.
+    gains : Gains, optional
+        Outer-loop gains; ω_n = 10 rad/s, ρ = 1 by default.
+    compiled : bool
+        Evaluate the law through generated, compiled C instead of CasADi's virtual machine.
+    """
+
+    def __init__(self, robot: Robot, gains: Gains | None = None, *, compiled: bool = False):
+        from ..symbolic import symbolic_dynamics
+
+        dynamics = symbolic_dynamics(robot.model)
+        n = robot.nq
+        q, v, y_d, dy_d, ddy_d, kp, kv = (
+            ca.SX.sym(port, n) for port in ("q", "v", "y_d", "dy_d", "ddy_d", "kp", "kv")
+        )
+        params = ca.SX.sym("params", dynamics.params.shape[0])
+        u = ddy_d + kv * (dy_d - v) + kp * (y_d - q)
+        law = ca.Function(
+            "ctc", [q, v, y_d, dy_d, ddy_d, kp, kv, params], [dynamics.rnea(q, v, u, params)],
+            list(LAW_INPUTS), ["tau"],
+        )
+        output = ca.Function("output", [q], [q], ["q"], ["y"])
+        super().__init__(
+            law, output, robot, check_gains(gains, n), dynamics.params, "ctc", compiled=compiled
+        )

@@ -1,0 +1,45 @@
+"""Calling a CasADi Function from a Python loop without CasADi's per-call overhead.
+
+A plain ``f(a, b)`` call converts every numpy argument to a DM (11-15 µs per argument);
+``Function.buffer()`` binds preallocated numpy arrays once, after which a call is a copy
+into those arrays and a ``trigger()`` (about 0.2 µs plus the function's own work).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+
+class BufferedFunction:
+    """A CasADi Function bound to preallocated input and output arrays.
+
+    Parameters
+    ----------
+    function : casadi.Function
+        Dense inputs and outputs (matrices are read and written column-major).
+
+    Attributes
+    ----------
+    inputs, outputs : list of numpy.ndarray
+        The bound arrays, one per port, holding the nonzeros in column-major order.
+    """
+
+    def __init__(self, function: ca.Function):
+        self.function = function
+        self._buffer, self._trigger = function.buffer()
+        self.inputs = [np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
+        self.outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+        for i, array in enumerate(self.inputs):
+            self._buffer.set_arg(i, memoryview(array))
+        for i, array in enumerate(self.outputs):
+            self._buffer.set_res(i, memoryview(array))
+
+    def set_input(self, index: int, value: NDArray[np.float64]) -> None:
+        """Copy ``value`` (column-major nonzeros) into input ``index``."""
+        self.inputs[index][:] = np.ravel(value, order="F")
+
+    def trigger(self) -> None:
+        """Evaluate the function on the current inputs into :attr:`outputs`."""
+        self._trigger()

@@ -1,0 +1,158 @@
+"""C99 source and header for a CasADi Function, ready for an embedded control loop.
+
+CasADi's code generator writes the evaluation (no dynamic allocation; work arrays are
+passed in and their sizes are macros in the header). fbl_pin adds what an embedded
+engineer needs on top: a header comment documenting every port, a convenience entry point
+``<name>_eval(in1, in2, ..., out1, ...)`` with stack work arrays, and code that compiles
+cleanly with ``-std=c99 -Wall -Wextra -Werror -pedantic``.
+"""
+
+from __future__ import annotations
+
+import re
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+
+from ..exceptions import InvalidArgument
+
+# A C function definition line as CasADi writes it: "<type> name(<params>) {" on one line.
+_DEFINITION = re.compile(r"^(?:static )?(?:const )?[A-Za-z_][\w ]*?[\w*]\s*\**\b(\w+)\(([^()]*)\)\s*\{$",
+                         re.MULTILINE)
+
+
+@dataclass(frozen=True)
+class CSource:
+    """A generated C source and its header.
+
+    Attributes
+    ----------
+    name : str
+        C identifier of the function (prefix of every symbol).
+    source, header : str
+        Contents of ``<name>.c`` and ``<name>.h``.
+    """
+
+    name: str
+    source: str
+    header: str
+
+    def write(self, folder: str | Path) -> tuple[Path, Path]:
+        """Write ``<name>.c`` and ``<name>.h`` into ``folder``; return their paths."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        source, header = folder / f"{self.name}.c", folder / f"{self.name}.h"
+        source.write_text(self.source)
+        header.write_text(self.header)
+        return source, header
+
+
+def generate_c(function: ca.Function, name: str | None = None) -> CSource:
+    """Generate self-contained C99 code (needs only libm) for ``function``.
+
+    Parameters
+    ----------
+    function : casadi.Function
+        SX or MX function with dense inputs and outputs and named ports.
+    name : str, optional
+        C identifier; the function's name by default.
+
+    Raises
+    ------
+    InvalidArgument
+        If ``name`` is not a valid C identifier.
+    """
+    name = name or function.name()
+    if not re.fullmatch(r"[A-Za-z_]\w*", name):
+        raise InvalidArgument(f"name must be a C identifier; got {name!r}")
+    if function.name() != name:
+        function = _renamed(function, name)
+    options = {"with_header": True, "casadi_real": "double", "casadi_int": "long long int",
+               "verbose": False}
+    with tempfile.TemporaryDirectory() as folder:
+        generator = ca.CodeGenerator(f"{name}.c", options)
+        generator.add(function)
+        generator.generate(folder + "/")
+        source = (Path(folder) / f"{name}.c").read_text()
+        header = (Path(folder) / f"{name}.h").read_text()
+    source = _mark_parameters_used(source) + _convenience_entry(function, name)
+    header = _documentation(function, name) + _add_prototype(header, function, name)
+    return CSource(name, source, header)
+
+
+def _renamed(function: ca.Function, name: str) -> ca.Function:
+    inputs = function.sx_in() if function.is_a("SXFunction") else function.mx_in()
+    return ca.Function(name, inputs, function.call(inputs), function.name_in(), function.name_out())
+
+
+def _mark_parameters_used(source: str) -> str:
+    """Add ``(void)p;`` for each parameter: CasADi leaves some unused (-Wunused-parameter)."""
+
+    def mark(match: re.Match[str]) -> str:
+        parameters = [p.strip() for p in match.group(2).split(",")]
+        names = [re.findall(r"(\w+)\s*$", p)[0] for p in parameters if p and p != "void"]
+        return match.group(0) + "".join(f"\n  (void){parameter};" for parameter in names)
+
+    return _DEFINITION.sub(mark, source)
+
+
+def _ports(function: ca.Function) -> tuple[list[str], list[str]]:
+    return list(function.name_in()), list(function.name_out())
+
+
+def _convenience_entry(function: ca.Function, name: str) -> str:
+    inputs, outputs = _ports(function)
+    parameters = [f"const casadi_real* {port}" for port in inputs]
+    parameters += [f"casadi_real* {port}" for port in outputs]
+    lines = [
+        "",
+        "/* Convenience entry point: named ports, work arrays on the stack, no allocation. */",
+        f"int {name}_eval({', '.join(parameters)}) {{",
+        f"  const casadi_real* arg[{function.sz_arg()}];",
+        f"  casadi_real* res[{function.sz_res()}];",
+        f"  casadi_int iw[{function.sz_iw() + 1}];",
+        f"  casadi_real w[{function.sz_w() + 1}];",
+    ]
+    lines += [f"  arg[{i}] = {port};" for i, port in enumerate(inputs)]
+    lines += [f"  res[{i}] = {port};" for i, port in enumerate(outputs)]
+    lines += [f"  return {name}(arg, res, iw, w, 0);", "}", ""]
+    return "\n".join(lines)
+
+
+def _add_prototype(header: str, function: ca.Function, name: str) -> str:
+    inputs, outputs = _ports(function)
+    parameters = [f"const casadi_real* {port}" for port in inputs]
+    parameters += [f"casadi_real* {port}" for port in outputs]
+    prototype = f"int {name}_eval({', '.join(parameters)});\n"
+    marker = "#ifdef __cplusplus\n} /* extern \"C\" */"
+    if marker not in header:
+        return header + prototype
+    return header.replace(marker, prototype + marker)
+
+
+def _documentation(function: ca.Function, name: str) -> str:
+    def describe(port: str, rows: int, columns: int) -> str:
+        shape = f"{rows}" if columns == 1 else f"{rows} x {columns}, column-major"
+        return f" *   {port:<12} double[{rows * columns}]  ({shape})"
+
+    inputs = [describe(p, function.size1_in(i), function.size2_in(i))
+              for i, p in enumerate(function.name_in())]
+    outputs = [describe(p, function.size1_out(i), function.size2_out(i))
+               for i, p in enumerate(function.name_out())]
+    return "\n".join([
+        f"/* {name}: generated by fbl_pin from the CasADi Function {function.name()!r}.",
+        " *",
+        f" * Call {name}_eval(inputs..., outputs...) with arrays of these sizes:",
+        " * inputs",
+        *inputs,
+        " * outputs",
+        *outputs,
+        " *",
+        f" * Or the raw CasADi API: {name}(arg, res, iw, w, 0) with work arrays of",
+        f" * {name}_SZ_ARG, {name}_SZ_RES, {name}_SZ_IW and {name}_SZ_W entries (macros below).",
+        " * No dynamic allocation; depends on libm only; returns 0 on success.",
+        " */",
+        "",
+    ]) + "\n"

@@ -1,0 +1,521 @@
+"""The compiled symbolic-dynamics kernel: build it once, run it per model.
+
+The PyPI ``pin`` wheel has no ``pinocchio.casadi`` module, but it ships Pinocchio's C++
+headers, which can be instantiated on ``casadi::SX`` against the headers and library of
+the ``casadi`` wheel. The C++ sources next to this module (``kernel.hpp`` and the
+``*.cpp`` files) form a small, model-independent executable: it reads a Pinocchio model
+written by ``pinocchio.Model.saveToBinary``, runs Pinocchio's RNEA, CRBA, ABA,
+``computeMinverse`` and forward kinematics on SX with the inertial parameters as symbolic
+inputs, and writes the resulting ``casadi.Function`` objects to a file.
+
+The executable is compiled once per combination of sources, ``pin`` and ``casadi``
+versions and compiler (the cache key), never per robot, into
+``$XDG_CACHE_HOME/fbl_pin/kernel/<key>/`` (default ``~/.cache/fbl_pin/kernel/<key>/``).
+A file lock keeps parallel processes (pytest workers) from building it twice; the build
+happens in a temporary directory that is renamed into place when complete, so a cache
+entry is either whole or absent. The compiler is ``c++`` unless the conventional ``CXX``
+environment variable or the ``compiler`` argument of :func:`build_kernel` names another.
+
+Where ``import pinocchio.casadi`` works (a conda install), the same Functions could come
+from it; fbl_pin does not use that path because PyPI users never have it.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import importlib.metadata
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi
+import pinocchio
+
+from ..exceptions import InvalidRobot, KernelError
+
+#: Versions of the wheels the kernel is developed and tested against (see pyproject).
+SUPPORTED_VERSIONS: dict[str, str] = {"pin": "4.1.0", "casadi": "3.8.2"}
+
+#: Names of the Functions the kernel writes, in the order it writes them.
+FUNCTION_NAMES: tuple[str, ...] = (
+    "rnea",
+    "nle",
+    "gravity",
+    "crba",
+    "aba",
+    "minv",
+    "frame_position",
+)
+
+_HEADER = "kernel.hpp"
+# Translation units, heaviest first so that a parallel build packs well on few cores.
+_UNITS: tuple[str, ...] = (
+    "aba.cpp",
+    "minv.cpp",
+    "crba.cpp",
+    "rnea.cpp",
+    "kinematics.cpp",
+    "kernel.cpp",
+)
+_EXECUTABLE = "fbl_pin_kernel"
+_MANIFEST = "manifest.json"
+
+# The generator only builds expression graphs (tens of milliseconds per robot even
+# unoptimised), so -O0 is chosen: it halves the compile time of -O1. Never -march=native
+# (it crashes code that shares inline functions with libpinocchio).
+_CXXFLAGS: tuple[str, ...] = ("-std=c++17", "-O0", "-pthread", "-Wno-deprecated-declarations")
+# Pinocchio's exported INTERFACE_COMPILE_DEFINITIONS (cmeel.prefix/lib/cmake/pinocchio).
+_DEFINES: tuple[str, ...] = (
+    "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
+    "BOOST_MPL_LIMIT_LIST_SIZE=30",
+    "BOOST_MPL_LIMIT_VECTOR_SIZE=30",
+    "BOOST_FUSION_INVOKE_MAX_ARITY=12",
+    "PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
+)
+_LIBS: tuple[str, ...] = ("pinocchio_default", "boost_serialization", "casadi")
+
+# Peak resident memory of one compiler process on the heaviest unit (measured: 2.9 GB);
+# the number of parallel jobs is limited so that they fit in the available memory.
+_BYTES_PER_JOB = 3_500_000_000
+_RUN_TIMEOUT_S = 600.0
+_STDERR_TAIL = 8000
+
+
+@dataclass(frozen=True)
+class Toolchain:
+    """Where the installed wheels keep what the kernel compiles and links against.
+
+    Attributes
+    ----------
+    include_dirs : tuple of Path
+        Header search paths (Pinocchio and Boost from ``cmeel.prefix``, casadi, Eigen).
+    library_dirs : tuple of Path
+        Library search paths, also written into the executable's rpath.
+    pin_version, casadi_version : str
+        Installed versions of the ``pin`` and ``casadi`` distributions.
+    """
+
+    include_dirs: tuple[Path, ...]
+    library_dirs: tuple[Path, ...]
+    pin_version: str
+    casadi_version: str
+
+
+def _cmeel_prefix() -> Path:
+    """Return the ``cmeel.prefix`` directory that holds Pinocchio's headers and libraries."""
+    for parent in Path(pinocchio.__file__).resolve().parents:
+        if (parent / "include" / "pinocchio" / "config.hpp").is_file():
+            return parent
+    raise KernelError(
+        f"cannot find Pinocchio's C++ headers above {pinocchio.__file__}; the kernel needs "
+        "the PyPI wheel (pip install pin==" + SUPPORTED_VERSIONS["pin"] + "), which ships "
+        "them under site-packages/cmeel.prefix/include"
+    )
+
+
+def find_toolchain() -> Toolchain:
+    """Locate the include and library directories of the installed ``pin`` and ``casadi``.
+
+    Returns
+    -------
+    Toolchain
+        Paths and versions used to compile the kernel.
+
+    Raises
+    ------
+    KernelError
+        If the headers or libraries are not where the wheels put them.
+    """
+    prefix = _cmeel_prefix()
+    casadi_dir = Path(casadi.__file__).resolve().parent
+    include_dirs = (prefix / "include", casadi_dir / "include", casadi_dir / "include" / "eigen3")
+    library_dirs = (prefix / "lib", casadi_dir)
+    expected = [
+        include_dirs[1] / "casadi" / "casadi.hpp",
+        include_dirs[2] / "Eigen" / "Core",
+        library_dirs[0] / "libpinocchio_default.so",
+        library_dirs[0] / "libboost_serialization.so",
+        library_dirs[1] / "libcasadi.so",
+    ]
+    missing = [str(path) for path in expected if not path.exists()]
+    if missing:
+        raise KernelError(
+            "the installed pin/casadi wheels lack files the kernel needs: "
+            + ", ".join(missing)
+            + "; reinstall them with pip install pin=={pin} casadi=={casadi}".format(
+                **SUPPORTED_VERSIONS
+            )
+        )
+    return Toolchain(
+        include_dirs=include_dirs,
+        library_dirs=library_dirs,
+        pin_version=importlib.metadata.version("pin"),
+        casadi_version=importlib.metadata.version("casadi"),
+    )
+
+
+def _source_dir() -> Path:
+    return Path(__file__).resolve().parent
+
+
+def _read_sources() -> dict[str, bytes]:
+    sources = {}
+    for name in (_HEADER, *_UNITS):
+        path = _source_dir() / name
+        try:
+            sources[name] = path.read_bytes()
+        except OSError as error:
+            raise KernelError(
+                f"the kernel's C++ source {path} is missing; reinstall fbl_pin "
+                "(its wheel ships fbl_pin/symbolic/*.cpp and *.hpp)"
+            ) from error
+    return sources
+
+
+def _compiler_command(compiler: str | None) -> list[str]:
+    command = compiler or os.environ.get("CXX") or "c++"
+    return command.split()
+
+
+def _compiler_identity(command: Sequence[str]) -> str:
+    try:
+        result = subprocess.run(
+            [*command, "--version"], capture_output=True, text=True, timeout=60, check=False
+        )
+    except OSError as error:
+        raise KernelError(
+            f"the C++ compiler {' '.join(command)!r} cannot be run ({error}); install g++ "
+            "(Debian/Ubuntu: apt-get install g++) or name a compiler with CXX"
+        ) from error
+    # A failing --version is not fatal here: the compile step reports the real error.
+    return result.stdout.strip() or f"{' '.join(command)} (rc {result.returncode})"
+
+
+def _cache_root(cache_dir: Path | None) -> Path:
+    if cache_dir is not None:
+        return Path(cache_dir)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "fbl_pin" / "kernel"
+
+
+def _cache_key(sources: dict[str, bytes], toolchain: Toolchain, compiler_id: str) -> str:
+    digest = hashlib.sha256()
+    for name in sorted(sources):
+        digest.update(name.encode() + b"\0" + sources[name] + b"\0")
+    for part in (
+        toolchain.pin_version,
+        toolchain.casadi_version,
+        compiler_id,
+        *_CXXFLAGS,
+        *_DEFINES,
+        *_LIBS,
+        *(str(path) for path in toolchain.include_dirs + toolchain.library_dirs),
+    ):
+        digest.update(part.encode() + b"\0")
+    return digest.hexdigest()[:20]
+
+
+def _parallel_jobs(count: int) -> int:
+    cpus = os.cpu_count() or 1
+    try:
+        available = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError):
+        available = cpus * _BYTES_PER_JOB
+    return max(1, min(count, cpus, available // _BYTES_PER_JOB))
+
+
+def _progress(message: str) -> None:
+    print(f"fbl_pin: {message}", file=sys.stderr, flush=True)
+
+
+def _failure(
+    what: str, command: Sequence[str], output: str, toolchain: Toolchain, log: Path
+) -> KernelError:
+    """Make the KernelError of a failed build; the full compiler output goes to ``log``."""
+    installed = {"pin": toolchain.pin_version, "casadi": toolchain.casadi_version}
+    hint = ""
+    if installed != SUPPORTED_VERSIONS:
+        hint = (
+            f"\nnote: installed versions {installed} differ from the supported "
+            f"{SUPPORTED_VERSIONS}; install those (pip install pin=={SUPPORTED_VERSIONS['pin']} "
+            f"casadi=={SUPPORTED_VERSIONS['casadi']})."
+        )
+    try:
+        log.write_text(f"$ {' '.join(command)}\n{output}")
+        where = f"full output in {log}"
+    except OSError:
+        where = "full output not saved"
+    tail = output[-_STDERR_TAIL:]
+    return KernelError(
+        f"building the symbolic-dynamics kernel failed while {what} ({where}).\n"
+        f"command: {' '.join(command)}\ncompiler output (last {len(tail)} characters):\n"
+        f"{tail}{hint}"
+    )
+
+
+def _compile(
+    build: Path, command: Sequence[str], toolchain: Toolchain, failed_log: Path
+) -> dict[str, float]:
+    """Compile every translation unit in ``build`` in parallel; return seconds per unit."""
+    flags = [
+        *_CXXFLAGS,
+        *(f"-D{define}" for define in _DEFINES),
+        *(f"-I{path}" for path in toolchain.include_dirs),
+    ]
+    jobs = _parallel_jobs(len(_UNITS))
+    pending = list(_UNITS)
+    running: dict[str, tuple[subprocess.Popen[bytes], float, list[str]]] = {}
+    seconds: dict[str, float] = {}
+    logs: dict[str, Path] = {}
+    try:
+        while pending or running:
+            while pending and len(running) < jobs:
+                unit = pending.pop(0)
+                argv = [*command, *flags, "-c", str(build / unit), "-o", str(build / f"{unit}.o")]
+                logs[unit] = build / f"{unit}.log"
+                with logs[unit].open("wb") as log:
+                    try:
+                        process = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT)
+                    except OSError as error:
+                        raise _failure(
+                            f"starting the compiler ({error})", argv, "", toolchain, failed_log
+                        ) from error
+                running[unit] = (process, time.monotonic(), argv)
+            time.sleep(0.2)
+            for unit, (process, start, argv) in list(running.items()):
+                if process.poll() is None:
+                    continue
+                del running[unit]
+                output = logs[unit].read_text(errors="replace")
+                if process.returncode != 0:
+                    raise _failure(f"compiling {unit}", argv, output, toolchain, failed_log)
+                seconds[unit] = time.monotonic() - start
+                done = len(seconds)
+                _progress(f"  compiled {unit} in {seconds[unit]:.0f} s ({done}/{len(_UNITS)})")
+    finally:
+        for process, _, _ in running.values():
+            process.kill()
+            process.wait()
+    return seconds
+
+
+def _link(build: Path, command: Sequence[str], toolchain: Toolchain, failed_log: Path) -> None:
+    argv = [
+        *command,
+        "-pthread",
+        "-o",
+        str(build / _EXECUTABLE),
+        *(str(build / f"{unit}.o") for unit in _UNITS),
+        *(f"-L{path}" for path in toolchain.library_dirs),
+        *(f"-Wl,-rpath,{path}" for path in toolchain.library_dirs),
+        *(f"-l{lib}" for lib in _LIBS),
+    ]
+    result = subprocess.run(argv, capture_output=True, text=True, check=False)
+    if result.returncode != 0:
+        raise _failure("linking", argv, result.stderr, toolchain, failed_log)
+
+
+def _build_into(
+    root: Path,
+    key: str,
+    sources: dict[str, bytes],
+    command: Sequence[str],
+    toolchain: Toolchain,
+    compiler_id: str,
+) -> Path:
+    """Build a complete cache entry in a temporary directory and rename it to ``root/key``."""
+    build = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=root))
+    try:
+        for name, text in sources.items():
+            (build / name).write_bytes(text)
+        jobs = _parallel_jobs(len(_UNITS))
+        _progress(
+            f"compiling the symbolic-dynamics kernel (Pinocchio on casadi::SX) into {root / key}."
+            f" This happens once per pin/casadi/compiler version and takes about 3-6 minutes"
+            f" with {jobs} parallel job(s) and up to {3 * jobs} GB of RAM."
+        )
+        start = time.monotonic()
+        failed_log = root / f"{key}-failed.log"
+        seconds = _compile(build, command, toolchain, failed_log)
+        _link(build, command, toolchain, failed_log)
+        failed_log.unlink(missing_ok=True)
+        for unit in _UNITS:
+            (build / f"{unit}.o").unlink()
+        total = time.monotonic() - start
+        manifest = {
+            "pin": toolchain.pin_version,
+            "casadi": toolchain.casadi_version,
+            "compiler": compiler_id,
+            "flags": list(_CXXFLAGS),
+            "build_seconds": round(total, 1),
+            "unit_seconds": {unit: round(value, 1) for unit, value in seconds.items()},
+        }
+        (build / _MANIFEST).write_text(json.dumps(manifest, indent=2))
+        entry = root / key
+        if entry.exists():  # forced rebuild: move the old entry aside, then replace it
+            stale = Path(tempfile.mkdtemp(prefix=f".{key}-stale-", dir=root))
+            entry.rename(stale / "old")
+            shutil.rmtree(stale, ignore_errors=True)
+        build.rename(entry)
+        _progress(f"kernel built in {total:.0f} s: {entry / _EXECUTABLE}")
+        return entry / _EXECUTABLE
+    finally:
+        shutil.rmtree(build, ignore_errors=True)
+
+
+def build_kernel(
+    force: bool = False, *, cache_dir: Path | None = None, compiler: str | None = None
+) -> Path:
+    """Build the kernel executable if it is not cached yet, and return its path.
+
+    Parameters
+    ----------
+    force : bool
+        Rebuild even if a cache entry exists.
+    cache_dir : Path, optional
+        Cache root; default ``$XDG_CACHE_HOME/fbl_pin/kernel`` or ``~/.cache/fbl_pin/kernel``.
+    compiler : str, optional
+        C++ compiler command; default ``$CXX`` or ``c++``.
+
+    Returns
+    -------
+    Path
+        The executable ``<cache_dir>/<key>/fbl_pin_kernel``.
+
+    Raises
+    ------
+    KernelError
+        If the wheels' headers are missing or the compiler fails; the message carries the
+        end of the compiler's output, the whole of it is kept in
+        ``<cache_dir>/<key>-failed.log``.
+    """
+    toolchain = find_toolchain()
+    sources = _read_sources()
+    command = _compiler_command(compiler)
+    compiler_id = _compiler_identity(command)
+    key = _cache_key(sources, toolchain, compiler_id)
+    root = _cache_root(cache_dir)
+    executable = root / key / _EXECUTABLE
+    if executable.is_file() and not force:
+        return executable
+    root.mkdir(parents=True, exist_ok=True)
+    with (root / f"{key}.lock").open("w") as lock:
+        waited = False
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            _progress(f"waiting for another process that is building the kernel in {root / key}")
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            waited = True
+        # Another process may have finished the build while this one waited for the lock.
+        if executable.is_file() and (waited or not force):
+            return executable
+        return _build_into(root, key, sources, command, toolchain, compiler_id)
+
+
+_checked: set[Path] = set()
+_default: list[Path] = []
+
+
+def _default_executable() -> Path:
+    """Return :func:`build_kernel`'s executable, resolved once per process."""
+    if not _default:
+        _default.append(build_kernel())
+    return _default[0]
+
+
+def _check_executable(executable: Path, toolchain: Toolchain) -> None:
+    """Check once per process that the cached kernel runs and matches the installed wheels."""
+    if executable in _checked:
+        return
+    advice = f"delete {executable.parent} or call fbl_pin.symbolic.build_kernel(force=True)"
+    try:
+        result = subprocess.run(
+            [str(executable), "--version"], capture_output=True, text=True, timeout=60, check=False
+        )
+    except OSError as error:
+        raise KernelError(
+            f"the cached kernel {executable} cannot be run ({error}); {advice}"
+        ) from error
+    if result.returncode != 0:
+        raise KernelError(
+            f"the cached kernel {executable} does not start (was pin or casadi reinstalled "
+            f"or the virtual environment moved?); {advice}.\n{result.stderr.strip()}"
+        )
+    expected = f"pinocchio {toolchain.pin_version} casadi {toolchain.casadi_version}"
+    if result.stdout.strip() != expected:
+        raise KernelError(
+            f"the cached kernel {executable} was built for '{result.stdout.strip()}' but "
+            f"'{expected}' is installed; {advice}"
+        )
+    _checked.add(executable)
+
+
+def run_kernel(
+    model: pinocchio.Model, executable: Path | None = None
+) -> dict[str, casadi.Function]:
+    """Generate the symbolic Functions of one model with the compiled kernel.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        A model with ``nq == nv`` (revolute and prismatic joints).
+    executable : Path, optional
+        Kernel executable; default :func:`build_kernel` (which builds it if needed).
+
+    Returns
+    -------
+    dict of str to casadi.Function
+        The Functions listed in :data:`FUNCTION_NAMES`, keyed by name.
+
+    Raises
+    ------
+    InvalidRobot
+        If ``model.nq != model.nv``.
+    KernelError
+        If the kernel cannot be built or run, or writes something unexpected.
+    """
+    if model.nq != model.nv:
+        raise InvalidRobot(
+            f"model {model.name!r} has nq = {model.nq} != nv = {model.nv}; the symbolic "
+            "kernel supports fixed-base arms with revolute and prismatic joints only"
+        )
+    toolchain = find_toolchain()
+    if executable is None:
+        executable = _default_executable()
+    _check_executable(executable, toolchain)
+    with tempfile.TemporaryDirectory(prefix="fbl_pin_kernel_") as tmp:
+        model_path = Path(tmp) / "model.bin"
+        output_path = Path(tmp) / "functions.casadi"
+        model.saveToBinary(str(model_path))
+        argv = [str(executable), str(model_path), str(output_path)]
+        try:
+            result = subprocess.run(
+                argv, capture_output=True, text=True, timeout=_RUN_TIMEOUT_S, check=False
+            )
+        except (OSError, subprocess.TimeoutExpired) as error:
+            raise KernelError(f"running the kernel failed: {error}") from error
+        if result.returncode != 0:
+            raise KernelError(
+                f"the kernel failed on model {model.name!r} (exit status {result.returncode}):"
+                f"\n{result.stderr.strip()}"
+            )
+        try:
+            functions = casadi.FileDeserializer(str(output_path)).unpack()
+        except RuntimeError as error:
+            raise KernelError(f"cannot read the kernel's output {output_path}: {error}") from error
+    names = tuple(function.name() for function in functions)
+    if names != FUNCTION_NAMES:
+        raise KernelError(
+            f"the kernel wrote Functions {names}, expected {FUNCTION_NAMES}; "
+            f"rebuild it with fbl_pin.symbolic.build_kernel(force=True)"
+        )
+    return dict(zip(names, functions, strict=True))
