@@ -5,7 +5,8 @@ Chromium's bundled software renderer, so no GPU and no display are needed; the p
 network (every host name fails to resolve and every proxied request goes to a closed port),
 so a page that renders here renders offline.
 
-Debian/Ubuntu: ``apt-get install -y chromium``.
+Debian/Ubuntu: ``apt-get install -y chromium`` (done automatically when the tests run as
+root on a machine that has apt-get and no Chromium).
 """
 
 from __future__ import annotations
@@ -58,12 +59,42 @@ class ChromiumFailed(RuntimeError):
 
 
 def find_chromium() -> str:
-    """Return the path of a Chromium executable, or raise :class:`ChromiumNotFound`."""
+    """Return the path of a Chromium executable, or raise :class:`ChromiumNotFound`.
+
+    On a Debian machine where the tests run as root (a fresh CI or development machine),
+    a missing Chromium is installed with apt-get first, once, under a file lock shared by
+    the test workers; elsewhere the error says how to install it.
+    """
+    found = _on_path()
+    if found is None and os.geteuid() == 0 and shutil.which("apt-get"):
+        _apt_install_chromium()
+        found = _on_path()
+    if found is None:
+        raise ChromiumNotFound(INSTALL_HINT)
+    return found
+
+
+def _on_path() -> str | None:
     for name in CHROMIUM_NAMES:
         found = shutil.which(name)
         if found:
             return found
-    raise ChromiumNotFound(INSTALL_HINT)
+    return None
+
+
+def _apt_install_chromium() -> None:
+    import fcntl
+
+    with open(Path(tempfile.gettempdir()) / "fbl_pin-chromium-install.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if _on_path() is not None:  # another worker installed it while we waited
+            return
+        environment = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
+        for command in (
+            ["apt-get", "update", "-qq"],
+            ["apt-get", "install", "-y", "-qq", "chromium"],
+        ):
+            subprocess.run(command, env=environment, capture_output=True, check=False)
 
 
 def chromium_command(
