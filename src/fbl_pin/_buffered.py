@@ -31,10 +31,12 @@ class BufferedFunction:
         self._buffer, self._trigger = function.buffer()
         self.inputs = [np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
         self.outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+        # casadi 3.8's stub declares a third "size" argument that the binding rejects: the
+        # size comes from the buffer itself.
         for i, array in enumerate(self.inputs):
-            self._buffer.set_arg(i, memoryview(array))
+            self._buffer.set_arg(i, memoryview(array))  # type: ignore[call-arg, arg-type]
         for i, array in enumerate(self.outputs):
-            self._buffer.set_res(i, memoryview(array))
+            self._buffer.set_res(i, memoryview(array))  # type: ignore[call-arg, arg-type]
 
     def set_input(self, index: int, value: NDArray[np.float64]) -> None:
         """Copy ``value`` (column-major nonzeros) into input ``index``."""

@@ -259,15 +259,16 @@ def check_decoupling(
 
 
 def _vanishes(expression: ca.SX, system: ControlAffineSystem, samples: int = 5) -> bool:
-    """Whether ``expression`` is identically zero: structurally, or at random states."""
+    """Whether ``expression`` is identically zero: structurally, or at sampled states.
+
+    CasADi keeps structural zeros through the Jacobian products, so L_g L_f^k h of a
+    position output is exactly zero before the relative degree; the numeric probe (at fixed
+    states, with the nominal parameters) only catches zeros that simplification missed.
+    """
     if expression.nnz() == 0 or all(expression[i].is_zero() for i in range(expression.numel())):
         return True
-    evaluate = ca.Function("probe", [system.x, system.params], [expression])
-    rng = np.random.default_rng(0)  # fixed: the test is deterministic, not a random draw
-    scale = 1.0
-    for _ in range(samples):
-        x = rng.uniform(-np.pi, np.pi, system.x.shape[0])
-        value = np.abs(np.asarray(evaluate(x, system.nominal_params))).max()
-        if value > 1e-12 * scale:
-            return False
-    return True
+    probe = ca.Function("probe", [system.x, system.params], [expression])
+    states = np.random.default_rng(0).uniform(-np.pi, np.pi, (samples, system.x.shape[0]))
+    return all(
+        float(np.abs(np.asarray(probe(x, system.nominal_params))).max()) <= 1e-12 for x in states
+    )
