@@ -14,6 +14,7 @@ from .controllers import CONTROLLERS, make_controller
 from .events import Event, MassChange, PlantChange
 from .exceptions import FblError, InvalidArgument
 from .gains import DEFAULT_DAMPING, DEFAULT_NATURAL_FREQUENCY, Gains
+from .neural.workflow import add_train_command
 from .results import Results
 from .robot import load_robot
 from .simulate import simulate
@@ -343,6 +344,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     commands = parser.add_subparsers(dest="command", required=True)
     _add_simulate(commands)
+    add_train_command(commands)
     _add_animate(commands)
     _add_reproduce(commands)
     return parser

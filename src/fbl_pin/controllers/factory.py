@@ -21,8 +21,11 @@ CONTROLLERS: dict[str, str] = {
     "fl-thesis": "feedback linearization of q, outer loop K_D ė + K_p e (thesis eq. 4.42)",
     "fl-task": "feedback linearization of a frame's position (task space)",
     "nctc": "neural computed torque (a trained network replaces M u + H)",
-    "nfl": "neuro feedback linearization (a trained network replaces α(x) + β(x) v)",
+    "nctc-online": "neural computed torque that keeps retraining on recent measurements",
+    "nfl": "neuro feedback linearization (a network replaces α(x) + β(x) v), K_D ė + K_p e",
+    "nfl-ff": "neuro feedback linearization with feedforward ÿ_d + K_D ė + K_p e",
 }
+_NEURAL = ("nctc", "nctc-online", "nfl", "nfl-ff")
 
 
 def make_controller(
@@ -50,7 +53,7 @@ def make_controller(
     frame : str, optional
         Frame whose position ``fl-task`` controls; the model's last frame by default.
     network : str or Path, optional
-        Trained network file, required by ``nctc`` and ``nfl``.
+        Trained network file (``fbl-pin train``), required by the neural laws.
 
     Raises
     ------
@@ -59,7 +62,7 @@ def make_controller(
     """
     if name not in CONTROLLERS:
         raise InvalidArgument(f"unknown controller {name!r}; choose one of {sorted(CONTROLLERS)}")
-    if name in ("nctc", "nfl"):
+    if name in _NEURAL:
         if network is None:
             raise InvalidArgument(f"controller {name!r} needs a trained network file (--network)")
         from ..neural.workflow import neural_controller

@@ -101,6 +101,23 @@ class MLP:
         generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         self.set_parameters(self._initial_parameters(generator))
 
+    def __setstate__(self, state: dict[str, object]) -> None:
+        """Restore from pickle / ``copy.deepcopy`` with the weight views re-bound.
+
+        ``_weights`` and ``_biases`` are views into ``_theta``; a deep copy would otherwise
+        turn them into independent arrays, so that training the copy (which writes
+        ``_theta``) silently stopped changing its outputs.
+        """
+        self.__dict__.update(state)
+        self._weights, self._biases = [], []
+        for (w, b), fan_in, fan_out in zip(
+            self._slices, self.layer_sizes[:-1], self.layer_sizes[1:], strict=True
+        ):
+            self._weights.append(self._theta[w].reshape(fan_out, fan_in))
+            self._biases.append(self._theta[b])
+        self._fast = []
+        self._fast_revision = -1
+
     # -- parameters ------------------------------------------------------------------------
     @property
     def n_layers(self) -> int:

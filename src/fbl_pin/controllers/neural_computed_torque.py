@@ -1,0 +1,72 @@
+"""Neural computed-torque control, NCTC (thesis §3.5, Fig. 3.4)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..exceptions import InvalidArgument, NetworkMismatch
+from ..gains import Gains
+from ..neural.model import NeuralModel
+from .base import Controller, check_gains
+
+
+class NeuralComputedTorque(Controller):
+    """τ = N(q, q̇, u) with u = q̈_d + K_v ė + K_p e: a network in place of M̂ u + Ĥ.
+
+    The network maps the features ``[q, q̇, q̈]`` (the layout of
+    :func:`~fbl_pin.neural.nctc_input_indices`) to the joint torques. It was trained on
+    measured plant data (:func:`~fbl_pin.neural.data.nctc_data`), so at run time the
+    commanded acceleration ``u`` takes the place of ``q̈``; with a perfect network the loop
+    is that of computed torque, ë + K_v ė + K_p e = 0 (thesis eq. 3.24).
+
+    Parameters
+    ----------
+    model : NeuralModel
+        Trained network with ``3 nq`` features and ``nq`` outputs.
+    gains : Gains, optional
+        Outer-loop gains; ω_n = 10 rad/s, ρ = 1 by default (K_p = 100, K_v = 20).
+
+    Raises
+    ------
+    NetworkMismatch
+        If the network does not have ``3 n`` inputs and ``n`` outputs.
+    InvalidArgument
+        If the network is not trained or the gains have the wrong size.
+    """
+
+    name = "nctc"
+
+    def __init__(self, model: NeuralModel, gains: Gains | None = None):
+        if not isinstance(model, NeuralModel):
+            raise InvalidArgument(f"model must be a NeuralModel; got {type(model).__name__}")
+        n = model.n_outputs
+        if model.n_features != 3 * n:
+            raise NetworkMismatch(
+                f"an NCTC network maps [q, dq, ddq] (3n features) to n torques; this one has "
+                f"{model.n_features} features and {n} outputs"
+            )
+        if not model.is_fitted:
+            raise InvalidArgument("the network is not trained (its scalers are not fitted)")
+        self.model = model
+        self.nq = self.output_dimension = n
+        self.gains = check_gains(gains, n)
+        self._kp, self._kv = self.gains.kp, self.gains.kv
+        self._features = np.empty(3 * n)
+        self._predict = model.predict_one
+
+    def compute(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        y_desired: NDArray[np.float64],
+        dy_desired: NDArray[np.float64],
+        ddy_desired: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """Network torque [N m]; see :meth:`Controller.compute`."""
+        n = self.nq
+        x = self._features
+        x[:n] = q
+        x[n : 2 * n] = v
+        x[2 * n :] = ddy_desired + self._kv * (dy_desired - v) + self._kp * (y_desired - q)
+        return self._predict(x)

@@ -1,0 +1,63 @@
+"""Neuro-feedback linearization, NFL (thesis §4.5, §5.3)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..exceptions import InvalidArgument
+from ..gains import Gains
+from ..neural.affine import AffineNeuralModel
+from .base import Controller, check_gains
+
+
+class NeuroFeedbackLinearization(Controller):
+    """τ = α̂(x) + β̂(x) v with learned α̂, β̂ and a linear outer loop for v.
+
+    The networks replace the feedback-linearizing law u = α(x) + β(x) v of thesis
+    eq. 4.62-4.64 (for the joint output α = h(q, q̇), β = M(q)); they were trained with
+    ``v`` the acceleration each torque realised (:func:`~fbl_pin.neural.data.nfl_data`),
+    so the inner loop makes q̈ ≈ v. The outer loop is
+
+    - ``feedforward=False`` (thesis eq. 4.42): v = K_D ė + K_p e. Even with exact α, β the
+      error then obeys ë + K_D ė + K_p e = ÿ_d, a lag of about ÿ_d / K_p;
+    - ``feedforward=True``: v = ÿ_d + K_D ė + K_p e, exact tracking with exact α, β.
+
+    Parameters
+    ----------
+    model : AffineNeuralModel
+        Trained control-affine network.
+    gains : Gains, optional
+        K_p and K_D (``gains.kv``); ω_n = 10 rad/s, ρ = 1 by default.
+    feedforward : bool
+        Include ÿ_d in v.
+    """
+
+    def __init__(
+        self, model: AffineNeuralModel, gains: Gains | None = None, *, feedforward: bool = False
+    ):
+        if not isinstance(model, AffineNeuralModel):
+            raise InvalidArgument(f"model must be an AffineNeuralModel; got {type(model).__name__}")
+        if not model.is_fitted:
+            raise InvalidArgument("the network is not trained (its scalers are not fitted)")
+        self.model = model
+        self.nq = self.output_dimension = model.n_joints
+        self.gains = check_gains(gains, model.n_joints)
+        self.feedforward = bool(feedforward)
+        self.name = "nfl-ff" if self.feedforward else "nfl"
+        self._kp, self._kd = self.gains.kp, self.gains.kv
+        self._predict = model.predict_one
+
+    def compute(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        y_desired: NDArray[np.float64],
+        dy_desired: NDArray[np.float64],
+        ddy_desired: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """Network torque [N m]; see :meth:`Controller.compute`."""
+        w = self._kd * (dy_desired - v) + self._kp * (y_desired - q)
+        if self.feedforward:
+            w += ddy_desired
+        return self._predict(q, v, w)

@@ -1,0 +1,687 @@
+"""Training data of the neural controllers, measured on the plant (thesis Fig. 3.5, §4.5).
+
+The data come from the *plant* only: an excitation reference drives a model-free PD loop
+around the arm with :func:`~fbl_pin.simulate`, and at every sampling instant ``t_k`` the
+applied torque ``τ_k`` and the measured position ``q_k`` are recorded — what a real
+experiment measures. The dynamic model is never evaluated.
+
+Differences: which sample each estimate belongs to
+--------------------------------------------------
+The torque ``τ_k`` is held (zero-order hold) over ``[t_k, t_{k+1}]``; the first position it
+moves is ``q_{k+1}``. It is paired with the motion *of its own interval*, described at the
+interval's midpoint ``t_{k+½}``, from the thesis's backward differences
+``∇q_j = q_j − q_{j−1}`` (§3.5)::
+
+    q̄_k  = (q_k + q_{k+1}) / 2                    position at t_{k+½}
+    q̇_k  = ∇q_{k+1} / dt                          mean velocity over [t_k, t_{k+1}]
+    q̈_k  = (∇²q_{k+1} + ∇²q_{k+2}) / (2 dt²)      acceleration τ_k produced
+         = (q_{k+2} − q_{k+1} − q_k + q_{k−1}) / (2 dt²)
+    τ_k                                           torque held over [t_k, t_{k+1}]
+
+Why this pairing: a second difference ``∇²q_j / dt²`` is the triangle-weighted mean of the
+acceleration over ``[t_{j−1}, t_{j+1}]``, half under the torque before ``t_j`` and half
+under the one after. Paired with ``τ_k`` alone at ``t_k`` it therefore mixes in
+``τ_{k−1}``: a bias of ``(τ_k − τ_{k−1}) / 2`` that is 0.1-0.2 N m RMS on the two-link
+excitation (measured against Pinocchio's inverse dynamics on the same samples). The mean
+of the second differences at ``k + 1`` and ``k + 2`` puts half its weight uniformly on
+``τ_k``'s own interval and a quarter on each neighbour, symmetrically, so the torque ramp
+cancels and the residual ``ID(q̄_k, q̇_k, q̈_k) − τ_k`` drops to ~5e-4 N m RMS (all three
+estimates are second-order accurate at ``t_{k+½}``). The records are time-stamped
+``t_k + dt/2``. The network so learns the continuous-time inverse dynamics
+``τ = M(q) q̈ + h(q, q̇)``, which the sampled controller then evaluates at ``t_k`` exactly
+as model-based computed torque does. The data are processed after the experiment, so
+using ``q_{k+2}`` costs nothing.
+
+Measurement noise on ``q`` (``position_noise``) is amplified by about ``1 / dt²`` in
+``q̈`` (1e6 at 1 ms): 1e-6 rad of encoder noise already gives ~1 rad/s² of acceleration
+noise.
+
+NFL data and the meaning of ``v`` (thesis §4.5)
+-----------------------------------------------
+The thesis generates NFL data with a sine reference plus random noise through a PD loop,
+saves 10,000 samples of ``q``, ``q̇`` and ``τ`` and states that "the output of the PD
+controller v is taken to be equal to the torque value". Read literally, the network would
+learn ``τ = v`` (the identity), which cannot linearise anything. The reading implemented
+here is the one that makes NFL the learned feedback-linearising law
+``τ = α(x) + β(x) v`` of §4.1: ``v`` is the input of the *linear* loop, ``ÿ = v``, so the
+``v`` each torque realised is the acceleration it produced, ``v_k := q̈_k`` (same estimate
+as above). For the joint output ``α(x) = h(q, q̇)`` and ``β(x) = M(q)``. The PD output
+(the thesis's literal ``v``) is kept in :attr:`PlantData.pd_output` for comparison.
+
+NFL versus NCTC: both learn the inverse dynamics from measured data, but NCTC learns an
+unstructured map ``(q, q̇, q̈) → τ`` from a broad multisine excitation and is driven with
+``u = q̈_d + K_v ė + K_p e``; NFL learns the control-affine structure
+``α(x) + β(x) v`` (see :mod:`fbl_pin.neural.affine`) from the thesis's noisy-sine PD
+experiment and is driven by the outer loop ``v = K_D ė + K_p e`` (eq. 4.42, no
+feed-forward) or ``v = ÿ_d + K_D ė + K_p e``.
+
+Excitation region
+-----------------
+The evaluation trajectory of the thesis (quintic 0 → 1 rad in 2 s: ``|q̇| ≤ 0.94 rad/s``,
+``|q̈| ≤ 1.44 rad/s²``) never appears in the training data. The excitations are seeded
+random multisines centred on the middle of the evaluation range that cover and exceed it
+(positions about ±1.1 rad around 0.5 rad, velocities up to ~3 rad/s, accelerations up to
+~8 rad/s² by default); :meth:`PlantData.ranges` reports what was actually covered.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._validation import check_positive, check_vector
+from ..controllers.pd import PD
+from ..events import Event
+from ..exceptions import InvalidArgument
+from ..gains import Gains
+from ..robot import Robot
+from ..simulate import simulate
+from ..trajectory import Reference, Trajectory
+from .inputs import joint_feature_names
+
+#: Samples the thesis records for training (§4.5: "ten thousand data points").
+DEFAULT_SAMPLES = 10_000
+#: Natural frequency of the model-free PD loop that runs the experiment [rad/s].
+DEFAULT_EXCITATION_FREQUENCY = 30.0
+
+
+class MultiSine(Trajectory):
+    """Sum of sinusoids per joint: ``q_d,i(t) = c_i + Σ_m a_im sin(2π f_im t + φ_im)``.
+
+    Parameters
+    ----------
+    offset : array_like, shape (n,)
+        Centre ``c`` [rad].
+    amplitudes, frequencies, phases : array_like, shape (n, m)
+        Amplitudes [rad], frequencies [Hz] (non-negative) and phases [rad] of the ``m``
+        components of each joint.
+    duration : float
+        Nominal length of the run [s].
+    """
+
+    def __init__(
+        self,
+        offset: ArrayLike,
+        amplitudes: ArrayLike,
+        frequencies: ArrayLike,
+        phases: ArrayLike,
+        duration: float,
+    ) -> None:
+        self.offset = check_vector("offset", offset)
+        self.dimension = self.offset.shape[0]
+        arrays = []
+        for name, value in (
+            ("amplitudes", amplitudes),
+            ("frequencies", frequencies),
+            ("phases", phases),
+        ):
+            array = np.array(value, dtype=float)
+            if array.ndim != 2 or array.shape[0] != self.dimension:
+                raise InvalidArgument(
+                    f"{name} must have shape ({self.dimension}, m); got {array.shape}"
+                )
+            if not np.all(np.isfinite(array)):
+                raise InvalidArgument(f"{name} must be finite")
+            arrays.append(array)
+        if not arrays[0].shape == arrays[1].shape == arrays[2].shape:
+            raise InvalidArgument("amplitudes, frequencies and phases must have the same shape")
+        if np.any(arrays[1] < 0.0):
+            raise InvalidArgument("frequencies must be non-negative")
+        self.amplitudes, self.frequencies, self.phases = arrays
+        self.duration = check_positive("duration", duration)
+
+    @classmethod
+    def random(
+        cls,
+        n: int,
+        *,
+        seed: int,
+        duration: float,
+        center: ArrayLike = 0.5,
+        position_amplitude: ArrayLike = 1.1,
+        max_velocity: float = 3.0,
+        max_acceleration: float = 8.0,
+        components: int = 6,
+        band: tuple[float, float] = (0.05, 1.0),
+    ) -> MultiSine:
+        """A seeded random multisine whose peaks are bounded by construction.
+
+        Frequencies are drawn log-uniformly in ``band`` [Hz], phases uniformly, and the
+        amplitudes (random weights) are scaled per joint so that the worst-case sums
+        ``Σ a``, ``Σ a ω`` and ``Σ a ω²`` do not exceed ``position_amplitude`` [rad],
+        ``max_velocity`` [rad/s] and ``max_acceleration`` [rad/s²]. With random phases
+        the realised peaks come to 60-90 % of these bounds.
+        """
+        if not isinstance(n, int) or n < 1:
+            raise InvalidArgument(f"n must be a positive integer; got {n!r}")
+        if not isinstance(components, int) or components < 1:
+            raise InvalidArgument(f"components must be a positive integer; got {components!r}")
+        low, high = (check_positive("band", f) for f in band)
+        if high < low:
+            raise InvalidArgument(f"band must be (low, high) with low <= high; got {band}")
+        amplitude = check_vector("position_amplitude", position_amplitude, n)
+        vmax = check_positive("max_velocity", max_velocity)
+        amax = check_positive("max_acceleration", max_acceleration)
+        rng = np.random.default_rng(seed)
+        frequencies = np.exp(rng.uniform(np.log(low), np.log(high), (n, components)))
+        phases = rng.uniform(0.0, 2.0 * np.pi, (n, components))
+        weights = rng.uniform(0.3, 1.0, (n, components))
+        omega = 2.0 * np.pi * frequencies
+        scale = np.minimum.reduce(
+            [
+                amplitude / weights.sum(axis=1),
+                vmax / (weights * omega).sum(axis=1),
+                amax / (weights * omega**2).sum(axis=1),
+            ]
+        )
+        return cls(
+            check_vector("center", center, n),
+            weights * scale[:, None],
+            frequencies,
+            phases,
+            duration,
+        )
+
+    def _evaluate(self, t: NDArray[np.float64]) -> Reference:
+        omega = 2.0 * np.pi * self.frequencies  # (n, m)
+        angle = t[:, None, None] * omega[None] + self.phases[None]
+        sine, cosine = np.sin(angle), np.cos(angle)
+        return Reference(
+            self.offset + np.sum(self.amplitudes * sine, axis=2),
+            np.sum(self.amplitudes * omega * cosine, axis=2),
+            -np.sum(self.amplitudes * omega**2 * sine, axis=2),
+        )
+
+
+class QuinticMoves(Trajectory):
+    """Rest-to-rest quintic moves between knots, independently per joint (e.g. seeded random).
+
+    Each joint moves from goal to goal (drawn uniformly in ``[low, high]``) with quintic
+    profiles of random durations, sometimes resting in between. Unlike a multisine, whose
+    position and acceleration are correlated (``q̈ ≈ −ω² (q − c)`` for its dominant
+    component), such moves visit every position at rest, accelerating and decelerating,
+    so the data cover the joint region of ``(q, q̇, q̈)`` that rest-to-rest tasks need.
+
+    Parameters
+    ----------
+    knots : sequence of numpy.ndarray
+        Per joint, the switching times [s] (starting at 0, increasing).
+    goals : sequence of numpy.ndarray
+        Per joint, the position at each knot [rad] (same length as its knots).
+    duration : float
+        Nominal length [s]; the last goal is held after the last knot.
+    """
+
+    def __init__(
+        self,
+        knots: Sequence[NDArray[np.float64]],
+        goals: Sequence[NDArray[np.float64]],
+        duration: float,
+    ) -> None:
+        if len(knots) != len(goals) or not knots:
+            raise InvalidArgument("knots and goals must have one entry per joint")
+        self.knots = [check_vector(f"knots[{i}]", k) for i, k in enumerate(knots)]
+        self.goals = [
+            check_vector(f"goals[{i}]", g, k.size)
+            for i, (g, k) in enumerate(zip(goals, self.knots, strict=True))
+        ]
+        for i, k in enumerate(self.knots):
+            if k.size < 2 or np.any(np.diff(k) <= 0.0):
+                raise InvalidArgument(f"knots[{i}] must hold at least two increasing times")
+        self.dimension = len(self.knots)
+        self.duration = check_positive("duration", duration)
+
+    @classmethod
+    def random(
+        cls,
+        n: int,
+        *,
+        seed: int,
+        duration: float,
+        low: ArrayLike = -0.6,
+        high: ArrayLike = 1.6,
+        max_velocity: float = 2.5,
+        max_acceleration: float = 8.0,
+        move_time: tuple[float, float] = (0.4, 2.5),
+        rest_probability: float = 0.25,
+        start: ArrayLike | None = None,
+    ) -> QuinticMoves:
+        """Random moves whose peak velocity and acceleration are bounded by construction.
+
+        A move of length Δ takes at least ``max(1.875 Δ / max_velocity,
+        sqrt(5.774 Δ / max_acceleration))`` (the quintic's peaks), at least
+        ``move_time[0]`` and a random time up to ``move_time[1]`` otherwise [s]; with
+        probability ``rest_probability`` the joint rests for a random time instead.
+        """
+        if not isinstance(n, int) or n < 1:
+            raise InvalidArgument(f"n must be a positive integer; got {n!r}")
+        lo, hi = check_vector("low", low, n), check_vector("high", high, n)
+        if np.any(hi <= lo):
+            raise InvalidArgument(f"high must exceed low; got low={lo}, high={hi}")
+        vmax = check_positive("max_velocity", max_velocity)
+        amax = check_positive("max_acceleration", max_acceleration)
+        t_min, t_max = (check_positive("move_time", t) for t in move_time)
+        duration = check_positive("duration", duration)
+        first = 0.5 * (lo + hi) if start is None else check_vector("start", start, n)
+        rng = np.random.default_rng(seed)
+        knots, goals = [], []
+        for joint in range(n):
+            times, positions = [0.0], [float(first[joint])]
+            while times[-1] <= duration:
+                if rng.uniform() < rest_probability:
+                    goal = positions[-1]
+                    span = rng.uniform(0.1, 0.6)
+                else:
+                    goal = float(rng.uniform(lo[joint], hi[joint]))
+                    delta = abs(goal - positions[-1])
+                    shortest = max(t_min, 1.875 * delta / vmax, np.sqrt(5.774 * delta / amax))
+                    span = float(rng.uniform(shortest, max(shortest, t_max)))
+                times.append(times[-1] + span)
+                positions.append(goal)
+            knots.append(np.array(times))
+            goals.append(np.array(positions))
+        return cls(knots, goals, duration)
+
+    def _evaluate(self, t: NDArray[np.float64]) -> Reference:
+        position = np.empty((t.size, self.dimension))
+        velocity = np.empty_like(position)
+        acceleration = np.empty_like(position)
+        for joint, (knots, goals) in enumerate(zip(self.knots, self.goals, strict=True)):
+            index = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, knots.size - 2)
+            span = knots[index + 1] - knots[index]
+            s = np.clip((t - knots[index]) / span, 0.0, 1.0)
+            delta = goals[index + 1] - goals[index]
+            moving = (s > 0.0) & (s < 1.0)
+            position[:, joint] = goals[index] + delta * s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
+            velocity[:, joint] = np.where(moving, delta * 30.0 * s**2 * (1.0 - s) ** 2 / span, 0.0)
+            acceleration[:, joint] = np.where(
+                moving, delta * 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / span**2, 0.0
+            )
+        return Reference(position, velocity, acceleration)
+
+
+def noisy_sine(
+    n: int,
+    *,
+    seed: int,
+    duration: float,
+    center: ArrayLike = 0.5,
+    amplitude: ArrayLike = 0.9,
+    frequency: ArrayLike = 0.25,
+    noise_amplitude: float = 0.2,
+    noise_band: tuple[float, float] = (0.5, 3.0),
+    noise_components: int = 8,
+) -> MultiSine:
+    """The NFL reference of thesis §4.5: a sine per joint plus seeded random noise.
+
+    The "random noise" is band-limited (a seeded multisine in ``noise_band`` [Hz] with
+    worst-case amplitude ``noise_amplitude`` [rad]) rather than white: white noise on the
+    position reference would make the PD torque jump every sample, and the realised
+    accelerations would be dominated by those jumps. The noise is what makes ``v`` vary
+    independently of the state, so that ``α`` and ``β`` can be told apart.
+    """
+    base_amplitude = check_vector("amplitude", amplitude, n)
+    base_frequency = check_vector("frequency", frequency, n)
+    noise = MultiSine.random(
+        n,
+        seed=seed,
+        duration=duration,
+        center=0.0,
+        position_amplitude=noise_amplitude,
+        max_velocity=1e9,
+        max_acceleration=1e9,
+        components=noise_components,
+        band=noise_band,
+    )
+    phases = np.random.default_rng([seed, 1]).uniform(0.0, 2.0 * np.pi, (n, 1))
+    return MultiSine(
+        check_vector("center", center, n),
+        np.hstack([base_amplitude[:, None], noise.amplitudes]),
+        np.hstack([base_frequency[:, None], noise.frequencies]),
+        np.hstack([phases, noise.phases]),
+        duration,
+    )
+
+
+@dataclass(frozen=True)
+class PlantData:
+    """Measured samples of one experiment on the plant, one row per sampling instant.
+
+    Attributes
+    ----------
+    time : numpy.ndarray, shape (N,)
+        Midpoints t_k + dt/2 of the intervals over which τ_k was held [s].
+    q : numpy.ndarray, shape (N, n)
+        Measured positions at those midpoints, (q_k + q_{k+1}) / 2 [rad] (with
+        measurement noise if any).
+    dq : numpy.ndarray, shape (N, n)
+        Velocity estimates from backward differences [rad/s] (module docstring).
+    ddq : numpy.ndarray, shape (N, n)
+        Acceleration estimates q̈_k [rad/s²]: the acceleration τ_k produced; also the NFL
+        linear-loop input v_k.
+    tau : numpy.ndarray, shape (N, n)
+        Applied torques τ_k [N m].
+    pd_output : numpy.ndarray, shape (N, n)
+        Output of the PD loop that ran the experiment [N m] (equal to ``tau`` without
+        saturation); the thesis's literal "v".
+    dt : float
+        Sampling period [s].
+    robot : str
+        Name of the plant.
+    info : dict
+        How the data were generated (reference, gains, seed, noise).
+    """
+
+    time: NDArray[np.float64]
+    q: NDArray[np.float64]
+    dq: NDArray[np.float64]
+    ddq: NDArray[np.float64]
+    tau: NDArray[np.float64]
+    pd_output: NDArray[np.float64]
+    dt: float
+    robot: str
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples N."""
+        return int(self.time.shape[0])
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints n."""
+        return int(self.q.shape[1])
+
+    def nctc_features(self) -> NDArray[np.float64]:
+        """NCTC inputs ``[q, q̇, q̈]`` (N, 3n), the layout of :func:`nctc_input_indices`."""
+        return np.hstack([self.q, self.dq, self.ddq])
+
+    def nfl_state(self) -> NDArray[np.float64]:
+        """NFL state ``x = [q, q̇]`` (N, 2n)."""
+        return np.hstack([self.q, self.dq])
+
+    def nfl_input(self) -> NDArray[np.float64]:
+        """NFL linear-loop input ``v`` (N, n): the realised acceleration q̈."""
+        return self.ddq
+
+    def feature_names(self) -> tuple[str, ...]:
+        """Names of :meth:`nctc_features`: ``q1 .. qn dq1 .. dqn ddq1 .. ddqn``."""
+        return joint_feature_names(self.n_joints)
+
+    def ranges(self) -> dict[str, tuple[list[float], list[float]]]:
+        """Per-joint (min, max) of q, q̇, q̈ and τ: the region the data cover."""
+        return {
+            name: (value.min(axis=0).tolist(), value.max(axis=0).tolist())
+            for name, value in (
+                ("q", self.q),
+                ("dq", self.dq),
+                ("ddq", self.ddq),
+                ("tau", self.tau),
+            )
+        }
+
+    def concatenate(self, other: PlantData) -> PlantData:
+        """The samples of ``self`` followed by those of ``other`` (same robot and dt)."""
+        if other.dt != self.dt or other.n_joints != self.n_joints:
+            raise InvalidArgument("can only concatenate data with the same dt and joint count")
+        stacked = {
+            name: np.vstack([getattr(self, name), getattr(other, name)])
+            for name in ("q", "dq", "ddq", "tau", "pd_output")
+        }
+        return PlantData(
+            time=np.concatenate([self.time, other.time]),
+            **stacked,
+            dt=self.dt,
+            robot=self.robot,
+            info={"parts": [self.info, other.info]},
+        )
+
+
+def differentiate(
+    q: ArrayLike, dt: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Midpoint state and acceleration of each ZOH interval from sampled positions.
+
+    Parameters
+    ----------
+    q : array_like, shape (L + 1, n)
+        Positions q_0, ..., q_L [rad] at spacing ``dt``, L >= 3.
+    dt : float
+        Sampling period [s].
+
+    Returns
+    -------
+    q_mid, dq, ddq : numpy.ndarray, shape (L − 2, n)
+        For the intervals ``k = 1 .. L − 2`` (module docstring): ``(q_k + q_{k+1}) / 2``
+        [rad], ``(q_{k+1} − q_k) / dt`` [rad/s] and
+        ``(q_{k+2} − q_{k+1} − q_k + q_{k−1}) / (2 dt²)`` [rad/s²]; row ``i`` belongs to the
+        torque ``τ_{i+1}``.
+    """
+    positions = np.asarray(q, dtype=float)
+    if positions.ndim != 2 or positions.shape[0] < 4:
+        raise InvalidArgument(f"q must have shape (L + 1, n) with L >= 3; got {positions.shape}")
+    if not np.all(np.isfinite(positions)):
+        raise InvalidArgument("q must be finite")
+    dt = check_positive("dt", dt)
+    backward = np.diff(positions, axis=0)  # row j - 1 holds ∇q_j, j = 1 .. L
+    second = np.diff(backward, axis=0)  # row j - 2 holds ∇²q_j, j = 2 .. L
+    q_mid = 0.5 * (positions[1:-2] + positions[2:-1])
+    dq = backward[1:-1] / dt
+    ddq = (second[:-1] + second[1:]) / (2.0 * dt * dt)
+    return q_mid, dq, ddq
+
+
+def collect_plant_data(
+    plant: Robot,
+    reference: Trajectory,
+    samples: int = DEFAULT_SAMPLES,
+    *,
+    dt: float = 1e-3,
+    gains: Gains | None = None,
+    events: Sequence[Event] = (),
+    position_noise: float = 0.0,
+    seed: int | None = None,
+    discard: int = 0,
+    stride: int = 1,
+) -> PlantData:
+    """Run ``reference`` through a model-free PD loop on ``plant`` and record τ_k, q_k.
+
+    Parameters
+    ----------
+    plant : Robot
+        The true arm (for retraining data: the changed plant, e.g.
+        ``plant.with_masses([2.5, 1.0])``).
+    reference : Trajectory
+        Excitation reference, e.g. :meth:`MultiSine.random` or :func:`noisy_sine`.
+    samples : int
+        Number of samples N kept.
+    dt : float
+        Sampling period [s].
+    gains : Gains, optional
+        PD gains of the experiment; ω_n = 30 rad/s, ρ = 1 by default (stiff enough that
+        gravity sag stays ~0.1 rad on the two-link arm). Lower them for arms with small
+        inertias: the sampled PD loop needs ``K_v dt < 2 λ_min(M)``.
+    events : sequence of Event
+        Plant changes during the experiment.
+    position_noise : float
+        Standard deviation of white noise added to the measured positions [rad] before
+        differencing; needs ``seed``.
+    seed : int, optional
+        Seed of the measurement noise.
+    discard : int
+        Samples dropped at the start (initial transient from rest).
+    stride : int
+        Keep every ``stride``-th interval: the experiment lasts ``samples · stride · dt``.
+        Consecutive 1 ms samples are nearly identical, so for a fixed training-set size a
+        longer, decimated experiment covers far more of the state space (the differences
+        are still taken at the sampling period ``dt``).
+
+    Returns
+    -------
+    PlantData
+
+    Raises
+    ------
+    InvalidArgument
+        For a bad argument.
+    SimulationDiverged
+        If the PD loop cannot hold the arm (lower the excitation or raise the gains).
+    """
+    if not isinstance(samples, int) or samples < 2:
+        raise InvalidArgument(f"samples must be an integer >= 2; got {samples!r}")
+    if not isinstance(stride, int) or stride < 1:
+        raise InvalidArgument(f"stride must be a positive integer; got {stride!r}")
+    if not isinstance(discard, int) or discard < 0:
+        raise InvalidArgument(f"discard must be a non-negative integer; got {discard!r}")
+    noise = check_positive("position_noise", position_noise, allow_zero=True)
+    if noise > 0.0 and seed is None:
+        raise InvalidArgument(
+            "position_noise needs an explicit seed so that data can be reproduced"
+        )
+    if gains is None:
+        gains = Gains.from_natural_frequency(plant.nq, DEFAULT_EXCITATION_FREQUENCY)
+    loop = PD(plant, gains)
+    total = discard + samples * stride + 2  # positions q_0 .. q_total: total - 2 intervals
+    results = simulate(plant, loop, reference, total * dt, dt=dt, events=events)
+    measured = results.q
+    if noise > 0.0:
+        measured = measured + np.random.default_rng(seed).normal(0.0, noise, measured.shape)
+    q_mid, dq, ddq = differentiate(measured, dt)
+    keep = slice(discard, discard + samples * stride, stride)
+    rows = slice(1 + discard, 1 + discard + samples * stride, stride)  # their torques τ_k
+    time = results.time[rows] + 0.5 * dt
+    tau = results.tau[rows]
+    info = {
+        "reference": type(reference).__name__,
+        "samples": samples,
+        "stride": stride,
+        "dt": dt,
+        "kp": gains.kp.tolist(),
+        "kv": gains.kv.tolist(),
+        "position_noise": noise,
+        "seed": seed,
+        "masses": plant.masses.tolist(),
+        "events": results.info["events"],
+    }
+    return PlantData(
+        time=np.ascontiguousarray(time),
+        q=np.ascontiguousarray(q_mid[keep]),
+        dq=np.ascontiguousarray(dq[keep]),
+        ddq=np.ascontiguousarray(ddq[keep]),
+        tau=np.ascontiguousarray(tau),
+        pd_output=np.ascontiguousarray(tau.copy()),
+        dt=dt,
+        robot=plant.name,
+        info=info,
+    )
+
+
+def _check_seed(seed: Any) -> int:
+    if not isinstance(seed, int | np.integer) or isinstance(seed, bool):
+        raise InvalidArgument(f"seed must be an integer; got {seed!r}")
+    return int(seed)
+
+
+def nctc_data(
+    plant: Robot,
+    *,
+    seed: int = 0,
+    samples: int = DEFAULT_SAMPLES,
+    dt: float = 1e-3,
+    gains: Gains | None = None,
+    position_noise: float = 0.0,
+    low: ArrayLike = -0.6,
+    high: ArrayLike = 1.6,
+    max_velocity: float = 2.5,
+    max_acceleration: float = 8.0,
+    events: Sequence[Event] = (),
+    stride: int = 10,
+) -> PlantData:
+    """NCTC training data (thesis Fig. 3.5): seeded random moves through a PD loop.
+
+    The excitation is :meth:`QuinticMoves.random` over ``[low, high]`` [rad] per joint with
+    peaks ``max_velocity`` [rad/s] and ``max_acceleration`` [rad/s²]; the defaults cover
+    and exceed the thesis's evaluation move (0 → 1 rad, ≤ 0.94 rad/s, ≤ 1.44 rad/s²) on
+    every joint without containing it. See :func:`collect_plant_data` for the rest.
+    """
+    seed = _check_seed(seed)
+    reference = QuinticMoves.random(
+        plant.nq,
+        seed=seed,
+        duration=(samples * stride + 3) * dt,
+        low=low,
+        high=high,
+        max_velocity=max_velocity,
+        max_acceleration=max_acceleration,
+    )
+    data = collect_plant_data(
+        plant,
+        reference,
+        samples,
+        dt=dt,
+        gains=gains,
+        events=events,
+        position_noise=position_noise,
+        seed=None if position_noise == 0.0 else seed + 1,
+        stride=stride,
+    )
+    data.info.update(role="nctc", excitation="random-moves", excitation_seed=seed)
+    return data
+
+
+def nfl_data(
+    plant: Robot,
+    *,
+    seed: int = 0,
+    samples: int = DEFAULT_SAMPLES,
+    dt: float = 1e-3,
+    gains: Gains | None = None,
+    position_noise: float = 0.0,
+    center: ArrayLike = 0.5,
+    amplitude: ArrayLike = 0.9,
+    frequency: ArrayLike | None = None,
+    noise_amplitude: float = 0.25,
+    stride: int = 10,
+    discard: int = 1000,
+    events: Sequence[Event] = (),
+) -> PlantData:
+    """NFL training data (thesis §4.5): a sine plus seeded noise through a PD loop.
+
+    ``samples`` (10,000 by default, as in the thesis) records of ``q``, ``q̇``, ``τ`` and
+    ``v`` (the realised acceleration). The sine frequencies default to
+    ``0.2 + 0.07 j`` Hz for joint ``j`` (0-based): different frequencies make the joints'
+    positions sweep a Lissajous figure that fills the square instead of one curve. The first
+    ``discard`` intervals (the transient from rest onto the moving sine) are dropped, and
+    every ``stride``-th interval is kept (see :func:`collect_plant_data`). See
+    :func:`noisy_sine` for the reference.
+    """
+    seed = _check_seed(seed)
+    n = plant.nq
+    frequencies = 0.2 + 0.07 * np.arange(n) if frequency is None else frequency
+    reference = noisy_sine(
+        n,
+        seed=seed,
+        duration=(discard + samples * stride + 3) * dt,
+        center=center,
+        amplitude=amplitude,
+        frequency=frequencies,
+        noise_amplitude=noise_amplitude,
+    )
+    data = collect_plant_data(
+        plant,
+        reference,
+        samples,
+        dt=dt,
+        gains=gains,
+        events=events,
+        position_noise=position_noise,
+        seed=None if position_noise == 0.0 else seed + 1,
+        discard=discard,
+        stride=stride,
+    )
+    data.info.update(role="nfl", excitation="noisy-sine", excitation_seed=seed)
+    return data
