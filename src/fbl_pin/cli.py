@@ -272,11 +272,18 @@ def _add_animate(commands: argparse._SubParsersAction) -> None:
         "a ghost arm following the reference, and the trace of the last frame.",
     )
     parser.add_argument("results", type=Path, help="results folder (with results.npz)")
-    parser.add_argument("--html", type=Path, default=None,
-                        help="write a self-contained HTML page that plays offline")
+    parser.add_argument(
+        "--html",
+        type=Path,
+        default=None,
+        help="write a self-contained HTML page that plays offline",
+    )
     parser.add_argument("--fps", type=float, default=30.0, help="frames per second")
-    parser.add_argument("--trace-frame", default=None,
-                        help="frame whose path is drawn (default: the model's last frame)")
+    parser.add_argument(
+        "--trace-frame",
+        default=None,
+        help="frame whose path is drawn (default: the model's last frame)",
+    )
     parser.set_defaults(run=_run_animate)
 
 
@@ -291,12 +298,14 @@ def _run_animate(args: argparse.Namespace) -> int:
     q_desired = results.y_desired if results.y_desired.shape == results.q.shape else None
     trace = args.trace_frame or robot.frame_names()[-1]
     if args.html is not None:
-        path = viz.export_html(robot, results.time, results.q, args.html, q_desired,
-                               fps=args.fps, trace_frame=trace)
+        path = viz.export_html(
+            robot, results.time, results.q, args.html, q_desired, fps=args.fps, trace_frame=trace
+        )
         print(f"wrote {path}")
         return 0
-    visualizer = viz.animate(robot, results.time, results.q, q_desired, fps=args.fps,
-                             trace_frame=trace, open=True)
+    visualizer = viz.animate(
+        robot, results.time, results.q, q_desired, fps=args.fps, trace_frame=trace, open=True
+    )
     print(f"meshcat is serving the animation at {visualizer.viewer.url()}; Ctrl-C to stop")
     try:
         input()
@@ -313,13 +322,24 @@ def _add_reproduce(commands: argparse._SubParsersAction) -> None:
         description="Rerun chapter 5 of the thesis on the embedded two-link arm (CTC, NCTC, "
         "mass change and retraining, FL, NFL) and set every number it reports beside ours.",
     )
-    parser.add_argument("--out", type=Path, default=Path("out/reproduce"),
-                        help="output folder (default: out/reproduce)")
-    parser.add_argument("--quick", action="store_true",
-                        help="train the networks on fewer samples (CI); runs stay 2 s long")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("out/reproduce"),
+        help="output folder (default: out/reproduce)",
+    )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="fewer training iterations (CI); data and runs stay full",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of all training (default 0)")
-    parser.add_argument("--no-animation", dest="animation", action="store_false",
-                        help="skip the meshcat animation page")
+    parser.add_argument(
+        "--no-animation",
+        dest="animation",
+        action="store_false",
+        help="skip the meshcat animation page",
+    )
     parser.set_defaults(run=_run_reproduce)
 
 
@@ -327,11 +347,12 @@ def _run_reproduce(args: argparse.Namespace) -> int:
     from .studies import reproduce
 
     start = time.perf_counter()
-    reproduction = reproduce(args.out, quick=args.quick, seed=args.seed,
-                             animation=args.animation)
+    reproduction = reproduce(args.out, quick=args.quick, seed=args.seed, animation=args.animation)
     print(reproduction.markdown())
-    print(f"\nwrote {args.out / 'report.html'}, table.md, table.json and "
-          f"{len(reproduction.figures)} figures in {time.perf_counter() - start:.1f} s")
+    print(
+        f"\nwrote {args.out / 'report.html'}, table.md, table.json and "
+        f"{len(reproduction.figures)} figures in {time.perf_counter() - start:.1f} s"
+    )
     return 0
 
 

@@ -34,7 +34,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 from threadpoolctl import threadpool_limits
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 from .._validation import check_positive
 from ..exceptions import InvalidArgument, NetworkMismatch, NetworkNotFound

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 from .._validation import check_positive
 from ..exceptions import InvalidArgument

@@ -90,10 +90,7 @@ class Reproduction:
     def markdown(self) -> str:
         """The table as GitHub markdown."""
         lines = ["| quantity | thesis | ours | unit |", "|---|---:|---:|---|"]
-        lines += [
-            f"| {r.quantity.replace('|', '&#124;')} | {r.thesis:.3g} | {r.ours:.3g} | {r.unit} |"
-            for r in self.rows
-        ]
+        lines += [f"| {r.quantity} | {r.thesis:.3g} | {r.ours:.3g} | {r.unit} |" for r in self.rows]
         return "\n".join(lines)
 
 
@@ -112,8 +109,8 @@ def reproduce(
     folder : str or Path
         Output folder (created).
     quick : bool
-        Train the networks on fewer samples and iterations (for CI); the runs themselves
-        are the full 2 s.
+        Train the networks with fewer Levenberg-Marquardt iterations (for CI); the data
+        and the runs themselves are the full ones.
     seed : int
         Seed of every excitation, initial weights and validation split.
     animation : bool
@@ -137,8 +134,8 @@ def reproduce(
     plant = load_robot("two_link")
     changed = plant.with_masses(THESIS_CHANGED_MASSES)
     quintic = Quintic([0.0, 0.0], [1.0, 1.0], 2.0)
-    samples = 4000 if quick else 10_000
-    iterations = 150 if quick else None
+    samples = 10_000  # the thesis's data size
+    iterations = 250 if quick else None  # NCTC: LM iterations (default 500)
     nfl_iterations = 150 if quick else DEFAULT_NFL_ITERATIONS
     runs: dict[str, Results] = {}
     figures: dict[str, Path] = {}
@@ -167,17 +164,26 @@ def reproduce(
         ("CTC, nominal plant", lambda: run("ctc", ComputedTorque(plant))),
         ("NCTC training, nominal plant", nctc_nominal),
         ("NCTC, nominal plant", lambda: run("nctc", NeuralComputedTorque(models["nctc"]))),
-        ("CTC, mass change", lambda: run("ctc-mass-change", ComputedTorque(plant),
-                                         events=mass_change)),
+        (
+            "CTC, mass change",
+            lambda: run("ctc-mass-change", ComputedTorque(plant), events=mass_change),
+        ),
         ("NCTC retraining, changed plant", nctc_changed),
-        ("NCTC retrained, mass change", lambda: run(
-            "nctc-retrained", NeuralComputedTorque(models["nctc-retrained"]),
-            events=mass_change)),
-        ("FL, thesis law", lambda: run("fl-thesis", FeedbackLinearization(
-            plant, feedforward=False))),
+        (
+            "NCTC retrained, mass change",
+            lambda: run(
+                "nctc-retrained", NeuralComputedTorque(models["nctc-retrained"]), events=mass_change
+            ),
+        ),
+        (
+            "FL, thesis law",
+            lambda: run("fl-thesis", FeedbackLinearization(plant, feedforward=False)),
+        ),
         ("NFL training", nfl),
-        ("NFL, thesis outer loop", lambda: run("nfl", NeuroFeedbackLinearization(
-            models["nfl"], feedforward=False))),
+        (
+            "NFL, thesis outer loop",
+            lambda: run("nfl", NeuroFeedbackLinearization(models["nfl"], feedforward=False)),
+        ),
     ]
     bar = tqdm(steps, desc="reproduce", unit="step", disable=not progress)
     for label, step in bar:
@@ -189,19 +195,25 @@ def reproduce(
     figures.update(_figures(runs, models["nfl-data"], figures_folder))
     rows = _rows(runs)
     reproduction = Reproduction(
-        rows, runs, figures, timings, folder,
+        rows,
+        runs,
+        figures,
+        timings,
+        folder,
         settings={"quick": quick, "seed": seed, "training_samples": samples},
     )
     if animation:
         from ..viz import export_html
 
         ctc = runs["ctc-mass-change"]
-        export_html(plant, ctc.time, ctc.q, folder / "animation.html", ctc.y_desired,
-                    trace_frame="tip")
+        export_html(
+            plant, ctc.time, ctc.q, folder / "animation.html", ctc.y_desired, trace_frame="tip"
+        )
     (folder / "table.md").write_text(reproduction.markdown() + "\n")
     (folder / "table.json").write_text(json.dumps([asdict(r) for r in rows], indent=2) + "\n")
-    write_report(reproduction, folder / "report.html",
-                 animation="animation.html" if animation else None)
+    write_report(
+        reproduction, folder / "report.html", animation="animation.html" if animation else None
+    )
     return reproduction
 
 
@@ -216,27 +228,48 @@ def _rows(runs: dict[str, Results]) -> list[Row]:
         return runs[name].metrics.peak_time[joint]
 
     return [
-        Row("CTC nominal, max |e| link 1 (Fig. 5.1)", 1e-5, peak("ctc", 0), "rad"),
-        Row("CTC nominal, max |e| link 2 (Fig. 5.2)", 1e-5, peak("ctc", 1), "rad"),
-        Row("NCTC nominal, max |e| link 1 (Fig. 5.1)", 4.5e-3, peak("nctc", 0), "rad"),
-        Row("NCTC nominal, max |e| link 2 (Fig. 5.2)", 4.5e-3, peak("nctc", 1), "rad"),
-        Row("CTC mass change, peak |e| link 1 (Fig. 5.5)", 0.027, peak("ctc-mass-change", 0),
-            "rad"),
-        Row("CTC mass change, final |e| link 1 (Fig. 5.5)", 0.01, final("ctc-mass-change", 0),
-            "rad"),
-        Row("CTC mass change, peak |e| link 2 (Fig. 5.6)", 0.09, peak("ctc-mass-change", 1),
-            "rad"),
-        Row("CTC mass change, time of link 2 peak (Fig. 5.6)", 0.6,
-            peak_time("ctc-mass-change", 1), "s"),
-        Row("CTC mass change, final |e| link 2 (Fig. 5.6)", 0.065, final("ctc-mass-change", 1),
-            "rad"),
-        Row("NCTC retrained, max |e| link 1 (Fig. 5.8)", 0.005, peak("nctc-retrained", 0), "rad"),
-        Row("NCTC retrained, final |e| link 2 (Fig. 5.9)", 0.045, final("nctc-retrained", 1),
-            "rad"),
-        Row("FL thesis law, max |e| link 1 (Fig. 5.10)", 0.015, peak("fl-thesis", 0), "rad"),
-        Row("FL thesis law, max |e| link 2 (Fig. 5.10)", 0.015, peak("fl-thesis", 1), "rad"),
-        Row("NFL, peak |e| link 1 (Fig. 5.15)", 0.008, peak("nfl", 0), "rad"),
-        Row("NFL, peak |e| link 2 (Fig. 5.15)", 0.027, peak("nfl", 1), "rad"),
+        Row("CTC nominal, max error link 1 (Fig. 5.1)", 1e-5, peak("ctc", 0), "rad"),
+        Row("CTC nominal, max error link 2 (Fig. 5.2)", 1e-5, peak("ctc", 1), "rad"),
+        Row("NCTC nominal, max error link 1 (Fig. 5.1)", 4.5e-3, peak("nctc", 0), "rad"),
+        Row("NCTC nominal, max error link 2 (Fig. 5.2)", 4.5e-3, peak("nctc", 1), "rad"),
+        Row(
+            "CTC mass change, peak error link 1 (Fig. 5.5)",
+            0.027,
+            peak("ctc-mass-change", 0),
+            "rad",
+        ),
+        Row(
+            "CTC mass change, final error link 1 (Fig. 5.5)",
+            0.01,
+            final("ctc-mass-change", 0),
+            "rad",
+        ),
+        Row(
+            "CTC mass change, peak error link 2 (Fig. 5.6)", 0.09, peak("ctc-mass-change", 1), "rad"
+        ),
+        Row(
+            "CTC mass change, time of link 2 peak (Fig. 5.6)",
+            0.6,
+            peak_time("ctc-mass-change", 1),
+            "s",
+        ),
+        Row(
+            "CTC mass change, final error link 2 (Fig. 5.6)",
+            0.065,
+            final("ctc-mass-change", 1),
+            "rad",
+        ),
+        Row("NCTC retrained, max error link 1 (Fig. 5.8)", 0.005, peak("nctc-retrained", 0), "rad"),
+        Row(
+            "NCTC retrained, final error link 2 (Fig. 5.9)",
+            0.045,
+            final("nctc-retrained", 1),
+            "rad",
+        ),
+        Row("FL thesis law, max error link 1 (Fig. 5.10)", 0.015, peak("fl-thesis", 0), "rad"),
+        Row("FL thesis law, max error link 2 (Fig. 5.10)", 0.015, peak("fl-thesis", 1), "rad"),
+        Row("NFL, peak error link 1 (Fig. 5.15)", 0.008, peak("nfl", 0), "rad"),
+        Row("NFL, peak error link 2 (Fig. 5.15)", 0.027, peak("nfl", 1), "rad"),
     ]
 
 
@@ -247,26 +280,61 @@ def _figures(runs: dict[str, Results], nfl_data: Any, folder: Path) -> dict[str,
         figures[key] = path
 
     figures: dict[str, Path] = {}
-    save("5.1-5.2", plot_comparison(
-        [runs["ctc"], runs["nctc"]], ["error"], ["CTC", "NCTC"],
-        title="Position error, CTC and NCTC, nominal plant (thesis Fig. 5.1-5.2)"))
-    save("5.3", plot_comparison(
-        [runs["ctc"], runs["nctc"]], ["position"], ["CTC", "NCTC"],
-        title="Positions, CTC and NCTC (thesis Fig. 5.3)"))
-    save("5.4-5.6", plot_comparison(
-        [runs["ctc-mass-change"]], ["position", "error"], ["CTC, nominal model"],
-        title="CTC after the mass change m = [2.5, 1] kg (thesis Fig. 5.4-5.6)"))
-    save("5.7-5.9", plot_comparison(
-        [runs["nctc-retrained"], runs["ctc-mass-change"]], ["position", "error"],
-        ["NCTC retrained", "CTC, nominal model"],
-        title="NCTC retrained on the changed plant (thesis Fig. 5.7-5.9)"))
-    save("5.10-5.12", plot_comparison(
-        [runs["fl-thesis"]], ["error", "position"], ["FL, K_D ė + K_p e"],
-        title="Feedback-linearized law of the thesis (Fig. 5.10-5.12)"))
+    save(
+        "5.1-5.2",
+        plot_comparison(
+            [runs["ctc"], runs["nctc"]],
+            ["error"],
+            ["CTC", "NCTC"],
+            title="Position error, CTC and NCTC, nominal plant (thesis Fig. 5.1-5.2)",
+        ),
+    )
+    save(
+        "5.3",
+        plot_comparison(
+            [runs["ctc"], runs["nctc"]],
+            ["position"],
+            ["CTC", "NCTC"],
+            title="Positions, CTC and NCTC (thesis Fig. 5.3)",
+        ),
+    )
+    save(
+        "5.4-5.6",
+        plot_comparison(
+            [runs["ctc-mass-change"]],
+            ["position", "error"],
+            ["CTC, nominal model"],
+            title="CTC after the mass change m = [2.5, 1] kg (thesis Fig. 5.4-5.6)",
+        ),
+    )
+    save(
+        "5.7-5.9",
+        plot_comparison(
+            [runs["nctc-retrained"], runs["ctc-mass-change"]],
+            ["position", "error"],
+            ["NCTC retrained", "CTC, nominal model"],
+            title="NCTC retrained on the changed plant (thesis Fig. 5.7-5.9)",
+        ),
+    )
+    save(
+        "5.10-5.12",
+        plot_comparison(
+            [runs["fl-thesis"]],
+            ["error", "position"],
+            ["FL, K_D ė + K_p e"],
+            title="Feedback-linearized law of the thesis (Fig. 5.10-5.12)",
+        ),
+    )
     save("5.13-5.14", _training_points(nfl_data))
-    save("5.15-5.19", plot_comparison(
-        [runs["nfl"], runs["fl-thesis"]], ["error", "position", "velocity"],
-        ["NFL", "FL (model)"], title="Neuro feedback linearization (thesis Fig. 5.15-5.19)"))
+    save(
+        "5.15-5.19",
+        plot_comparison(
+            [runs["nfl"], runs["fl-thesis"]],
+            ["error", "position", "velocity"],
+            ["NFL", "FL (model)"],
+            title="Neuro feedback linearization (thesis Fig. 5.15-5.19)",
+        ),
+    )
     return figures
 
 
