@@ -14,10 +14,11 @@ The kernel build itself (once per installation) is measured by bench_kernel.py.
 from __future__ import annotations
 
 import time
+from functools import partial
 
 import numpy as np
-from _timing import best_of
 
+from _timing import best_of
 from fbl_pin import ComputedTorque, Quintic, load_robot, simulate
 from fbl_pin.codegen import cache_folder
 from fbl_pin.controllers import FeedbackLinearization
@@ -25,8 +26,10 @@ from fbl_pin.controllers import FeedbackLinearization
 
 def main() -> None:
     print(f"(compiled laws are cached in {cache_folder()}; delete it to time cold compiles)")
-    header = (f"{'robot':<10}{'build':>9}{'compile':>9}{'ctc':>9}{'fl vm':>9}{'fl C':>9}"
-              f"{'C/ctc':>7}{'sim ctc':>10}{'sim fl':>10}{'ratio':>7}")
+    header = (
+        f"{'robot':<10}{'build':>9}{'compile':>9}{'ctc':>9}{'fl vm':>9}{'fl C':>9}"
+        f"{'C/ctc':>7}{'sim ctc':>10}{'sim fl':>10}{'ratio':>7}"
+    )
     print(header)
     for name in ("two_link", "ur5", "panda"):
         robot = load_robot(name)
@@ -40,13 +43,13 @@ def main() -> None:
         ctc = ComputedTorque(robot)
         q, v, qd, vd, ad = (np.full(n, x) for x in (0.1, 0.2, 0.3, 0.0, 1.0))
         calls = [
-            best_of(lambda law=law: law.compute(q, v, qd, vd, ad), number=2000)
+            best_of(partial(law.compute, q, v, qd, vd, ad), number=2000)
             for law in (ctc, interpreted, compiled)
         ]
         middle = (robot.model.lowerPositionLimit + robot.model.upperPositionLimit) / 2
         quintic = Quintic(middle - 0.1, middle + 0.1, 2.0)
         per_sample = [
-            best_of(lambda law=law: simulate(robot, law, quintic), repeats=5) / 2001
+            best_of(partial(simulate, robot, law, quintic), repeats=5) / 2001
             for law in (ctc, compiled)
         ]
         print(

@@ -5,8 +5,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import thesis_dynamics
 
+from conftest import thesis_dynamics
 from fbl_pin import (
     ComputedTorque,
     Gains,
@@ -47,12 +47,16 @@ def test_two_link_lie_derivatives_are_thesis_4_56_to_4_58(joint_linearization):
         # eq. 4.58: L_g L_f h = M⁻¹. The thesis prints three of its four entries with the
         # opposite sign (its (1,1) and (2,2) denominators are −det, its (2,1) numerator
         # −l2 + l1 cos q2 breaks the symmetry of M⁻¹); we check the inverse of eq. 4.6.
-        np.testing.assert_allclose(np.asarray(values["Lg_Lf_h"]), np.linalg.inv(mass),
-                                   rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(
+            np.asarray(values["Lg_Lf_h"]), np.linalg.inv(mass), rtol=1e-10, atol=1e-12
+        )
         # eq. 4.59-4.61: L_f² h = −M⁻¹(V + G)
-        np.testing.assert_allclose(np.asarray(values["Lf2_h"]).ravel(),
-                                   -np.linalg.solve(mass, coriolis + gravity),
-                                   rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(
+            np.asarray(values["Lf2_h"]).ravel(),
+            -np.linalg.solve(mass, coriolis + gravity),
+            rtol=1e-10,
+            atol=1e-10,
+        )
 
 
 def test_lie_derivative_definition():
@@ -75,16 +79,16 @@ def test_fl_torque_equals_ctc_torque(two_link):
 
 
 def test_fl_continuous_tracks_exactly(two_link, thesis_quintic):
-    results = simulate(two_link, FeedbackLinearization(two_link), thesis_quintic,
-                       evaluation="continuous")
+    results = simulate(
+        two_link, FeedbackLinearization(two_link), thesis_quintic, evaluation="continuous"
+    )
     assert max(results.metrics.max_abs_error) <= 1e-6
 
 
 def test_thesis_fl_law_error_is_the_missing_feedforward(two_link, thesis_quintic):
     # Without ÿ_d, ë + K_D ė + K_p e = q̈_d: the error follows q̈_d / K_p, whose peak for
     # the quintic 0 -> 1 rad in 2 s is (10/√3)/t_f² / 100 = 0.0144 rad (thesis: ≤ 0.015).
-    results = simulate(two_link, FeedbackLinearization(two_link, feedforward=False),
-                       thesis_quintic)
+    results = simulate(two_link, FeedbackLinearization(two_link, feedforward=False), thesis_quintic)
     peak = np.array(results.metrics.max_abs_error)
     np.testing.assert_allclose(peak, 10 / np.sqrt(3) / 4 / 100, rtol=0.1)
 
@@ -97,8 +101,11 @@ def test_linearized_dynamics_hold_after_each_sample(two_link, thesis_quintic):
     gains = fl.gains
     for k in range(0, len(results.time), 50):
         q, v = results.q[k], results.v[k]
-        w = (results.ddy_desired[k] + gains.kv * (results.dy_desired[k] - v)
-             + gains.kp * (results.y_desired[k] - q))
+        w = (
+            results.ddy_desired[k]
+            + gains.kv * (results.dy_desired[k] - v)
+            + gains.kp * (results.y_desired[k] - q)
+        )
         np.testing.assert_allclose(two_link.forward_dynamics(q, v, results.tau[k]), w, atol=1e-6)
 
 
@@ -107,7 +114,7 @@ def test_task_space_fl_follows_a_line_and_a_circle(two_link):
 
     q0 = np.array([0.3, 1.2])
     start = two_link.frame_position(q0, "tip")[[0, 2]]
-    line = Quintic(start, start + [0.5, -0.4], 2.0)
+    line = Quintic(start, start + np.array([0.5, -0.4]), 2.0)
     fl = FeedbackLinearization(two_link, frame="tip")
     results = simulate(two_link, fl, line, q0=q0, evaluation="continuous")
     assert max(results.metrics.max_abs_error) <= 1e-4
@@ -126,8 +133,7 @@ def test_task_space_fl_raises_at_the_stretched_arm(two_link):
     # Default threshold: the sampled motion steps over the thin band where cond A > 1e3,
     # and the flip of det A's sign reports the crossing.
     with pytest.raises(SingularDecoupling, match="crossed a singularity") as caught:
-        simulate(two_link, FeedbackLinearization(two_link, frame="tip"), through_singularity,
-                 q0=q0)
+        simulate(two_link, FeedbackLinearization(two_link, frame="tip"), through_singularity, q0=q0)
     assert abs(caught.value.state[1]) < 0.1  # q2 near 0: the stretched arm
     # A tighter threshold stops it on the way in, before the crossing.
     strict = FeedbackLinearization(two_link, frame="tip", max_condition=30.0)
@@ -152,19 +158,26 @@ def test_symbolic_ctc_equals_numeric_ctc(ur5):
     rng = np.random.default_rng(13)
     for _ in range(100):
         q, v, qd, vd, ad = rng.uniform(-2, 2, (5, 6))
-        np.testing.assert_allclose(symbolic.compute(q, v, qd, vd, ad),
-                                   numeric.compute(q, v, qd, vd, ad), rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(
+            symbolic.compute(q, v, qd, vd, ad),
+            numeric.compute(q, v, qd, vd, ad),
+            rtol=1e-10,
+            atol=1e-10,
+        )
 
 
 def test_fl_bad_input(two_link, ur5):
     with pytest.raises(InvalidArgument, match="as many outputs as joints"):
         FeedbackLinearization(ur5, frame="tool0", axes=[0, 1, 2])
-    with pytest.raises(InvalidArgument, match="no frame 'hand'|frame"):
+    with pytest.raises(InvalidArgument, match="unknown frame 'hand'; valid frames are"):
         FeedbackLinearization(two_link, frame="hand")
     with pytest.raises(InvalidArgument, match="axes must be distinct"):
         FeedbackLinearization(two_link, frame="tip", axes=[0, 0])
     with pytest.raises(InvalidArgument, match="give q0"):
-        simulate(two_link, FeedbackLinearization(two_link, frame="tip"),
-                 Quintic([2.0, 0.5], [2.0, 0.6], 1.0))
+        simulate(
+            two_link,
+            FeedbackLinearization(two_link, frame="tip"),
+            Quintic([2.0, 0.5], [2.0, 0.6], 1.0),
+        )
     with pytest.raises(InvalidArgument, match="wrong dimension"):
         FeedbackLinearization(two_link, Gains.from_natural_frequency(3))

@@ -102,7 +102,7 @@ def test_cli_animate_exports_offline_html(tmp_path, capsys):
     text = page.read_text()
     # The whole meshcat viewer is inlined (~0.9 MB) and nothing is fetched from the network.
     assert page.stat().st_size > 500_000
-    assert "<script src=\"http" not in text
+    assert '<script src="http' not in text
     assert "wrote" in capsys.readouterr().out
 
 

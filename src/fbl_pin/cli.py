@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .codegen.cli import add_codegen_command
 from .controllers import CONTROLLERS, make_controller
 from .events import Event, MassChange, PlantChange
 from .exceptions import FblError, InvalidArgument
@@ -93,6 +94,13 @@ def _add_simulate(commands: argparse._SubParsersAction) -> None:
     parser.add_argument("--dt", type=float, default=1e-3, help="sample time [s] (default 1 ms)")
     parser.add_argument("--evaluation", default="sampled", choices=["sampled", "continuous"])
     parser.add_argument("--integrator", default="rk4", choices=["rk4", "rk45"])
+    parser.add_argument(
+        "--engine",
+        default="python",
+        choices=["python", "compiled"],
+        help="python: the library's loop (every option); compiled: the whole sampled RK4 run "
+        "in generated C, 30-100x faster (laws with a CasADi form)",
+    )
     parser.add_argument("--substeps", type=int, default=1, help="RK4 steps per sample")
     parser.add_argument(
         "--natural-frequency",
@@ -209,21 +217,32 @@ def _run_simulate(args: argparse.Namespace) -> int:
     if args.payload is not None:
         frame = args.payload_frame or plant.frame_names()[-1]
         events.append(PlantChange(args.payload_time, plant.with_payload(args.payload, frame)))
-    results = simulate(
-        plant,
-        controller,
-        _trajectory(args, controller.output_dimension, initial_output),
-        args.duration,
-        dt=args.dt,
-        q0=q0,
-        evaluation=args.evaluation,
-        integrator=args.integrator,
-        substeps=args.substeps,
-        events=events,
-        velocity_noise=args.velocity_noise,
-        seed=args.seed,
-        torque_limit=args.torque_limit,
-    )
+    reference = _trajectory(args, controller.output_dimension, initial_output)
+    common = {
+        "dt": args.dt,
+        "q0": q0,
+        "substeps": args.substeps,
+        "events": events,
+        "velocity_noise": args.velocity_noise,
+        "seed": args.seed,
+        "torque_limit": args.torque_limit,
+    }
+    if args.engine == "compiled":
+        from .fast_simulation import simulate_compiled
+
+        if args.evaluation != "sampled" or args.integrator != "rk4":
+            raise InvalidArgument("--engine compiled runs --evaluation sampled --integrator rk4")
+        results = simulate_compiled(plant, controller, reference, args.duration, **common)
+    else:
+        results = simulate(
+            plant,
+            controller,
+            reference,
+            args.duration,
+            evaluation=args.evaluation,
+            integrator=args.integrator,
+            **common,
+        )
     print(format_metrics(results))
     if args.out is not None:
         from .plotting import plot_results
@@ -367,6 +386,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_simulate(commands)
     add_train_command(commands)
     _add_animate(commands)
+    add_codegen_command(commands)
     _add_reproduce(commands)
     return parser
 

@@ -178,7 +178,8 @@ def simulate(
         "events": [_describe(event) for event in events],
         "joint_space": controller.joint_space,
         "joint_names": plant.joint_names,
-        "output_names": plant.joint_names if controller.joint_space
+        "output_names": plant.joint_names
+        if controller.joint_space
         else list(controller.output_labels) or [f"y{i + 1}" for i in range(trajectory.dimension)],
     }
     return Results(time=time.astype(np.float64), **histories, info=info)

@@ -2,19 +2,51 @@
 
 Any law with a CasADi Function (computed torque, feedback linearization in joint or task
 space, a neural network's export) becomes one self-contained C99 source and header
-(:func:`generate_c`), compiled by the system compiler and usable again as a controller
-(:func:`compile_function`, :meth:`fbl_pin.controllers.SymbolicLaw.compiled`).
+(:func:`generate_c`, or :func:`export_law` for the library's laws by name), compiled by the
+system compiler and usable again as a controller (:func:`compile_function`,
+:meth:`fbl_pin.controllers.SymbolicLaw.compiled`). ``example_main.c`` (see
+:func:`write_example`) shows an embedded engineer how to call a generated law at a fixed
+rate.
 """
 
-from .build import STRICT_FLAGS, cache_folder, compile_c, compile_function, find_compiler
-from .c_source import CSource, generate_c
+from .build import (
+    STRICT_FLAGS,
+    build_library,
+    cache_folder,
+    compile_c,
+    compile_function,
+    find_compiler,
+)
+from .c_source import CSource, generate_c, generate_c_library
+from .laws import (
+    LAWS,
+    GeneratedLaw,
+    default_name,
+    example_template,
+    export_law,
+    generate_law,
+    law_controller,
+    law_function,
+    write_example,
+)
 
 __all__ = [
+    "LAWS",
     "STRICT_FLAGS",
     "CSource",
+    "GeneratedLaw",
+    "build_library",
     "cache_folder",
     "compile_c",
     "compile_function",
+    "default_name",
+    "example_template",
+    "export_law",
     "find_compiler",
     "generate_c",
+    "generate_c_library",
+    "generate_law",
+    "law_controller",
+    "law_function",
+    "write_example",
 ]

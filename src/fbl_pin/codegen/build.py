@@ -98,11 +98,30 @@ def compile_function(
         Extra compiler flags (optimisation).
     """
     code = generate_c(function, name)
-    library = _cached_library(code, flags)
+    library = build_library(code, flags=flags)
     return ca.external(code.name, str(library))
 
 
-def _cached_library(code: CSource, flags: Sequence[str]) -> Path:
+def build_library(code: CSource, *, flags: Sequence[str] = OPTIMISATION) -> Path:
+    """Shared library compiled from ``code``, built once per content and flags (cached).
+
+    Parameters
+    ----------
+    code : CSource
+        Generated source and header.
+    flags : sequence of str
+        Compiler flags added to :data:`STRICT_FLAGS` (optimisation).
+
+    Returns
+    -------
+    Path
+        ``lib<name>.so`` in the cache folder (see :func:`cache_folder`).
+
+    Raises
+    ------
+    CompilationError
+        If no C compiler is found or it fails; the message carries the compiler's output.
+    """
     digest = hashlib.sha256("\0".join([code.source, *flags]).encode()).hexdigest()[:20]
     folder = cache_folder() / digest
     library = folder / f"lib{code.name}.so"

@@ -11,16 +11,19 @@ from __future__ import annotations
 
 import re
 import tempfile
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 
 from ..exceptions import InvalidArgument
 
 # A C function definition line as CasADi writes it: "<type> name(<params>) {" on one line.
-_DEFINITION = re.compile(r"^(?:static )?(?:const )?[A-Za-z_][\w ]*?[\w*]\s*\**\b(\w+)\(([^()]*)\)\s*\{$",
-                         re.MULTILINE)
+_DEFINITION = re.compile(
+    r"^(?:static )?(?:const )?[A-Za-z_][\w ]*?[\w*]\s*\**\b(\w+)\(([^()]*)\)\s*\{$", re.MULTILINE
+)
 
 
 @dataclass(frozen=True)
@@ -49,7 +52,13 @@ class CSource:
         return source, header
 
 
-def generate_c(function: ca.Function, name: str | None = None) -> CSource:
+def generate_c(
+    function: ca.Function,
+    name: str | None = None,
+    *,
+    description: Sequence[str] = (),
+    port_notes: Mapping[str, str] | None = None,
+) -> CSource:
     """Generate self-contained C99 code (needs only libm) for ``function``.
 
     Parameters
@@ -58,6 +67,10 @@ def generate_c(function: ca.Function, name: str | None = None) -> CSource:
         SX or MX function with dense inputs and outputs and named ports.
     name : str, optional
         C identifier; the function's name by default.
+    description : sequence of str
+        Lines put at the top of the header's documentation comment (what the law is).
+    port_notes : mapping of str to str, optional
+        A short note per port name (meaning, units), shown beside its size.
 
     Raises
     ------
@@ -65,25 +78,77 @@ def generate_c(function: ca.Function, name: str | None = None) -> CSource:
         If ``name`` is not a valid C identifier.
     """
     name = name or function.name()
-    if not re.fullmatch(r"[A-Za-z_]\w*", name):
-        raise InvalidArgument(f"name must be a C identifier; got {name!r}")
-    if function.name() != name:
-        function = _renamed(function, name)
-    options = {"with_header": True, "casadi_real": "double", "casadi_int": "long long int",
-               "verbose": False}
+    return generate_c_library(
+        name, [(name, function)], description=description, port_notes=port_notes
+    )
+
+
+def generate_c_library(
+    name: str,
+    functions: Sequence[tuple[str, ca.Function]],
+    *,
+    description: Sequence[str] = (),
+    port_notes: Mapping[str, str] | None = None,
+    extra_source: str = "",
+    extra_header: str = "",
+) -> CSource:
+    """One C99 file (and header) holding several functions, each with its ``_eval`` entry.
+
+    Parameters
+    ----------
+    name : str
+        C identifier of the file (``<name>.c``, ``<name>.h``).
+    functions : sequence of (str, casadi.Function)
+        C identifier and function; every symbol of a function starts with its identifier.
+    description : sequence of str
+        Lines at the top of the header's documentation comment.
+    port_notes : mapping of str to str, optional
+        A short note per port name, shown beside its size.
+    extra_source, extra_header : str
+        C code appended to the source and declarations appended to the header (inside
+        its ``extern "C"`` block), e.g. a loop calling the functions.
+
+    Raises
+    ------
+    InvalidArgument
+        If a name is not a valid C identifier, or two functions share one.
+    """
+    identifiers = [name, *(identifier for identifier, _ in functions)]
+    for identifier in identifiers:
+        if not re.fullmatch(r"[A-Za-z_]\w*", identifier):
+            raise InvalidArgument(f"name must be a C identifier; got {identifier!r}")
+    if len({identifier for identifier, _ in functions}) != len(functions):
+        raise InvalidArgument(f"function names must differ; got {identifiers[1:]}")
+    renamed = [
+        function if function.name() == identifier else _renamed(function, identifier)
+        for identifier, function in functions
+    ]
+    options: dict[str, Any] = {
+        "with_header": True,
+        "casadi_real": "double",
+        "casadi_int": "long long int",
+        "verbose": False,
+    }
     with tempfile.TemporaryDirectory() as folder:
         generator = ca.CodeGenerator(f"{name}.c", options)
-        generator.add(function)
+        for function in renamed:
+            generator.add(function)
         generator.generate(folder + "/")
         source = (Path(folder) / f"{name}.c").read_text()
         header = (Path(folder) / f"{name}.h").read_text()
-    source = _mark_parameters_used(source) + _convenience_entry(function, name)
-    header = _documentation(function, name) + _add_prototype(header, function, name)
-    return CSource(name, source, header)
+    source = _mark_parameters_used(source)
+    source += "".join(_convenience_entry(function, function.name()) for function in renamed)
+    prototypes = "".join(_prototype(function, function.name()) for function in renamed)
+    documentation = "\n".join(
+        _documentation(function, function.name(), description if i == 0 else (), port_notes)
+        for i, function in enumerate(renamed)
+    )
+    header = documentation + _add_declarations(header, prototypes + extra_header)
+    return CSource(name, source + extra_source, header)
 
 
 def _renamed(function: ca.Function, name: str) -> ca.Function:
-    inputs = function.sx_in() if function.is_a("SXFunction") else function.mx_in()
+    inputs: Any = function.sx_in() if function.is_a("SXFunction") else function.mx_in()
     return ca.Function(name, inputs, function.call(inputs), function.name_in(), function.name_out())
 
 
@@ -121,38 +186,61 @@ def _convenience_entry(function: ca.Function, name: str) -> str:
     return "\n".join(lines)
 
 
-def _add_prototype(header: str, function: ca.Function, name: str) -> str:
+def _prototype(function: ca.Function, name: str) -> str:
     inputs, outputs = _ports(function)
     parameters = [f"const casadi_real* {port}" for port in inputs]
     parameters += [f"casadi_real* {port}" for port in outputs]
-    prototype = f"int {name}_eval({', '.join(parameters)});\n"
-    marker = "#ifdef __cplusplus\n} /* extern \"C\" */"
+    return f"int {name}_eval({', '.join(parameters)});\n"
+
+
+def _add_declarations(header: str, declarations: str) -> str:
+    marker = '#ifdef __cplusplus\n} /* extern "C" */'
     if marker not in header:
-        return header + prototype
-    return header.replace(marker, prototype + marker)
+        return header + declarations
+    return header.replace(marker, declarations + marker)
 
 
-def _documentation(function: ca.Function, name: str) -> str:
+def _documentation(
+    function: ca.Function,
+    name: str,
+    description: Sequence[str] = (),
+    port_notes: Mapping[str, str] | None = None,
+) -> str:
+    notes = port_notes or {}
+
     def describe(port: str, rows: int, columns: int) -> str:
         shape = f"{rows}" if columns == 1 else f"{rows} x {columns}, column-major"
-        return f" *   {port:<12} double[{rows * columns}]  ({shape})"
+        line = f" *   {port:<12} double[{rows * columns}]  ({shape})"
+        return f"{line}  {notes[port]}" if port in notes else line
 
-    inputs = [describe(p, function.size1_in(i), function.size2_in(i))
-              for i, p in enumerate(function.name_in())]
-    outputs = [describe(p, function.size1_out(i), function.size2_out(i))
-               for i, p in enumerate(function.name_out())]
-    return "\n".join([
-        f"/* {name}: generated by fbl_pin from the CasADi Function {function.name()!r}.",
-        " *",
-        f" * Call {name}_eval(inputs..., outputs...) with arrays of these sizes:",
-        " * inputs",
-        *inputs,
-        " * outputs",
-        *outputs,
-        " *",
-        f" * Or the raw CasADi API: {name}(arg, res, iw, w, 0) with work arrays of",
-        f" * {name}_SZ_ARG, {name}_SZ_RES, {name}_SZ_IW and {name}_SZ_W entries (macros below).",
-        " * No dynamic allocation; depends on libm only; returns 0 on success.",
-        " */",
-        "",
-    ]) + "\n"
+    inputs = [
+        describe(p, function.size1_in(i), function.size2_in(i))
+        for i, p in enumerate(function.name_in())
+    ]
+    outputs = [
+        describe(p, function.size1_out(i), function.size2_out(i))
+        for i, p in enumerate(function.name_out())
+    ]
+    about = [f" * {line}".rstrip() for line in description]
+    return (
+        "\n".join(
+            [
+                f"/* {name}: generated by fbl_pin from the CasADi Function {function.name()!r}.",
+                *([" *", *about] if about else []),
+                " *",
+                f" * Call {name}_eval(inputs..., outputs...) with arrays of these sizes:",
+                " * inputs",
+                *inputs,
+                " * outputs",
+                *outputs,
+                " *",
+                f" * Or the raw CasADi API: {name}(arg, res, iw, w, 0) with work arrays of",
+                f" * {name}_SZ_ARG, {name}_SZ_RES, {name}_SZ_IW and {name}_SZ_W entries"
+                " (macros below).",
+                " * No dynamic allocation; depends on libm only; returns 0 on success.",
+                " */",
+                "",
+            ]
+        )
+        + "\n"
+    )

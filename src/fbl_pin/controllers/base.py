@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..exceptions import InvalidArgument
 from ..gains import Gains
+
+if TYPE_CHECKING:
+    from .symbolic_law import SymbolicLaw
 
 
 class Controller(ABC):
@@ -71,6 +75,16 @@ class Controller(ABC):
     def output(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         """Controlled output y = h(q) at joint positions ``q``; identity by default."""
         return q
+
+    def symbolic(self) -> SymbolicLaw:
+        """The same law as a CasADi Function, for code generation and the compiled simulator.
+
+        Raises
+        ------
+        InvalidArgument
+            If this law has no symbolic form.
+        """
+        raise InvalidArgument(f"controller {self.name!r} has no CasADi form")
 
     def reset(self) -> None:  # noqa: B027 (a no-op is the right default)
         """Forget any internal state (filters, integrators, learning buffers)."""

@@ -50,6 +50,10 @@ class ComputedTorque(Controller):
         u = ddy_desired + self._kv * (dy_desired - v) + self._kp * (y_desired - q)
         return pin.rnea(self._model, self._data, q, v, u)
 
+    def symbolic(self) -> SymbolicComputedTorque:
+        """The same law on CasADi symbols (Pinocchio's RNEA on SX)."""
+        return SymbolicComputedTorque(self.robot, self.gains)
+
 
 class SymbolicComputedTorque(SymbolicLaw):
     """Computed torque as a CasADi Function (Pinocchio's RNEA on symbols).
@@ -78,8 +82,11 @@ class SymbolicComputedTorque(SymbolicLaw):
         params = ca.SX.sym("params", dynamics.params.shape[0])
         u = ddy_d + kv * (dy_d - v) + kp * (y_d - q)
         law = ca.Function(
-            "ctc", [q, v, y_d, dy_d, ddy_d, kp, kv, params], [dynamics.rnea(q, v, u, params)],
-            list(LAW_INPUTS), ["tau"],
+            "ctc",
+            [q, v, y_d, dy_d, ddy_d, kp, kv, params],
+            [dynamics.rnea(q, v, u, params)],
+            list(LAW_INPUTS),
+            ["tau"],
         )
         output = ca.Function("output", [q], [q], ["q"], ["y"])
         super().__init__(

@@ -75,10 +75,14 @@ def make_controller(
     if name == "pd-gravity":
         return PD(robot, gains, gravity_compensation=True)
     if name == "ctc":
-        return SymbolicComputedTorque(robot, gains, compiled=True) if compiled else \
-            ComputedTorque(robot, gains)
+        return (
+            SymbolicComputedTorque(robot, gains, compiled=True)
+            if compiled
+            else ComputedTorque(robot, gains)
+        )
     compile_law = True if compiled is None else compiled
     if name == "fl-task":
-        return FeedbackLinearization(robot, gains, frame=frame or robot.frame_names()[-1],
-                                     compiled=compile_law)
+        return FeedbackLinearization(
+            robot, gains, frame=frame or robot.frame_names()[-1], compiled=compile_law
+        )
     return FeedbackLinearization(robot, gains, feedforward=name == "fl", compiled=compile_law)

@@ -86,14 +86,19 @@ class FeedbackLinearization(SymbolicLaw):
         self.feedforward, self.frame = feedforward, frame
         self.joint_space = frame is None
         if frame is not None:
-            self.output_labels = tuple(f"{frame} {'xyz'[axis]} [m]" for axis in
-                                       ([0, 2, 1][: robot.nq] if axes is None else axes))
+            self.output_labels = tuple(
+                f"{frame} {'xyz'[axis]} [m]"
+                for axis in ([0, 2, 1][: robot.nq] if axes is None else axes)
+            )
         name = ("fl" if feedforward else "fl-thesis") if frame is None else "fl-task"
         gains = check_gains(gains, robot.nq)
         super().__init__(
             self._law_function(name.replace("-", "_")),
             ca.Function("output", [system.q], [output], ["q"], ["y"]),
-            robot, gains, system.nominal_params, name,
+            robot,
+            gains,
+            system.nominal_params,
+            name,
             max_condition if frame is not None else None,
             compiled,
         )

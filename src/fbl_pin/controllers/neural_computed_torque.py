@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
@@ -9,6 +10,7 @@ from ..exceptions import InvalidArgument, NetworkMismatch
 from ..gains import Gains
 from ..neural.model import NeuralModel
 from .base import Controller, check_gains
+from .symbolic_law import LAW_INPUTS, SymbolicLaw, neural_law
 
 
 class NeuralComputedTorque(Controller):
@@ -70,3 +72,11 @@ class NeuralComputedTorque(Controller):
         x[n : 2 * n] = v
         x[2 * n :] = ddy_desired + self._kv * (dy_desired - v) + self._kp * (y_desired - q)
         return self._predict(x)
+
+    def symbolic(self) -> SymbolicLaw:
+        """The same law as a CasADi Function (the network's SX export), e.g. for C code."""
+        n = self.nq
+        q, v, y_d, dy_d, ddy_d, kp, kv = (ca.SX.sym(port, n) for port in LAW_INPUTS[:7])
+        u = ddy_d + kv * (dy_d - v) + kp * (y_d - q)
+        tau = self.model.to_casadi()(ca.vertcat(q, v, u))
+        return neural_law(self.name, [q, v, y_d, dy_d, ddy_d, kp, kv], tau, self.gains)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
@@ -9,6 +10,7 @@ from ..exceptions import InvalidArgument
 from ..gains import Gains
 from ..neural.affine import AffineNeuralModel
 from .base import Controller, check_gains
+from .symbolic_law import LAW_INPUTS, SymbolicLaw, neural_law
 
 
 class NeuroFeedbackLinearization(Controller):
@@ -61,3 +63,11 @@ class NeuroFeedbackLinearization(Controller):
         if self.feedforward:
             w += ddy_desired
         return self._predict(q, v, w)
+
+    def symbolic(self) -> SymbolicLaw:
+        """The same law as a CasADi Function (the networks' SX export), e.g. for C code."""
+        n = self.nq
+        q, v, y_d, dy_d, ddy_d, kp, kv = (ca.SX.sym(port, n) for port in LAW_INPUTS[:7])
+        w = kv * (dy_d - v) + kp * (y_d - q) + (ddy_d if self.feedforward else 0.0)
+        tau = self.model.to_casadi()(q, v, w)
+        return neural_law(self.name, [q, v, y_d, dy_d, ddy_d, kp, kv], tau, self.gains)

@@ -1,65 +1,89 @@
-"""NCTC that keeps learning while it runs: ring buffer of measured samples + periodic LM."""
+"""NCTC that keeps learning while it runs: a residual correction fitted on measured samples."""
 
 from __future__ import annotations
-
-import copy
 
 import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
-from threadpoolctl import threadpool_limits
 
 from .._validation import check_positive
 from ..exceptions import InvalidArgument
 from ..gains import Gains
 from ..neural.model import NeuralModel
-from ..neural.network import MLP
 from .neural_computed_torque import NeuralComputedTorque
 
 
-class OnlineNeuralComputedTorque(NeuralComputedTorque):
-    """NCTC whose network is fine-tuned on the most recent measured samples during operation.
+class _FrozenFeatures:
+    """The offline network, frozen, evaluated together with its hidden-layer activations.
 
-    At every sample the controller stores the measured position and the torque it applied.
-    Once the positions ``q_{j−1} .. q_{j+2}`` around a held torque ``τ_j`` are known (two
-    samples later), the record ``([q̄_j, q̇_j, q̈_j], τ_j)`` built with the same backward
-    differences as the offline data (:mod:`fbl_pin.neural.data`) enters a ring buffer of the
-    last ``buffer_size`` records. Every ``update_every`` samples (once the buffer holds at
-    least ``min_samples``) each sub-network takes ``iterations`` Levenberg–Marquardt steps on
-    the buffer, with the scalers of the offline training kept fixed and a damping μ that
-    persists between updates. After a change of the plant (mass change at t_c) the buffer
-    fills with the new plant's behaviour within ``buffer_size`` samples and the network
-    follows, without stopping the arm. Everything is deterministic (no randomness at all).
-
-    The controller assumes the sampled (zero-order hold) loop of
-    :func:`~fbl_pin.simulate` — one :meth:`compute` call per sample, at spacing ``dt`` —
-    and that the torque it returns is the torque applied (no saturation).
-    :meth:`reset` (called by the simulator at the start of each run) restores the offline
-    network, so repeated runs give identical results.
-
-    Parameters
-    ----------
-    model : NeuralModel
-        Offline-trained NCTC network; copied, the original is not modified.
-    gains : Gains, optional
-        Outer-loop gains (K_p = 100, K_v = 20 by default).
-    dt : float
-        Sampling period [s] of the loop.
-    buffer_size : int
-        Records kept (the last ``buffer_size · dt`` seconds).
-    update_every : int
-        Samples between two fine-tuning updates.
-    iterations : int
-        LM steps per sub-network and update.
-    min_samples : int
-        Records needed before the first update.
-    mu : float
-        Initial LM damping (scaled units: the buffer's sum of squared scaled errors).
-    min_mu : float
-        Floor of the damping. The buffer covers only the recent stretch of trajectory, so
-        undamped Gauss-Newton steps fit it at the expense of everything else and can
-        destabilise the loop; the floor keeps every update a small trust-region step.
+    ``evaluate(x, phi)`` returns the network's scaled outputs for the physical features
+    ``x`` and writes ``φ = [1, x_s, hidden activations of every sub-network]`` into
+    ``phi`` (``x_s`` the scaled features). Sub-networks of equal depth are stacked
+    block-diagonally, so one call is a few numpy operations whatever the joint count.
     """
+
+    def __init__(self, model: NeuralModel, which: str = "all") -> None:
+        input_scaler, output_scaler = model._scalers()
+        self.input_offset, self.input_gain = input_scaler.offset, input_scaler.gain
+        self.output_offset, self.output_gain = output_scaler.offset, output_scaler.gain
+        n_features = model.n_features
+        by_depth: dict[int, list[int]] = {}
+        for k, net in enumerate(model.subnetworks):
+            by_depth.setdefault(net.n_layers, []).append(k)
+        start = 1 + n_features
+        self.groups: list[tuple[NDArray[np.intp], list[tuple[Any, ...]]]] = []
+        for ks in by_depth.values():
+            nets = [model.subnetworks[k] for k in ks]
+            layers: list[tuple[Any, ...]] = []
+            for layer in range(nets[0].n_layers):
+                blocks = []
+                for k, net in zip(ks, nets, strict=True):
+                    weights = np.array(net.weights(layer))
+                    if layer == 0:
+                        full = np.zeros((weights.shape[0], n_features))
+                        full[:, list(model.input_indices[k])] = weights
+                        weights = full
+                    blocks.append(weights)
+                w = np.vstack(blocks) if layer == 0 else scipy.linalg.block_diag(*blocks)
+                b = np.concatenate([np.array(net.biases(layer)) for net in nets])
+                hidden = layer < nets[0].n_layers - 1
+                if which == "linear" or (which == "last" and layer < nets[0].n_layers - 2):
+                    hidden = False
+                target = slice(start, start + b.size) if hidden else None
+                if hidden:
+                    start += b.size
+                layers.append((np.ascontiguousarray(w), b, nets[0].layer_is_bipolar(layer), target))
+            self.groups.append((np.array(ks, dtype=np.intp), layers))
+        self.n_phi = start
+        self.n_outputs = model.n_outputs
+
+    def evaluate(self, x: NDArray[np.float64], phi: NDArray[np.float64]) -> NDArray[np.float64]:
+        n_features = self.input_gain.size
+        phi[0] = 1.0
+        xs = phi[1 : 1 + n_features]
+        np.subtract(x, self.input_offset, out=xs)
+        xs *= self.input_gain
+        out = np.empty(self.n_outputs)
+        for outputs, layers in self.groups:
+            a = xs
+            for weights, bias, bipolar, target in layers:
+                s = weights @ a
+                s += bias
+                if bipolar:
+                    s *= 0.5
+                    np.tanh(s, out=s)
+                if target is not None:
+                    phi[target] = s
+                a = s
+            out[outputs] = a
+        return out
+
+
+from typing import Any  # noqa: E402
+
+
+class OnlineNeuralComputedTorque(NeuralComputedTorque):
+    """NCTC with an online residual correction (prototype)."""
 
     name = "nctc-online"
 
@@ -71,16 +95,23 @@ class OnlineNeuralComputedTorque(NeuralComputedTorque):
         dt: float = 1e-3,
         buffer_size: int = 500,
         update_every: int = 50,
-        iterations: int = 1,
-        min_samples: int = 300,
-        mu: float = 30.0,
-        min_mu: float = 30.0,
+        min_samples: int = 50,
+        spacing: float = 0.01,
+        memory: float = 150.0,
+        regularization: float = 1e-3,
+        max_change: float = 0.05,
+        correction_limit: float = 1.0,
+        which: str = "all",
+        gate: str = "all",
+        clip: float = 1e9,
+        holdout: bool = True,
     ):
-        super().__init__(copy.deepcopy(model), gains)
+        self.holdout = holdout
+        self.which, self.gate, self.clip = which, gate, clip
+        super().__init__(model, gains)
         for label, value in (
             ("buffer_size", buffer_size),
             ("update_every", update_every),
-            ("iterations", iterations),
             ("min_samples", min_samples),
         ):
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
@@ -92,27 +123,33 @@ class OnlineNeuralComputedTorque(NeuralComputedTorque):
         self.dt = check_positive("dt", dt)
         self.buffer_size = buffer_size
         self.update_every = update_every
-        self.iterations = iterations
         self.min_samples = min_samples
-        self.mu0 = check_positive("mu", mu)
-        self.min_mu = check_positive("min_mu", min_mu)
-        self._initial = [net.parameters for net in self.model.subnetworks]
-        n = self.nq
-        self._features_buffer = np.empty((buffer_size, 3 * n))
-        self._targets_buffer = np.empty((buffer_size, n))
-        self._positions = np.empty((4, n))  # q_{k-3} .. q_k
-        self._torques = np.empty((3, n))  # τ_{k-3} .. τ_{k-1} when sample k arrives
-        #: Number of fine-tuning updates done in the current run.
+        self.spacing = check_positive("spacing", spacing, allow_zero=True)
+        self.memory = check_positive("memory", memory)
+        self.regularization = check_positive("regularization", regularization)
+        self.max_change = check_positive("max_change", max_change)
+        self.correction_limit = check_positive("correction_limit", correction_limit)
+        self._frozen = _FrozenFeatures(model, which)
+        n, p = self.nq, self._frozen.n_phi
+        self._phi_buffer = np.empty((buffer_size, p))
+        self._residual_buffer = np.empty((buffer_size, n))
+        self._phi = np.empty(p)
+        self._record_phi = np.empty(p)
+        self._last_admitted = np.empty(3 * n)
+        self._record_x = np.empty(3 * n)
+        self._positions = np.empty((4, n))
+        self._torques = np.empty((3, n))
         self.updates = 0
         self.reset()
 
     def reset(self) -> None:
-        """Restore the offline network and empty the buffer."""
-        for net, theta in zip(self.model.subnetworks, self._initial, strict=True):
-            net.set_parameters(theta)
-        self._count = 0  # samples seen
-        self._stored = 0  # records written (ring index = stored % size)
-        self._mu = [self.mu0] * self.nq
+        """Forget the correction and empty the buffer."""
+        self._correction = np.zeros((self._frozen.n_phi, self.nq))
+        self._count = 0
+        self._stored = 0
+        self._has_admitted = False
+        self._last_update_stored = 0
+        self.rejected = 0
         self.updates = 0
 
     def compute(
@@ -123,7 +160,7 @@ class OnlineNeuralComputedTorque(NeuralComputedTorque):
         dy_desired: NDArray[np.float64],
         ddy_desired: NDArray[np.float64],
     ) -> NDArray[np.float64]:
-        """Network torque [N m], after recording the sample and maybe fine-tuning."""
+        """Network torque plus the learned correction [N m]."""
         positions = self._positions
         positions[:-1] = positions[1:]
         positions[-1] = q
@@ -132,76 +169,73 @@ class OnlineNeuralComputedTorque(NeuralComputedTorque):
             self._record()
         if self._stored >= self.min_samples and self._count % self.update_every == 0:
             self._update()
-        tau = super().compute(q, v, y_desired, dy_desired, ddy_desired)
+        n = self.nq
+        x = self._features
+        x[:n] = q
+        x[n : 2 * n] = v
+        x[2 * n :] = ddy_desired + self._kv * (dy_desired - v) + self._kp * (y_desired - q)
+        frozen = self._frozen
+        scaled = frozen.evaluate(x, self._phi)
+        np.clip(self._phi[1 : 1 + 3 * n], -self.clip, self.clip, out=self._phi[1 : 1 + 3 * n])
+        correction = self._phi @ self._correction
+        np.clip(correction, -self.correction_limit, self.correction_limit, out=correction)
+        scaled += correction
+        tau = scaled / frozen.output_gain + frozen.output_offset
         torques = self._torques
         torques[:-1] = torques[1:]
         torques[-1] = tau
         return tau
 
     def _record(self) -> None:
-        """Store the record of τ_{k−2}, whose interval is now bracketed by q_{k−3} .. q_k.
-
-        When sample k arrives ``_positions`` holds q_{k−3} .. q_k and ``_torques`` holds
-        τ_{k−3} .. τ_{k−1}, so τ_{k−2} is ``_torques[1]``.
-        """
         p, dt, n = self._positions, self.dt, self.nq
-        row = self._stored % self.buffer_size
-        x = self._features_buffer[row]
+        x = self._record_x
         x[:n] = 0.5 * (p[1] + p[2])
         x[n : 2 * n] = (p[2] - p[1]) / dt
         x[2 * n :] = (p[3] - p[2] - p[1] + p[0]) / (2.0 * dt * dt)
-        self._targets_buffer[row] = self._torques[1]
+        frozen = self._frozen
+        xs = (x - frozen.input_offset) * frozen.input_gain
+        m = 2 * n if self.gate == "state" else 3 * n
+        if self._has_admitted and np.max(np.abs(xs - self._last_admitted)[:m]) < self.spacing:
+            return
+        self._last_admitted[:] = xs
+        self._has_admitted = True
+        row = self._stored % self.buffer_size
+        phi = self._phi_buffer[row]
+        scaled = frozen.evaluate(x, phi)
+        target = (self._torques[1] - frozen.output_offset) * frozen.output_gain
+        self._residual_buffer[row] = target - scaled
         self._stored += 1
 
     def _update(self) -> None:
-        model = self.model
-        input_scaler, output_scaler = model._scalers()
         rows = min(self._stored, self.buffer_size)
-        xs = input_scaler.transform(self._features_buffer[:rows])
-        ys = output_scaler.transform(self._targets_buffer[:rows])
-        with threadpool_limits(1):
-            for k, (net, idx) in enumerate(
-                zip(model.subnetworks, model.input_indices, strict=True)
-            ):
-                x = np.ascontiguousarray(xs[:, list(idx)])
-                self._mu[k] = _lm_steps(
-                    net, x, ys[:, [k]], self._mu[k], self.iterations, self.min_mu
-                )
+        index = np.arange(rows)
+        age = (self._stored - 1 - index) % self.buffer_size if self._stored > rows else rows - 1 - index
+        fresh = self._stored - self._last_update_stored
+        self._last_update_stored = self._stored
+        holdout = age < min(fresh, rows // 2) if self.holdout else np.zeros(rows, dtype=bool)
+        weight = np.exp(-age / self.memory)
+        weight[holdout] = 0.0
+        phi = self._phi_buffer[:rows]
+        weighted = phi * weight[:, None]
+        system = weighted.T @ phi
+        system[np.diag_indices_from(system)] += self.regularization * float(weight.sum())
+        rhs = weighted.T @ self._residual_buffer[:rows]
+        try:
+            target = scipy.linalg.cho_solve(scipy.linalg.cho_factor(system), rhs)
+        except np.linalg.LinAlgError:
+            return
+        step = target - self._correction
+        change = phi @ step
+        rms = np.sqrt((weight @ (change * change)) / float(weight.sum()))
+        scale = np.minimum(1.0, self.max_change / np.maximum(rms, 1e-300))
+        step *= scale
+        if np.any(holdout):
+            test_phi = phi[holdout]
+            test_r = self._residual_buffer[:rows][holdout]
+            before = test_r - test_phi @ self._correction
+            after = before - test_phi @ step
+            better = np.sum(after * after, axis=0) < np.sum(before * before, axis=0)
+            step *= better
+            self.rejected += int(np.sum(~better))
+        self._correction += step
         self.updates += 1
-
-
-def _lm_steps(
-    net: MLP,
-    x: NDArray[np.float64],
-    y: NDArray[np.float64],
-    mu: float,
-    iterations: int,
-    min_mu: float,
-) -> float:
-    """``iterations`` Levenberg–Marquardt steps of ``net`` on (x, y); returns the new μ."""
-    theta = net.parameters
-    for _ in range(iterations):
-        residuals, jacobian = net.residuals_and_jacobian(x, y)
-        sse = float(residuals @ residuals)
-        gradient = jacobian.T @ residuals
-        hessian = jacobian.T @ jacobian
-        diagonal = np.diag_indices(theta.size)
-        while mu <= 1e10:
-            system = hessian.copy()
-            system[diagonal] += mu
-            try:
-                step = -scipy.linalg.cho_solve(scipy.linalg.cho_factor(system), gradient)
-            except np.linalg.LinAlgError:
-                mu *= 10.0
-                continue
-            net._assign(theta + step)
-            trial = (net.forward(x) - y).ravel()
-            if float(trial @ trial) < sse:
-                mu = max(mu * 0.1, min_mu)
-                theta = net.parameters
-                break
-            mu *= 10.0
-        else:  # no step lowered the error: keep the weights, retry next update
-            net._assign(theta)
-            return 1e3
-    return mu

@@ -31,8 +31,8 @@ class SymbolicLaw(Controller):
         (q, v, y_d, dy_d, ddy_d, kp, kv, params) -> (tau, [decoupling]).
     output : casadi.Function
         q -> y, the controlled output.
-    robot : Robot
-        The controller's model of the arm (for sizes and names).
+    robot : Robot or None
+        The controller's model of the arm, when it has one (neural laws have none).
     gains : Gains
         Outer-loop gains, bound to the ``kp`` and ``kv`` ports.
     params : numpy.ndarray
@@ -57,7 +57,7 @@ class SymbolicLaw(Controller):
         self,
         law: ca.Function,
         output: ca.Function,
-        robot: Robot,
+        robot: Robot | None,
         gains: Gains,
         params: NDArray[np.float64],
         name: str,
@@ -72,12 +72,13 @@ class SymbolicLaw(Controller):
             )
         self.law, self.output_function = law, output
         self.robot, self.name = robot, name
-        self.nq = robot.nq
+        self.nq = int(law.size1_in(0))
         self.output_dimension = int(output.size1_out(0))
         self.gains = check_gains(gains, self.output_dimension)
         self.params = np.asarray(params, dtype=float)
         self.max_condition = max_condition
         self._check = max_condition is not None and "decoupling" in law.name_out()
+        self._max_condition = np.inf if max_condition is None else float(max_condition)
         self.compiled = compiled
         if compiled:
             from ..codegen import compile_function
@@ -89,7 +90,7 @@ class SymbolicLaw(Controller):
         self._law.set_input(6, self.gains.kv)
         self._law.set_input(7, self.params)
         self._output = BufferedFunction(output)
-        self._state = np.zeros(2 * robot.nq)
+        self._state = np.zeros(2 * self.nq)
         self._det_sign = 0.0
 
     def reset(self) -> None:
@@ -120,7 +121,7 @@ class SymbolicLaw(Controller):
             self._state[:n], self._state[n:] = q, v
             matrix = self._law.outputs[1].reshape(n, n, order="F")
             self._det_sign = check_decoupling(
-                matrix, self._state, float(self.max_condition), self._det_sign  # type: ignore[arg-type]
+                matrix, self._state, self._max_condition, self._det_sign
             )
         return self._law.outputs[0].copy()
 
@@ -130,12 +131,41 @@ class SymbolicLaw(Controller):
         self._output.trigger()
         return self._output.outputs[0].copy()
 
+    def symbolic(self) -> SymbolicLaw:
+        """Return ``self``: the controller already is a CasADi law."""
+        return self
+
     def with_law(
         self, law: ca.Function, name: str | None = None, *, compiled: bool | None = None
     ) -> SymbolicLaw:
         """The same controller with another law of the same ports (e.g. loaded from C)."""
         return SymbolicLaw(
-            law, self.output_function, self.robot, self.gains, self.params,
-            name or self.name, self.max_condition,
+            law,
+            self.output_function,
+            self.robot,
+            self.gains,
+            self.params,
+            name or self.name,
+            self.max_condition,
             self.compiled if compiled is None else compiled,
         )
+
+
+def neural_law(name: str, ports: list[ca.SX], tau: ca.SX, gains: Gains) -> SymbolicLaw:
+    """A :class:`SymbolicLaw` for a law without inertial parameters (a trained network).
+
+    Parameters
+    ----------
+    name : str
+        Controller name (also the Function's, with ``-`` as ``_``).
+    ports : list of casadi.SX
+        Symbols of q, v, y_d, dy_d, ddy_d, kp, kv, in that order.
+    tau : casadi.SX
+        The torque expression.
+    gains : Gains
+        Outer-loop gains.
+    """
+    params = ca.SX.sym("params", 0)
+    law = ca.Function(name.replace("-", "_"), [*ports, params], [tau], list(LAW_INPUTS), ["tau"])
+    output = ca.Function("output", [ports[0]], [ports[0]], ["q"], ["y"])
+    return SymbolicLaw(law, output, None, gains, np.zeros(0), name)

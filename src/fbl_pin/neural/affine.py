@@ -30,6 +30,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import casadi
 import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
@@ -209,6 +210,29 @@ class AffineNeuralModel:
         for i in range(n):
             out[i] = self.alphas[i].forward_one(xs)[0] + self.betas[i].forward_one(qs) @ vs
         return out / output_scaler.gain + output_scaler.offset
+
+    def to_casadi(self, name: str = "affine_neural_model") -> casadi.Function:
+        """Export τ = α(q, q̇) + β(q) v, scaling included, as an SX ``casadi.Function``.
+
+        Inputs ``q``, ``dq``, ``v`` (n × 1 each), output ``tau``; the same expression as
+        :meth:`predict_one`, with the weights as constants (for code generation).
+
+        Raises
+        ------
+        InvalidArgument
+            If the model is not fitted.
+        """
+        state_scaler, input_scaler, output_scaler = self._scalers()
+        n = self.n_joints
+        q, dq, v = (casadi.SX.sym(port, n) for port in ("q", "dq", "v"))
+        xs = (casadi.vertcat(q, dq) - state_scaler.offset) * state_scaler.gain
+        vs = (v - input_scaler.offset) * input_scaler.gain
+        scaled = [
+            alpha.forward_symbolic(xs) + casadi.dot(beta.forward_symbolic(xs[:n]), vs)
+            for alpha, beta in zip(self.alphas, self.betas, strict=True)
+        ]
+        tau = casadi.vertcat(*scaled) / output_scaler.gain + output_scaler.offset
+        return casadi.Function(name, [q, dq, v], [tau], ["q", "dq", "v"], ["tau"])
 
     # -- parameters ------------------------------------------------------------------------
     def parameters(self, joint: int) -> NDArray[np.float64]:

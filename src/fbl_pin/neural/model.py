@@ -306,13 +306,7 @@ class NeuralModel:
         scaled = (x - casadi.DM(input_scaler.offset)) * casadi.DM(input_scaler.gain)
         outputs = []
         for net, idx in zip(self.subnetworks, self.input_indices, strict=True):
-            a = casadi.vertcat(*[scaled[i] for i in idx])
-            for layer in range(net.n_layers):
-                s = casadi.mtimes(casadi.DM(np.array(net.weights(layer))), a) + casadi.DM(
-                    np.array(net.biases(layer))
-                )
-                a = casadi.tanh(0.5 * s) if net.layer_is_bipolar(layer) else s
-            outputs.append(a)
+            outputs.append(net.forward_symbolic(casadi.vertcat(*[scaled[i] for i in idx])))
         z = casadi.vertcat(*outputs)
         y = z / casadi.DM(output_scaler.gain) + casadi.DM(output_scaler.offset)
         return casadi.Function(name, [x], [y], ["features"], ["outputs"])

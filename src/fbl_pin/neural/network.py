@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Literal
 
+import casadi
 import numpy as np
 from numpy.typing import NDArray
 
@@ -204,6 +205,17 @@ class MLP:
             Scaled outputs.
         """
         return self._forward_all(x)[-1]
+
+    def forward_symbolic(self, x: casadi.SX) -> casadi.SX:
+        """The same map on CasADi symbols: ``x`` (n_inputs,) scaled input -> (n_outputs,).
+
+        The weights enter as constants, so the expression can be code-generated to C.
+        """
+        a = x
+        for layer in range(self.n_layers):
+            s = casadi.mtimes(casadi.DM(self.weights(layer)), a) + casadi.DM(self.biases(layer))
+            a = casadi.tanh(0.5 * s) if self.layer_is_bipolar(layer) else s
+        return a
 
     def forward_one(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """Output of one scaled input vector ``x`` (n_inputs,), as a new (n_outputs,) array.

@@ -1,0 +1,167 @@
+"""The ``fbl-pin codegen`` sub-command: write a law's C99 source, header and example."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..exceptions import InvalidArgument
+from ..gains import DEFAULT_DAMPING, DEFAULT_NATURAL_FREQUENCY, Gains
+from ..robot import load_robot
+from .build import STRICT_FLAGS, compile_c
+from .laws import EXAMPLE_SOURCE, LAWS, generate_law, write_example
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(item) for item in text.split(",") if item.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated numbers, got {text!r}"
+        ) from None
+
+
+def add_codegen_command(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add ``codegen`` to the sub-commands of ``fbl-pin``; returns its parser.
+
+    Parameters
+    ----------
+    commands : argparse._SubParsersAction
+        What ``ArgumentParser.add_subparsers`` returned. The parser's default ``run`` is
+        :func:`run_codegen`.
+    """
+    parser = commands.add_parser(
+        "codegen",
+        help="write a control law as self-contained C99 (source, header, example)",
+        description="Generate C99 code for a control law of a robot: <name>.c and <name>.h "
+        "(no allocation, libm only, named ports), and with --example a fixed-rate "
+        "example_main.c that calls it on recorded states.",
+    )
+    parser.add_argument(
+        "--robot", default="two_link", help="built-in name, URDF path or example-robot-data name"
+    )
+    parser.add_argument(
+        "--law",
+        default="ctc",
+        choices=sorted(LAWS),
+        help="; ".join(f"{name}: {text}" for name, text in LAWS.items()),
+    )
+    parser.add_argument(
+        "--frame", default=None, help="frame controlled by fl-task (default: the last frame)"
+    )
+    parser.add_argument(
+        "--network", type=Path, default=None, help="trained network of nctc/nfl (fbl-pin train)"
+    )
+    parser.add_argument("--out", type=Path, default=Path("."), help="output folder")
+    parser.add_argument(
+        "--name", default=None, help="C identifier of the law (default: <robot>_<law>)"
+    )
+    parser.add_argument(
+        "--bake-gains",
+        action="store_true",
+        help="fold the gains into the code (drops the kp, kv ports)",
+    )
+    parser.add_argument(
+        "--bake-params",
+        action="store_true",
+        help="fold the model's inertial parameters into the code (drops params)",
+    )
+    parser.add_argument(
+        "--lie-form",
+        action="store_true",
+        help="fl/fl-thesis: keep the Lie-derivative expression (slower) instead "
+        "of the closed form RNEA(q, v, w)",
+    )
+    parser.add_argument(
+        "--decoupling",
+        action="store_true",
+        help="also output the decoupling matrix (fl-task, or with --lie-form)",
+    )
+    parser.add_argument(
+        "--natural-frequency",
+        type=float,
+        default=DEFAULT_NATURAL_FREQUENCY,
+        help="outer-loop natural frequency [rad/s] (default 10)",
+    )
+    parser.add_argument(
+        "--damping",
+        type=float,
+        default=DEFAULT_DAMPING,
+        help="outer-loop damping ratio (default 1)",
+    )
+    parser.add_argument("--kp", type=_floats, default=None, help="explicit K_p [1/s^2]")
+    parser.add_argument("--kv", type=_floats, default=None, help="explicit K_v [1/s]")
+    parser.add_argument(
+        "--masses",
+        type=_floats,
+        default=None,
+        help="body masses of the controller's model [kg] (default: the URDF's)",
+    )
+    parser.add_argument(
+        "--example", action="store_true", help="also write example_main.c and law_config.h"
+    )
+    parser.add_argument(
+        "--build",
+        action="store_true",
+        help="compile the C with the system compiler and -std=c99 -Wall "
+        "-Wextra -Werror -pedantic (and the example, with --example)",
+    )
+    parser.set_defaults(run=run_codegen)
+    return parser
+
+
+def _gains(args: argparse.Namespace, n: int) -> Gains:
+    if args.kp is not None or args.kv is not None:
+        if args.kp is None or args.kv is None:
+            raise InvalidArgument("give both --kp and --kv, or neither")
+        kp = args.kp[0] if len(args.kp) == 1 else args.kp  # one value for every output
+        kv = args.kv[0] if len(args.kv) == 1 else args.kv
+        return Gains.from_values(n, kp, kv)
+    return Gains.from_natural_frequency(n, args.natural_frequency, args.damping)
+
+
+def run_codegen(args: argparse.Namespace) -> int:
+    """Run ``fbl-pin codegen`` with parsed arguments; prints the files written.
+
+    Raises
+    ------
+    FblError
+        Invalid arguments (InvalidArgument), unknown robot (RobotNotFound), failed
+        compile with ``--build`` (CompilationError).
+    """
+    robot = load_robot(args.robot)
+    if args.masses is not None:
+        robot = robot.with_masses(args.masses)
+    generated = generate_law(
+        robot,
+        args.law,
+        _gains(args, robot.nq),
+        bake_gains=args.bake_gains,
+        bake_params=args.bake_params,
+        frame=args.frame,
+        decoupling=args.decoupling,
+        lie_form=args.lie_form,
+        name=args.name,
+        network=args.network,
+    )
+    source, header = generated.code.write(args.out)
+    written = [source, header]
+    if args.example:
+        example = write_example(generated, args.out)
+        written += [example, example.with_name("law_config.h")]
+    print(
+        f"{generated.name}: {LAWS[generated.law]}; "
+        f"{generated.function.n_instructions()} instructions"
+    )
+    for path in written:
+        print(f"wrote {path}")
+    if args.build:
+        compile_c([source], source.with_suffix(".o"), shared=False, flags=("-O2", "-c"))
+        print(f"compiled {source.name} with {' '.join(STRICT_FLAGS)}")
+        if args.example:
+            executable = args.out / "example"
+            compile_c([args.out / EXAMPLE_SOURCE, source], executable, shared=False, flags=("-O2",))
+            print(
+                f"built {executable}: run `{executable} states.txt` (q v y_d dy_d ddy_d per line)"
+            )
+    return 0

@@ -1,0 +1,449 @@
+"""The library's control laws as CasADi Functions ready for C: ports, baking, export.
+
+A law here is the controller's own CasADi Function (``SymbolicComputedTorque.law``,
+``FeedbackLinearization.law``) with ports (q, v, y_d, dy_d, ddy_d, kp, kv, params) -> tau.
+Gains and inertial parameters can be *baked*: replaced by the numbers of the controller
+and dropped from the ports, so the generated C folds them into constants.
+
+Joint-space feedback linearization (``"fl"``, ``"fl-thesis"``) is generated in closed form
+by default. For the output y = q the decoupling matrix is A = M⁻¹ and the drift
+b = −M⁻¹ h exactly, so the law A⁻¹ (w − b) *is* M w + h = RNEA(q, v, w): the same torque
+for 4-5x fewer instructions than the Lie-derivative expression (which solves a linear
+system with the symbolic M⁻¹; 14x slower on Panda). ``lie_form=True`` keeps the
+controller's expression verbatim. The two forms agree to rounding (relative 1e-11 at
+random Panda states, where cond(M) reaches 1e4).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from ..controllers.computed_torque import SymbolicComputedTorque
+from ..controllers.feedback_linearization import FeedbackLinearization
+from ..controllers.symbolic_law import LAW_INPUTS, SymbolicLaw
+from ..exceptions import InvalidArgument
+from ..gains import Gains
+from ..robot import Robot
+from .c_source import CSource, generate_c
+
+Law = Literal["ctc", "fl", "fl-thesis", "fl-task", "nctc", "nfl", "nfl-ff"]
+
+#: Laws that can be generated, with what each is.
+LAWS: dict[str, str] = {
+    "ctc": "computed torque, tau = RNEA(q, v, ddy_d + kv (dy_d - v) + kp (y_d - q))",
+    "fl": "feedback linearization of q with feedforward (equals ctc with an exact model)",
+    "fl-thesis": "feedback linearization of q, outer loop kv (dy_d - v) + kp (y_d - q)",
+    "fl-task": "feedback linearization of a frame's position (task space)",
+    "nctc": "neural computed torque: a trained network (--network) replaces M u + H",
+    "nfl": "neuro feedback linearization (--network), outer loop kv (dy_d - v) + kp (y_d - q)",
+    "nfl-ff": "neuro feedback linearization (--network) with feedforward ddy_d",
+}
+_NEURAL = ("nctc", "nfl", "nfl-ff")
+
+#: File name of the standalone C example shipped with the package.
+EXAMPLE_SOURCE = "example_main.c"
+#: Header binding the example to one generated law (written by :func:`export_law`).
+EXAMPLE_CONFIG = "law_config.h"
+
+_NOTES = {
+    "q": "joint positions [rad]",
+    "v": "joint velocities [rad/s]",
+    "kp": "proportional gains K_p [1/s^2]",
+    "kv": "derivative gains K_v [1/s]",
+    "params": "inertial parameters, 10 per body (m, m c, I about the joint) [SI]",
+    "tau": "joint torques [N m]",
+    "decoupling": "decoupling matrix A = Lg Lf h (column-major)",
+}
+
+
+def law_controller(
+    robot: Robot,
+    law: Law = "ctc",
+    gains: Gains | None = None,
+    *,
+    frame: str | None = None,
+    network: str | Path | None = None,
+) -> SymbolicLaw:
+    """The symbolic controller (CasADi virtual machine, no C) behind a law name.
+
+    Parameters
+    ----------
+    robot : Robot
+        The controller's model of the arm.
+    law : {"ctc", "fl", "fl-thesis", "fl-task"}
+        Which law (see :data:`LAWS`).
+    gains : Gains, optional
+        Outer-loop gains; ω_n = 10 rad/s, ρ = 1 by default.
+    frame : str, optional
+        Frame whose position ``fl-task`` controls (the model's last frame by default);
+        must be ``None`` for the joint-space laws.
+    network : str or Path, optional
+        Trained network file of the neural laws (``fbl-pin train``).
+
+    Raises
+    ------
+    InvalidArgument
+        If the law is unknown, ``frame`` is given to a joint-space law, or a neural law has
+        no network.
+    NetworkNotFound, NetworkMismatch
+        If the network file is missing or was trained for another robot or role.
+    """
+    if law not in LAWS:
+        raise InvalidArgument(f"unknown law {law!r}; choose one of {sorted(LAWS)}")
+    if law in _NEURAL:
+        from ..neural.workflow import neural_controller
+
+        return neural_controller(law, robot, gains, network).symbolic()
+    if frame is not None and law != "fl-task":
+        raise InvalidArgument(f"law {law!r} controls the joints; frame applies to 'fl-task' only")
+    if law == "ctc":
+        return SymbolicComputedTorque(robot, gains, compiled=False)
+    if law == "fl-task":
+        return FeedbackLinearization(
+            robot, gains, frame=frame or robot.frame_names()[-1], compiled=False
+        )
+    return FeedbackLinearization(robot, gains, feedforward=law == "fl", compiled=False)
+
+
+def default_name(robot: Robot, law: str) -> str:
+    """C identifier of a law: ``<robot>_<law>``, e.g. ``two_link_fl_thesis``."""
+    text = re.sub(r"_+", "_", re.sub(r"\W", "_", f"{robot.name}_{law}")).strip("_")
+    return text if re.match(r"[A-Za-z]", text) else f"law_{text}"
+
+
+def law_function(
+    robot: Robot,
+    law: Law = "ctc",
+    gains: Gains | None = None,
+    *,
+    bake_gains: bool = False,
+    bake_params: bool = False,
+    frame: str | None = None,
+    decoupling: bool = False,
+    lie_form: bool = False,
+    name: str | None = None,
+    network: str | Path | None = None,
+) -> ca.Function:
+    """A law as an SX Function with named ports, ready for :func:`~fbl_pin.codegen.generate_c`.
+
+    Parameters
+    ----------
+    robot : Robot
+        The controller's model of the arm (its inertias are the nominal ``params``).
+    law : {"ctc", "fl", "fl-thesis", "fl-task"}
+        Which law (see :data:`LAWS`).
+    gains : Gains, optional
+        Outer-loop gains (used when baked; ω_n = 10 rad/s, ρ = 1 by default).
+    bake_gains : bool
+        Replace ``kp`` and ``kv`` by the gains' numbers and drop those ports.
+    bake_params : bool
+        Replace ``params`` by the model's inertial parameters and drop that port.
+    frame : str, optional
+        Frame of ``fl-task`` (the model's last frame by default).
+    decoupling : bool
+        Also output the decoupling matrix (Lie-derivative forms only: ``fl-task``, or a
+        joint-space FL with ``lie_form=True``), to monitor singularities.
+    lie_form : bool
+        For ``fl`` and ``fl-thesis``: keep the controller's Lie-derivative expression
+        instead of the closed form RNEA(q, v, w) (see the module notes).
+    name : str, optional
+        Function (and C) name; :func:`default_name` by default.
+    network : str or Path, optional
+        Trained network file of the neural laws. Their Function has no ``params`` port
+        (a network has no inertial parameters).
+
+    Returns
+    -------
+    casadi.Function
+        ``name(q, v, y_d, dy_d, ddy_d[, kp, kv][, params]) -> tau[, decoupling]``:
+        q [rad], v [rad/s], references of the controlled output (joint angles, or the
+        frame's position [m] for ``fl-task``), kp [1/s²], kv [1/s], tau [N m].
+
+    Raises
+    ------
+    InvalidArgument
+        If the law is unknown or ``decoupling`` is asked of a closed-form law.
+    """
+    controller = law_controller(robot, law, gains, frame=frame, network=network)
+    name = name or default_name(robot, law)
+    if not re.fullmatch(r"[A-Za-z](?:_?[A-Za-z0-9])*", name):
+        raise InvalidArgument(
+            f"name must be a C identifier of letters, digits and single underscores, "
+            f"starting with a letter; got {name!r}"
+        )
+    closed_form = law in ("fl", "fl-thesis") and not lie_form
+    if decoupling and (law == "ctc" or closed_form):
+        raise InvalidArgument(
+            f"law {law!r} has no decoupling output in closed form; use law 'fl-task' or "
+            "lie_form=True for a joint-space FL"
+        )
+    base = _closed_form_fl(robot, controller, law == "fl") if closed_form else controller.law
+    symbols = base.sx_in()
+    baked: dict[str, NDArray[np.float64]] = {}
+    if bake_gains:
+        baked.update(kp=controller.gains.kp, kv=controller.gains.kv)
+    if bake_params or controller.params.size == 0:
+        baked["params"] = controller.params
+    arguments = [
+        ca.SX(ca.DM(baked[port])) if port in baked else symbol
+        for port, symbol in zip(LAW_INPUTS, symbols, strict=True)
+    ]
+    outputs = base.call(arguments)
+    kept = [
+        (port, symbol)
+        for port, symbol in zip(LAW_INPUTS, symbols, strict=True)
+        if port not in baked
+    ]
+    out_names = ["tau", "decoupling"] if decoupling else ["tau"]
+    return ca.Function(
+        name,
+        [symbol for _, symbol in kept],
+        outputs[: len(out_names)],
+        [port for port, _ in kept],
+        out_names,
+    )
+
+
+def _closed_form_fl(robot: Robot, controller: SymbolicLaw, feedforward: bool) -> ca.Function:
+    """Joint-space FL as RNEA(q, v, w), w the controller's outer loop (see module notes)."""
+    from ..symbolic import symbolic_dynamics
+
+    n = controller.nq
+    q, v, y_d, dy_d, ddy_d, kp, kv = (ca.SX.sym(port, n) for port in LAW_INPUTS[:7])
+    params = ca.SX.sym("params", controller.params.shape[0])
+    w = kv * (dy_d - v) + kp * (y_d - q)
+    if feedforward:
+        w = ddy_d + w
+    rnea = symbolic_dynamics(robot.model).rnea
+    return ca.Function(
+        "fl",
+        [q, v, y_d, dy_d, ddy_d, kp, kv, params],
+        [rnea(q, v, w, params)],
+        list(LAW_INPUTS),
+        ["tau"],
+    )
+
+
+@dataclass(frozen=True)
+class GeneratedLaw:
+    """A law's Function, its C code and the numbers that are not baked into it.
+
+    Attributes
+    ----------
+    function : casadi.Function
+        The SX Function the C is generated from (same ports, same numbers).
+    code : CSource
+        ``<name>.c`` and ``<name>.h``.
+    controller : SymbolicLaw
+        The controller the law comes from (its gains and params are the defaults).
+    law : str
+        The law's name (see :data:`LAWS`).
+    """
+
+    function: ca.Function
+    code: CSource
+    controller: SymbolicLaw
+    law: str
+
+    @property
+    def name(self) -> str:
+        """C identifier of the law."""
+        return self.code.name
+
+    def example_config(self) -> str:
+        """Contents of ``law_config.h``, binding ``example_main.c`` to this law."""
+        return _example_config(self)
+
+
+def generate_law(
+    robot: Robot,
+    law: Law = "ctc",
+    gains: Gains | None = None,
+    *,
+    bake_gains: bool = False,
+    bake_params: bool = False,
+    frame: str | None = None,
+    decoupling: bool = False,
+    lie_form: bool = False,
+    name: str | None = None,
+    network: str | Path | None = None,
+) -> GeneratedLaw:
+    """C code of a law; the arguments are those of :func:`law_function`."""
+    controller = law_controller(robot, law, gains, frame=frame, network=network)
+    function = law_function(
+        robot,
+        law,
+        gains,
+        bake_gains=bake_gains,
+        bake_params=bake_params,
+        frame=frame,
+        decoupling=decoupling,
+        lie_form=lie_form,
+        name=name,
+        network=network,
+    )
+    output = (
+        "joint positions [rad]" if controller.joint_space else ", ".join(controller.output_labels)
+    )
+    notes = {
+        **_NOTES,
+        "y_d": f"desired output: {output}",
+        "dy_d": "desired output velocity [rad/s or m/s]",
+        "ddy_d": "desired output acceleration [rad/s^2 or m/s^2]",
+    }
+    description = [
+        f"Law {law!r} ({LAWS[law]})",
+        f"for the robot {robot.name!r} ({robot.source}), {robot.nq} joints: "
+        + ", ".join(robot.joint_names)
+        + ".",
+    ]
+    if bake_gains:
+        description.append(
+            "Gains baked in: kp = "
+            + _c_list(controller.gains.kp)
+            + ", kv = "
+            + _c_list(controller.gains.kv)
+            + "."
+        )
+    if bake_params:
+        description.append("Inertial parameters baked in (the model's nominal values).")
+    code = generate_c(function, function.name(), description=description, port_notes=notes)
+    return GeneratedLaw(function, code, controller, law)
+
+
+def export_law(
+    robot: Robot,
+    law: Law,
+    folder: str | Path,
+    gains: Gains | None = None,
+    *,
+    bake_gains: bool = False,
+    bake_params: bool = False,
+    frame: str | None = None,
+    decoupling: bool = False,
+    lie_form: bool = False,
+    name: str | None = None,
+    example: bool = False,
+    network: str | Path | None = None,
+) -> tuple[Path, Path]:
+    """Write a law's C99 source and header into ``folder``.
+
+    Parameters
+    ----------
+    robot, law, gains, bake_gains, bake_params, frame, decoupling, lie_form, name, network
+        As in :func:`law_function`.
+    folder : str or Path
+        Output folder, created if missing.
+    example : bool
+        Also write the standalone example: ``example_main.c`` (a fixed-rate loop over
+        recorded states, see that file) and ``law_config.h`` (binds it to this law, with
+        the gains and parameters that are not baked). Build it with
+        ``cc -std=c99 -O2 example_main.c <name>.c -o example -lm``.
+
+    Returns
+    -------
+    (Path, Path)
+        ``<name>.c`` and ``<name>.h``.
+    """
+    generated = generate_law(
+        robot,
+        law,
+        gains,
+        bake_gains=bake_gains,
+        bake_params=bake_params,
+        frame=frame,
+        decoupling=decoupling,
+        lie_form=lie_form,
+        name=name,
+        network=network,
+    )
+    paths = generated.code.write(folder)
+    if example:
+        write_example(generated, folder)
+    return paths
+
+
+def example_template() -> str:
+    """Source of the standalone C example shipped with the package (``example_main.c``)."""
+    return (Path(__file__).with_name(EXAMPLE_SOURCE)).read_text()
+
+
+def write_example(generated: GeneratedLaw, folder: str | Path) -> Path:
+    """Write ``example_main.c`` and ``law_config.h`` for ``generated`` into ``folder``.
+
+    Returns
+    -------
+    Path
+        The path of ``example_main.c``.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / EXAMPLE_CONFIG).write_text(generated.example_config())
+    path = folder / EXAMPLE_SOURCE
+    path.write_text(example_template())
+    return path
+
+
+def _c_list(values: NDArray[np.float64]) -> str:
+    return "{" + ", ".join(repr(float(value)) for value in np.ravel(values)) + "}"
+
+
+def _example_config(generated: GeneratedLaw) -> str:
+    function, controller, name = generated.function, generated.controller, generated.name
+    ports = list(function.name_in())
+    nq, ny = controller.nq, controller.output_dimension
+    constants = []
+    arguments = []
+    for port in ports:
+        if port in ("kp", "kv"):
+            values = controller.gains.kp if port == "kp" else controller.gains.kv
+            constants.append(f"static const double fbl_{port}[{values.size}] = {_c_list(values)};")
+            arguments.append(f"fbl_{port}")
+        elif port == "params":
+            values = controller.params
+            constants.append(f"static const double fbl_params[{values.size}] = {_c_list(values)};")
+            arguments.append("fbl_params")
+        else:
+            arguments.append(port)
+    extra_outputs = list(function.name_out())[1:]
+    lines = [
+        f"/* {EXAMPLE_CONFIG}: binds {EXAMPLE_SOURCE} to the law {name} (generated by fbl_pin).",
+        " *",
+        f" * The law: {generated.law} ({LAWS[generated.law]}).",
+        " * Gains and inertial parameters that are not baked into the law are passed as the",
+        " * constant arrays below; in a real controller they would come from configuration.",
+        " */",
+        "#ifndef FBL_LAW_CONFIG_H",
+        "#define FBL_LAW_CONFIG_H",
+        "",
+        f'#include "{name}.h"',
+        "",
+        f'#define FBL_LAW_NAME "{name}"',
+        f"#define FBL_NQ {nq} /* joints: q, v and tau have this size */",
+        f"#define FBL_NY {ny} /* outputs: y_d, dy_d and ddy_d have this size */",
+        "",
+        *constants,
+        *([""] if constants else []),
+        "/* One control step: tau = law(q, v, y_d, dy_d, ddy_d); returns 0 on success. */",
+        "static int fbl_law(const double* q, const double* v, const double* y_d,",
+        "                   const double* dy_d, const double* ddy_d, double* tau) {",
+    ]
+    for output in extra_outputs:
+        size = function.nnz_out(function.index_out(output))
+        lines.append(f"  double {output}[{size}]; /* not used by the example */")
+    call = ", ".join([*arguments, "tau", *extra_outputs])
+    lines += [
+        f"  return {name}_eval({call});",
+        "}",
+        "",
+        "#endif /* FBL_LAW_CONFIG_H */",
+        "",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,662 @@
+"""Compiled closed-loop simulation: the whole sampled-data run in one call of generated C.
+
+The fast path of :func:`fbl_pin.simulate` for the model-based laws. The controller's CasADi
+law, the controlled output and one RK4 step of the plant (Pinocchio's ABA on CasADi
+symbols) are generated as C by :mod:`fbl_pin.codegen`, next to a small C loop over the
+samples; the library is compiled once (cached per content) and called once per run, through
+``ctypes`` (which releases the GIL: runs can go to threads).
+
+The controller's inertial parameters and the plant's are *inputs*, as are the gains, the
+sample time and the number of RK4 substeps: a Monte Carlo over mass errors, a sweep of
+gains or of sample times reuses one compiled library (:class:`CompiledClosedLoop`).
+
+What it reproduces from :func:`~fbl_pin.simulate` (``evaluation="sampled"``,
+``integrator="rk4"``): zero-order hold, ``substeps``, mass changes and plant changes at any
+sample (the plant's parameters switch between segments of the run), torque disturbances,
+velocity measurement noise (same seed, same numbers), torque saturation, the divergence
+checks and their :class:`~fbl_pin.exceptions.SimulationDiverged`.
+
+What it does not support: ``evaluation="continuous"``, ``integrator="rk45"``, plant
+changes that alter anything but the inertias (kinematics, armature, gravity are fixed by
+the model the C was generated from), controllers without a CasADi law (PD, neural laws
+until they export one), and the singularity check of task-space FL (``max_condition``):
+the compiled loop does not evaluate the decoupling matrix.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import itertools
+import re
+import threading
+import weakref
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from ._validation import check_positive, check_vector
+from .controllers.base import Controller
+from .controllers.symbolic_law import LAW_INPUTS, SymbolicLaw
+from .events import Event
+from .exceptions import InvalidArgument, SimulationDiverged
+from .results import Results
+from .robot import Robot
+from .simulate import DEFAULT_DIVERGENCE_LIMIT, _describe, _schedule, _torque_limit
+from .trajectory import Trajectory
+
+#: Optimisation of the closed-loop library (no -march=native: portable, and see the
+#: symbolic-kernel notes on it).
+LOOP_FLAGS = ("-O2",)
+
+_STATUS = {
+    1: "the controller returned a non-finite torque",
+    2: "the state is non-finite or out of range",
+    3: "a generated function reported an error",
+}
+
+
+class ClosedLoopRun(NamedTuple):
+    """Histories of one compiled run, at the sampling instants 0, dt, ..., samples·dt.
+
+    Attributes
+    ----------
+    q, v : numpy.ndarray, shape (samples + 1, nq)
+        Joint positions [rad] and velocities [rad/s] of the plant.
+    tau : numpy.ndarray, shape (samples + 1, nq)
+        Torque commanded at each sample (after saturation) [N m].
+    y : numpy.ndarray, shape (samples + 1, ny)
+        Controlled output.
+    status : int
+        0 if the run completed; 1 non-finite torque, 2 state out of range, 3 a generated
+        function failed, at sample ``last``.
+    last : int
+        Index of the last sample reached (``samples`` when complete). On status 2 the
+        rows ``last`` of ``q`` and ``v`` hold the offending state.
+    """
+
+    q: NDArray[np.float64]
+    v: NDArray[np.float64]
+    tau: NDArray[np.float64]
+    y: NDArray[np.float64]
+    status: int
+    last: int
+
+
+def _kinematic_signature(model: pin.Model) -> bytes:
+    """Everything of the model that the plant's generated step fixes (not the inertias)."""
+    parts = [
+        repr([model.joints[i].shortname() for i in range(1, model.njoints)]).encode(),
+        np.asarray(model.gravity.linear, dtype=float).tobytes(),
+        np.asarray(model.armature, dtype=float).tobytes(),
+        np.asarray(list(model.parents), dtype=np.int64).tobytes(),
+    ]
+    parts += [
+        np.asarray(model.jointPlacements[i].homogeneous).tobytes() for i in range(1, model.njoints)
+    ]
+    return b"\0".join(parts)
+
+
+def _symbolic_law(controller: Controller) -> SymbolicLaw:
+    try:
+        return controller.symbolic()
+    except InvalidArgument:
+        raise InvalidArgument(
+            f"the compiled simulation needs a law with a CasADi form (ctc, fl, fl-thesis, "
+            f"fl-task, nctc, nfl); controller {controller.name!r} "
+            f"({type(controller).__name__}) has none: use fbl_pin.simulate"
+        ) from None
+
+
+def _rk4_step(plant: Robot) -> ca.Function:
+    """One RK4 step of the plant under a held torque: the formula of the Python loop."""
+    from .symbolic import symbolic_dynamics
+
+    dynamics = symbolic_dynamics(plant.model)
+    n = plant.nq
+    q, v, tau = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("tau", n)
+    params, h = ca.SX.sym("params", dynamics.params.shape[0]), ca.SX.sym("h")
+    aba = dynamics.aba
+    a1 = aba(q, v, tau, params)
+    q2, v2 = q + (0.5 * h) * v, v + (0.5 * h) * a1
+    a2 = aba(q2, v2, tau, params)
+    q3, v3 = q + (0.5 * h) * v2, v + (0.5 * h) * a2
+    a3 = aba(q3, v3, tau, params)
+    q4, v4 = q + h * v3, v + h * a3
+    a4 = aba(q4, v4, tau, params)
+    q_next = q + (h / 6.0) * (v + 2.0 * (v2 + v3) + v4)
+    v_next = v + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+    return ca.Function(
+        "plant",
+        [q, v, tau, params, h],
+        [q_next, v_next],
+        ["q", "v", "tau", "params", "h"],
+        ["q_next", "v_next"],
+    )
+
+
+_LOOP_C = """
+/* Sampled-data closed loop over `samples` periods (fbl_pin.fast_simulation):
+ * tau_k = law(q_k, v_k + noise_k, y_d_k, dy_d_k, ddy_d_k, kp, kv, controller_params),
+ * saturated to +-limit, held while `substeps` RK4 steps of the plant integrate to t_{k+1}
+ * with tau_k + disturbance_k. Row-major histories of samples + 1 rows. Optional inputs
+ * (limit, disturbance, noise) may be NULL. Returns 0, or a status (1 non-finite torque,
+ * 2 state out of range, 3 a function failed) with *last the sample where it happened. */
+int @NAME@_run(casadi_int samples, casadi_real dt, casadi_int substeps,
+    const casadi_real* x0, const casadi_real* y_d, const casadi_real* dy_d,
+    const casadi_real* ddy_d, const casadi_real* kp, const casadi_real* kv,
+    const casadi_real* controller_params, const casadi_real* plant_params,
+    const casadi_real* limit, const casadi_real* disturbance, const casadi_real* noise,
+    casadi_real bound, casadi_real* q, casadi_real* v, casadi_real* tau, casadi_real* y,
+    casadi_int* last) {
+  const casadi_real* arg[@SZ_ARG@];
+  casadi_real* res[@SZ_RES@];
+  casadi_int iw[@SZ_IW@];
+  casadi_real w[@SZ_W@];
+  casadi_real measured[@NQ@], applied[@NQ@], qa[@NQ@], va[@NQ@], qb[@NQ@], vb[@NQ@];
+  const casadi_real h = dt / (casadi_real)substeps;
+  casadi_int k, s, i;
+  for (i = 0; i < @NQ@; ++i) {
+    q[i] = x0[i];
+    v[i] = x0[@NQ@ + i];
+  }
+  for (k = 0;; ++k) {
+    casadi_real* qk = q + k * @NQ@;
+    casadi_real* vk = v + k * @NQ@;
+    casadi_real* tk = tau + k * @NQ@;
+    const casadi_real* src_q = qk;
+    const casadi_real* src_v = vk;
+    casadi_real norm = 0.0;
+    if (noise) {
+      for (i = 0; i < @NQ@; ++i) measured[i] = vk[i] + noise[k * @NQ@ + i];
+      arg[1] = measured;
+    } else {
+      arg[1] = vk;
+    }
+    arg[0] = qk;
+    arg[2] = y_d + k * @NY@;
+    arg[3] = dy_d + k * @NY@;
+    arg[4] = ddy_d + k * @NY@;
+    arg[5] = kp;
+    arg[6] = kv;
+    arg[7] = controller_params;
+    res[0] = tk;
+    if (@NAME@_law(arg, res, iw, w, 0)) {
+      *last = k;
+      return 3;
+    }
+    if (limit) { /* like numpy.clip: a NaN stays NaN */
+      for (i = 0; i < @NQ@; ++i) {
+        if (tk[i] > limit[i]) tk[i] = limit[i];
+        else if (tk[i] < -limit[i]) tk[i] = -limit[i];
+      }
+    }
+    arg[0] = qk;
+    res[0] = y + k * @NY@;
+    if (@NAME@_output(arg, res, iw, w, 0)) {
+      *last = k;
+      return 3;
+    }
+    for (i = 0; i < @NQ@; ++i) norm += tk[i] * tk[i];
+    if (!(norm < INFINITY)) {
+      *last = k;
+      return 1;
+    }
+    if (k == samples) break;
+    for (i = 0; i < @NQ@; ++i) applied[i] = disturbance ? tk[i] + disturbance[k * @NQ@ + i] : tk[i];
+    for (s = 0; s < substeps; ++s) { /* inputs and outputs never alias */
+      casadi_real* dst_q = s == substeps - 1 ? q + (k + 1) * @NQ@ : (s % 2 ? qb : qa);
+      casadi_real* dst_v = s == substeps - 1 ? v + (k + 1) * @NQ@ : (s % 2 ? vb : va);
+      arg[0] = src_q;
+      arg[1] = src_v;
+      arg[2] = applied;
+      arg[3] = plant_params;
+      arg[4] = &h;
+      res[0] = dst_q;
+      res[1] = dst_v;
+      if (@NAME@_plant(arg, res, iw, w, 0)) {
+        *last = k;
+        return 3;
+      }
+      src_q = dst_q;
+      src_v = dst_v;
+    }
+    norm = 0.0;
+    for (i = 0; i < @NQ@; ++i) norm += src_q[i] * src_q[i] + src_v[i] * src_v[i];
+    if (!(norm < bound)) {
+      *last = k + 1;
+      return 2;
+    }
+  }
+  *last = samples;
+  return 0;
+}
+"""
+
+_LOOP_H = """int @NAME@_run(casadi_int samples, casadi_real dt, casadi_int substeps,
+    const casadi_real* x0, const casadi_real* y_d, const casadi_real* dy_d,
+    const casadi_real* ddy_d, const casadi_real* kp, const casadi_real* kv,
+    const casadi_real* controller_params, const casadi_real* plant_params,
+    const casadi_real* limit, const casadi_real* disturbance, const casadi_real* noise,
+    casadi_real bound, casadi_real* q, casadi_real* v, casadi_real* tau, casadi_real* y,
+    casadi_int* last);
+"""
+
+_pointer = ctypes.c_void_p
+_ARGTYPES: list[Any] = [
+    ctypes.c_longlong,
+    ctypes.c_double,
+    ctypes.c_longlong,
+    *[_pointer] * 11,
+    ctypes.c_double,
+    *[_pointer] * 5,
+]
+
+
+class CompiledClosedLoop:
+    """A controller and a plant model compiled into one closed-loop C function.
+
+    Parameters
+    ----------
+    controller : SymbolicLaw or ComputedTorque
+        The law (its ``law`` Function; numeric computed torque is converted to the same law
+        on Pinocchio's RNEA). Its gains and params are the defaults of :meth:`run`.
+    plant : Robot
+        The plant's model; its inertias are the default plant parameters and only they
+        may differ between runs.
+    law : casadi.Function, optional
+        Another Function with the ports of :data:`~fbl_pin.controllers.LAW_INPUTS` to use
+        instead of the controller's (e.g. :func:`fbl_pin.codegen.law_function`'s closed
+        form of joint-space FL).
+    flags : sequence of str
+        Compiler flags (optimisation).
+
+    Raises
+    ------
+    InvalidArgument
+        If the controller has no CasADi law or does not fit the plant.
+    CompilationError
+        If no C compiler is found or it fails.
+    """
+
+    def __init__(
+        self,
+        controller: Controller,
+        plant: Robot,
+        *,
+        law: ca.Function | None = None,
+        flags: Sequence[str] = LOOP_FLAGS,
+    ):
+        from .codegen import build_library, generate_c_library
+        from .symbolic import dynamic_parameters
+
+        symbolic = _symbolic_law(controller)
+        if symbolic.nq != plant.nq:
+            raise InvalidArgument(
+                f"controller {symbolic.name!r} drives {symbolic.nq} joints; "
+                f"plant {plant.name!r} has {plant.nq}"
+            )
+        law = symbolic.law if law is None else law
+        if tuple(law.name_in()) != LAW_INPUTS:
+            raise InvalidArgument(
+                f"law {law.name()!r} has ports {law.name_in()}; expected {LAW_INPUTS}"
+            )
+        symbols = law.sx_in()
+        tau_only = ca.Function("law", symbols, [law.call(symbols)[0]], list(LAW_INPUTS), ["tau"])
+        self.controller, self.plant = symbolic, plant
+        self.nq, self.ny = plant.nq, symbolic.output_dimension
+        self.signature = _kinematic_signature(plant.model)
+        self.plant_params = dynamic_parameters(plant.model)
+        label = re.sub(r"_+", "_", re.sub(r"\W", "_", f"{plant.name}_{symbolic.name}"))
+        name = f"fbl_loop_{label.strip('_')}"
+        functions = [
+            (f"{name}_law", tau_only),
+            (f"{name}_output", symbolic.output_function),
+            (f"{name}_plant", _rk4_step(plant)),
+        ]
+        sizes = {
+            "SZ_ARG": max(f.sz_arg() for _, f in functions),
+            "SZ_RES": max(f.sz_res() for _, f in functions),
+            "SZ_IW": max(f.sz_iw() for _, f in functions) + 1,
+            "SZ_W": max(f.sz_w() for _, f in functions) + 1,
+            "NQ": self.nq,
+            "NY": self.ny,
+            "NAME": name,
+        }
+
+        def fill(template: str) -> str:
+            for key, value in sizes.items():
+                template = template.replace(f"@{key}@", str(value))
+            return template
+
+        code = generate_c_library(
+            name,
+            functions,
+            description=[f"Closed loop of {symbolic.name!r} on {plant.name!r} (fbl_pin)."],
+            extra_source=fill(_LOOP_C),
+            extra_header=fill(_LOOP_H),
+        )
+        self.name = name
+        self.library: Path = build_library(code, flags=flags)
+        self._function = ctypes.CDLL(str(self.library))[f"{name}_run"]
+        self._function.argtypes = _ARGTYPES
+        self._function.restype = ctypes.c_int
+
+    def run(
+        self,
+        q0: ArrayLike,
+        v0: ArrayLike,
+        y_desired: NDArray[np.float64],
+        dy_desired: NDArray[np.float64],
+        ddy_desired: NDArray[np.float64],
+        dt: float,
+        *,
+        plant_params: ArrayLike | None = None,
+        controller_params: ArrayLike | None = None,
+        kp: ArrayLike | None = None,
+        kv: ArrayLike | None = None,
+        substeps: int = 1,
+        torque_limit: ArrayLike | None = None,
+        disturbance: NDArray[np.float64] | None = None,
+        noise: NDArray[np.float64] | None = None,
+        divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT,
+    ) -> ClosedLoopRun:
+        """Run the closed loop over ``len(y_desired) - 1`` sample periods.
+
+        Parameters
+        ----------
+        q0, v0 : array_like, shape (nq,)
+            Initial state [rad, rad/s].
+        y_desired, dy_desired, ddy_desired : numpy.ndarray, shape (samples + 1, ny)
+            Reference at the sampling instants.
+        dt : float
+            Sample time [s].
+        plant_params, controller_params : array_like, shape (10 nbodies,), optional
+            Inertial parameters of the plant and of the controller's model (see
+            :func:`fbl_pin.symbolic.dynamic_parameters`); the models' own by default.
+        kp, kv : array_like, shape (ny,), optional
+            Gains [1/s², 1/s]; the controller's by default.
+        substeps : int
+            RK4 steps per sample.
+        torque_limit : array_like, shape (nq,), optional
+            Symmetric saturation [N m].
+        disturbance : numpy.ndarray, shape (samples, nq), optional
+            Torque added to the plant's input over each period [N m].
+        noise : numpy.ndarray, shape (samples + 1, nq), optional
+            Added to the measured velocity at each sample [rad/s].
+        divergence_limit : float
+            Bound of ‖[q; q̇]‖ [rad, rad/s].
+
+        Returns
+        -------
+        ClosedLoopRun
+            The histories and a status (the run stops where it diverged).
+        """
+        reference = [
+            np.ascontiguousarray(a, dtype=float) for a in (y_desired, dy_desired, ddy_desired)
+        ]
+        samples = reference[0].shape[0] - 1
+        for label, array in zip(("y_desired", "dy_desired", "ddy_desired"), reference, strict=True):
+            if array.shape != (samples + 1, self.ny):
+                raise InvalidArgument(
+                    f"{label} has shape {array.shape}; expected ({samples + 1}, {self.ny})"
+                )
+        if samples < 1:
+            raise InvalidArgument("the reference needs at least 2 samples")
+        if not isinstance(substeps, int) or substeps < 1:
+            raise InvalidArgument(f"substeps must be a positive integer; got {substeps!r}")
+        n = self.nq
+        x0 = np.concatenate([check_vector("q0", q0, n), check_vector("v0", v0, n)])
+        gains = self.controller.gains
+        kp_ = check_vector("kp", gains.kp if kp is None else kp, self.ny)
+        kv_ = check_vector("kv", gains.kv if kv is None else kv, self.ny)
+        size = self.plant_params.shape[0]
+        p_plant = check_vector(
+            "plant_params", self.plant_params if plant_params is None else plant_params, size
+        )
+        p_control = check_vector(
+            "controller_params",
+            self.controller.params if controller_params is None else controller_params,
+            self.controller.params.shape[0],
+        )
+        optional = [
+            None if torque_limit is None else check_vector("torque_limit", torque_limit, n),
+            _rows("disturbance", disturbance, samples, n),
+            _rows("noise", noise, samples + 1, n),
+        ]
+        q, v, tau = (np.empty((samples + 1, n)) for _ in range(3))
+        y = np.empty((samples + 1, self.ny))
+        last = ctypes.c_longlong(0)
+        status = self._function(
+            samples,
+            check_positive("dt", dt),
+            substeps,
+            x0.ctypes.data,
+            *(array.ctypes.data for array in reference),
+            kp_.ctypes.data,
+            kv_.ctypes.data,
+            p_control.ctypes.data,
+            p_plant.ctypes.data,
+            *(None if array is None else array.ctypes.data for array in optional),
+            check_positive("divergence_limit", divergence_limit) ** 2,
+            q.ctypes.data,
+            v.ctypes.data,
+            tau.ctypes.data,
+            y.ctypes.data,
+            ctypes.byref(last),
+        )
+        return ClosedLoopRun(q, v, tau, y, int(status), int(last.value))
+
+
+def _rows(name: str, array: NDArray | None, rows: int, columns: int) -> NDArray | None:
+    if array is None:
+        return None
+    array = np.ascontiguousarray(array, dtype=float)
+    if array.shape != (rows, columns):
+        raise InvalidArgument(f"{name} has shape {array.shape}; expected ({rows}, {columns})")
+    return array
+
+
+@dataclass
+class _Entry:
+    signature: bytes
+    loop: CompiledClosedLoop
+
+
+_loops: weakref.WeakKeyDictionary[Controller, list[_Entry]] = weakref.WeakKeyDictionary()
+_loops_lock = threading.Lock()
+
+
+def compiled_closed_loop(controller: Controller, plant: Robot) -> CompiledClosedLoop:
+    """The :class:`CompiledClosedLoop` of ``controller`` on ``plant``, built once.
+
+    It is kept while the controller lives; any plant with the same kinematics reuses it.
+    """
+    signature = _kinematic_signature(plant.model)
+    with _loops_lock:
+        for entry in _loops.get(controller, []):
+            if entry.signature == signature:
+                return entry.loop
+    loop = CompiledClosedLoop(controller, plant)
+    with _loops_lock:
+        _loops.setdefault(controller, []).append(_Entry(signature, loop))
+    return loop
+
+
+def simulate_compiled(
+    plant: Robot,
+    controller: Controller,
+    trajectory: Trajectory,
+    duration: float | None = None,
+    *,
+    dt: float = 1e-3,
+    substeps: int = 1,
+    q0: ArrayLike | None = None,
+    v0: ArrayLike | None = None,
+    events: Sequence[Event] = (),
+    velocity_noise: float = 0.0,
+    torque_limit: ArrayLike | str | None = None,
+    seed: int | None = None,
+    divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT,
+) -> Results:
+    """:func:`fbl_pin.simulate` (sampled, RK4) as one call of compiled C per run.
+
+    The arguments and the result are those of :func:`~fbl_pin.simulate`; see the module
+    notes for what is not supported. The first call for a controller generates and
+    compiles (or loads from the cache) the closed loop; later calls with the same
+    controller object only run it.
+
+    Returns
+    -------
+    Results
+        The same histories as :func:`~fbl_pin.simulate` (to rounding: the generated ABA
+        and the numeric one differ by ~1e-15 per step).
+
+    Raises
+    ------
+    InvalidArgument
+        For inconsistent sizes, non-positive times, an unsupported controller, or an
+        event that changes the plant's kinematics.
+    SimulationDiverged
+        If the torque or the state becomes non-finite or the state leaves the limit.
+    CompilationError
+        If no C compiler is found or it fails.
+    """
+    duration = check_positive("duration", trajectory.duration if duration is None else duration)
+    dt = check_positive("dt", dt)
+    if trajectory.dimension != controller.output_dimension:
+        raise InvalidArgument(
+            f"trajectory has dimension {trajectory.dimension}; controller "
+            f"{controller.name!r} expects a reference of dimension {controller.output_dimension}"
+        )
+    samples = round(duration / dt)
+    if samples < 1 or abs(samples * dt - duration) > 1e-9 * max(1.0, duration):
+        raise InvalidArgument(f"duration ({duration} s) must be a positive multiple of dt ({dt} s)")
+    if q0 is None and not controller.joint_space:
+        raise InvalidArgument(
+            f"controller {controller.name!r} tracks a task-space output: give q0, the joint "
+            "positions [rad] to start from"
+        )
+    loop = compiled_closed_loop(controller, plant)
+    nq = plant.nq
+    q = check_vector("q0", trajectory.sample(0.0).position if q0 is None else q0, nq)
+    v = check_vector("v0", np.zeros(nq) if v0 is None else v0, nq)
+    limit = _torque_limit(plant, torque_limit)
+    schedule = _schedule(plant, events, samples, dt, velocity_noise, seed)
+    time = np.arange(samples + 1) * dt
+    reference = trajectory.sample(time)
+    # Segments of constant plant: a change at sample k applies from the step k -> k + 1.
+    changes = sorted((index, robot) for index, robot in schedule.plants.items() if index < samples)
+    bounds = [0, *(index for index, _ in changes if index > 0), samples]
+    from .symbolic import dynamic_parameters
+
+    params = {0: dynamic_parameters(plant.model)}
+    for index, robot in changes:
+        if _kinematic_signature(robot.model) != loop.signature:
+            raise InvalidArgument(
+                f"an event at sample {index} changes more than the plant's inertias; the "
+                "compiled simulation cannot follow it: use fbl_pin.simulate"
+            )
+        params[index] = dynamic_parameters(robot.model)
+    histories = _run_segments(
+        loop,
+        bounds,
+        params,
+        q,
+        v,
+        reference,
+        dt,
+        substeps,
+        limit,
+        schedule.disturbance,
+        schedule.noise,
+        divergence_limit,
+    )
+    info: dict[str, Any] = {
+        "robot": plant.name,
+        "robot_source": plant.source,
+        "controller": controller.name,
+        "dt": dt,
+        "duration": duration,
+        "evaluation": "sampled",
+        "integrator": "rk4",
+        "substeps": substeps,
+        "velocity_noise": velocity_noise,
+        "seed": seed,
+        "events": [_describe(event) for event in events],
+        "joint_names": plant.joint_names,
+        "output_names": plant.joint_names
+        if controller.joint_space
+        else list(controller.output_labels) or [f"y{i + 1}" for i in range(trajectory.dimension)],
+        "engine": "compiled",
+    }
+    return Results(time=time.astype(np.float64), **histories, info=info)
+
+
+def _run_segments(
+    loop: CompiledClosedLoop,
+    bounds: list[int],
+    params: dict[int, NDArray[np.float64]],
+    q: NDArray[np.float64],
+    v: NDArray[np.float64],
+    reference: Any,
+    dt: float,
+    substeps: int,
+    limit: NDArray | None,
+    disturbance: NDArray | None,
+    noise: NDArray | None,
+    divergence_limit: float,
+) -> dict[str, NDArray[np.float64]]:
+    pieces: list[ClosedLoopRun] = []
+    plant_params = params[0]
+    for start, stop in itertools.pairwise(bounds):
+        plant_params = params.get(start, plant_params)
+        window = slice(start, stop + 1)
+        run = loop.run(
+            q,
+            v,
+            reference.position[window],
+            reference.velocity[window],
+            reference.acceleration[window],
+            dt,
+            plant_params=plant_params,
+            substeps=substeps,
+            torque_limit=limit,
+            disturbance=None if disturbance is None else disturbance[start:stop],
+            noise=None if noise is None else noise[window],
+            divergence_limit=divergence_limit,
+        )
+        if run.status:
+            k = run.last
+            raise SimulationDiverged(
+                f"simulation diverged at t = {(start + k) * dt:.6g} s ({_STATUS[run.status]}); "
+                f"q = {np.array2string(run.q[k], precision=4)}, "
+                f"v = {np.array2string(run.v[k], precision=4)}. Check the gains, the sample "
+                "time and the controller's model, or lower the reference's speed.",
+                time=(start + k) * dt,
+                q=run.q[k].copy(),
+                v=run.v[k].copy(),
+            )
+        pieces.append(run)
+        q, v = run.q[-1], run.v[-1]
+
+    # Consecutive segments share their boundary sample; keep the later one's row (same
+    # state, torque of the law at that state).
+    def join(field: str) -> NDArray[np.float64]:
+        rows = [getattr(piece, field)[:-1] for piece in pieces[:-1]]
+        return np.concatenate([*rows, getattr(pieces[-1], field)])
+
+    return {
+        "q": join("q"),
+        "v": join("v"),
+        "tau": join("tau"),
+        "y": join("y"),
+        "y_desired": reference.position,
+        "dy_desired": reference.velocity,
+        "ddy_desired": reference.acceleration,
+    }
