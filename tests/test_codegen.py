@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from fbl_pin import (
-    PD,
     ComputedTorque,
+    Controller,
     Gains,
     MassChange,
     Quintic,
@@ -380,6 +380,12 @@ def test_fast_path_reports_divergence_like_the_python_loop(two_link, thesis_quin
 
 
 def test_fast_path_rejects_what_it_cannot_do(two_link, thesis_quintic):
+    class Custom(Controller):  # a user's law with no CasADi form
+        name, nq, output_dimension = "custom", 2, 2
+
+        def compute(self, q, v, y_d, dy_d, ddy_d):
+            return -q
+
     with pytest.raises(InvalidArgument, match=r"use fbl_pin\.simulate"):
-        simulate_compiled(two_link, PD(two_link), thesis_quintic)
+        simulate_compiled(two_link, Custom(), thesis_quintic)
     assert os.environ.get("CC") != "/bin/false"

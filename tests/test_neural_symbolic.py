@@ -23,11 +23,17 @@ def neural_laws(two_link):
 
 
 @pytest.mark.codegen
-def test_symbolic_and_compiled_neural_laws_match_numpy(neural_laws, two_link):
+def test_symbolic_and_compiled_laws_match_numpy(neural_laws, two_link):
     # numpy and CasADi sum the same products in different orders: round-off on torques of
     # O(100) N m is ~1e-13 relative; the generated C is CasADi's own algorithm, bit for bit.
     rng = np.random.default_rng(5)
-    for controller in [*neural_laws, ComputedTorque(two_link)]:
+    laws = [
+        *neural_laws,
+        ComputedTorque(two_link),
+        PD(two_link),
+        PD(two_link, gravity_compensation=True),
+    ]
+    for controller in laws:
         symbolic = controller.symbolic()
         compiled = symbolic.with_law(symbolic.law, compiled=True)
         assert symbolic.name == controller.name
@@ -39,18 +45,30 @@ def test_symbolic_and_compiled_neural_laws_match_numpy(neural_laws, two_link):
             np.testing.assert_array_equal(compiled.compute(q, v, qd, vd, ad), from_casadi)
 
 
-def test_laws_without_a_symbolic_form(two_link):
+def test_laws_without_a_symbolic_form():
+    from fbl_pin import Controller
+
+    class Custom(Controller):
+        name, nq, output_dimension = "custom", 2, 2
+
+        def compute(self, q, v, y_d, dy_d, ddy_d):
+            return q
+
     with pytest.raises(InvalidArgument, match="has no CasADi form"):
-        PD(two_link).symbolic()
+        Custom().symbolic()
 
 
 @pytest.mark.codegen
-def test_neural_law_exports_to_strict_c99(neural_laws, two_link, tmp_path):
+def test_parameter_free_law_exports_to_strict_c99(neural_laws, two_link, tmp_path):
     from fbl_pin.codegen import compile_c, export_law
     from fbl_pin.neural import save_model
 
     network = save_model(
-        neural_laws[0].model, tmp_path / "nctc.npz", robot="two_link", n_joints=2, role="nctc"
+        neural_laws[0].model,
+        tmp_path / "nctc.npz",
+        robot="two_link",
+        n_joints=2,
+        role="nctc",
     )
     source, header = export_law(two_link, "nctc", tmp_path / "c", network=network, example=True)
     assert "params" not in header.read_text().split("*/")[0]  # a network has no params port

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from .codegen.cli import add_codegen_command
-from .controllers import CONTROLLERS, make_controller
+from .controllers import CONTROLLERS, Controller, make_controller
 from .events import Event, MassChange, PlantChange
 from .exceptions import FblError, InvalidArgument
 from .gains import DEFAULT_DAMPING, DEFAULT_NATURAL_FREQUENCY, Gains
@@ -375,6 +375,97 @@ def _run_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_robustness(commands: argparse._SubParsersAction) -> None:
+    parser = commands.add_parser(
+        "robustness",
+        help="Monte Carlo of mass errors: ranking table and heatmaps for every controller",
+        description="Run each controller (built on the nominal model; the neural ones trained "
+        "on the nominal plant) on plants whose link masses are off by up to "
+        "--max-error, through the compiled closed loop on every core.",
+    )
+    parser.add_argument("--robot", default="two_link", help="robot (default: two_link)")
+    parser.add_argument(
+        "--controllers",
+        default="pd,pd-gravity,ctc,fl,fl-thesis,nctc,nfl",
+        help="comma-separated controller names (default: all)",
+    )
+    parser.add_argument("--runs", type=int, default=1000, help="random runs per controller")
+    parser.add_argument(
+        "--max-error",
+        type=float,
+        default=0.5,
+        help="largest relative mass error per link (default 0.5 = 50 %%)",
+    )
+    parser.add_argument(
+        "--velocity-noise",
+        type=float,
+        default=0.0,
+        help="std of the velocity measurement noise [rad/s]",
+    )
+    parser.add_argument("--grid", type=int, default=11, help="heatmap points per axis")
+    parser.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    parser.add_argument(
+        "--quick", action="store_true", help="fewer training iterations for the neural controllers"
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("out/robustness"),
+        help="output folder (default: out/robustness)",
+    )
+    parser.set_defaults(run=_run_robustness)
+
+
+def _run_robustness(args: argparse.Namespace) -> int:
+    from .neural.workflow import DEFAULT_NFL_ITERATIONS, train_nctc, train_nfl
+    from .studies import mass_error_sweep
+
+    plant = load_robot(args.robot)
+    names = [name.strip() for name in args.controllers.split(",") if name.strip()]
+    unknown = [name for name in names if name not in CONTROLLERS]
+    if unknown or not names:
+        raise InvalidArgument(
+            f"--controllers: unknown {unknown}; choose from {sorted(CONTROLLERS)}"
+        )
+    iterations = 150 if args.quick else None
+    controllers: dict[str, Controller] = {}
+    for name in names:
+        if name.startswith("nctc"):
+            from .controllers import NeuralComputedTorque
+
+            network, _ = train_nctc(plant, seed=args.seed, iterations=iterations, progress=True)
+            controllers[name] = NeuralComputedTorque(network)
+        elif name.startswith("nfl"):
+            from .controllers import NeuroFeedbackLinearization
+
+            affine, _ = train_nfl(
+                plant,
+                seed=args.seed,
+                progress=True,
+                iterations=DEFAULT_NFL_ITERATIONS if iterations is None else iterations,
+            )
+            controllers[name] = NeuroFeedbackLinearization(affine, feedforward=name == "nfl-ff")
+        else:
+            controllers[name] = make_controller(name, plant)
+    start = time.perf_counter()
+    robustness = mass_error_sweep(
+        plant,
+        controllers,
+        runs=args.runs,
+        max_relative_error=args.max_error,
+        velocity_noise=args.velocity_noise,
+        grid_points=args.grid,
+        seed=args.seed,
+    )
+    robustness.save(args.out)
+    print(robustness.markdown())
+    print(
+        f"\n{args.runs} runs per controller in {time.perf_counter() - start:.1f} s; wrote "
+        f"{args.out / 'robustness.md'}, robustness.json and robustness.png"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``fbl-pin`` with all its sub-commands."""
     parser = argparse.ArgumentParser(
@@ -388,6 +479,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_animate(commands)
     add_codegen_command(commands)
     _add_reproduce(commands)
+    _add_robustness(commands)
     return parser
 
 

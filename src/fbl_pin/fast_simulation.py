@@ -18,9 +18,10 @@ checks and their :class:`~fbl_pin.exceptions.SimulationDiverged`.
 
 What it does not support: ``evaluation="continuous"``, ``integrator="rk45"``, plant
 changes that alter anything but the inertias (kinematics, armature, gravity are fixed by
-the model the C was generated from), controllers without a CasADi law (PD, neural laws
-until they export one), and the singularity check of task-space FL (``max_condition``):
-the compiled loop does not evaluate the decoupling matrix.
+the model the C was generated from), controllers without a CasADi form (a user's own
+:class:`~fbl_pin.Controller` that does not implement ``symbolic()``), and the singularity
+check of task-space FL (``max_condition``): the compiled loop does not evaluate the
+decoupling matrix.
 """
 
 from __future__ import annotations

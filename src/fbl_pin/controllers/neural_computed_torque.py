@@ -10,7 +10,7 @@ from ..exceptions import InvalidArgument, NetworkMismatch
 from ..gains import Gains
 from ..neural.model import NeuralModel
 from .base import Controller, check_gains
-from .symbolic_law import LAW_INPUTS, SymbolicLaw, neural_law
+from .symbolic_law import LAW_INPUTS, SymbolicLaw, parameter_free_law
 
 
 class NeuralComputedTorque(Controller):
@@ -79,4 +79,4 @@ class NeuralComputedTorque(Controller):
         q, v, y_d, dy_d, ddy_d, kp, kv = (ca.SX.sym(port, n) for port in LAW_INPUTS[:7])
         u = ddy_d + kv * (dy_d - v) + kp * (y_d - q)
         tau = self.model.to_casadi()(ca.vertcat(q, v, u))
-        return neural_law(self.name, [q, v, y_d, dy_d, ddy_d, kp, kv], tau, self.gains)
+        return parameter_free_law(self.name, [q, v, y_d, dy_d, ddy_d, kp, kv], tau, self.gains)

@@ -10,7 +10,7 @@ from ..exceptions import InvalidArgument
 from ..gains import Gains
 from ..neural.affine import AffineNeuralModel
 from .base import Controller, check_gains
-from .symbolic_law import LAW_INPUTS, SymbolicLaw, neural_law
+from .symbolic_law import LAW_INPUTS, SymbolicLaw, parameter_free_law
 
 
 class NeuroFeedbackLinearization(Controller):
@@ -70,4 +70,4 @@ class NeuroFeedbackLinearization(Controller):
         q, v, y_d, dy_d, ddy_d, kp, kv = (ca.SX.sym(port, n) for port in LAW_INPUTS[:7])
         w = kv * (dy_d - v) + kp * (y_d - q) + (ddy_d if self.feedforward else 0.0)
         tau = self.model.to_casadi()(q, v, w)
-        return neural_law(self.name, [q, v, y_d, dy_d, ddy_d, kp, kv], tau, self.gains)
+        return parameter_free_law(self.name, [q, v, y_d, dy_d, ddy_d, kp, kv], tau, self.gains)

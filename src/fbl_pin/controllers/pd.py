@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
@@ -9,6 +10,7 @@ from numpy.typing import NDArray
 from ..gains import Gains
 from ..robot import Robot
 from .base import Controller, check_gains
+from .symbolic_law import LAW_INPUTS, SymbolicLaw, parameter_free_law
 
 
 class PD(Controller):
@@ -48,3 +50,25 @@ class PD(Controller):
         if self.gravity_compensation:
             tau += pin.computeGeneralizedGravity(self._model, self._data, q)
         return tau
+
+    def symbolic(self) -> SymbolicLaw:
+        """The same law on CasADi symbols (the gravity torque from Pinocchio on SX)."""
+        n = self.nq
+        q, v, y_d, dy_d, ddy_d, kp, kv = (ca.SX.sym(port, n) for port in LAW_INPUTS[:7])
+        tau = kp * (y_d - q) + kv * (dy_d - v)
+        ports = [q, v, y_d, dy_d, ddy_d, kp, kv]
+        if not self.gravity_compensation:
+            return parameter_free_law(self.name, ports, tau, self.gains)
+        from ..symbolic import symbolic_dynamics
+
+        dynamics = symbolic_dynamics(self.robot.model)
+        params = ca.SX.sym("params", dynamics.params.shape[0])
+        law = ca.Function(
+            "pd_gravity",
+            [*ports, params],
+            [tau + dynamics.gravity(q, params)],
+            list(LAW_INPUTS),
+            ["tau"],
+        )
+        output = ca.Function("output", [q], [q], ["q"], ["y"])
+        return SymbolicLaw(law, output, self.robot, self.gains, dynamics.params, self.name)

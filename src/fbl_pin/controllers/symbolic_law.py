@@ -151,8 +151,8 @@ class SymbolicLaw(Controller):
         )
 
 
-def neural_law(name: str, ports: list[ca.SX], tau: ca.SX, gains: Gains) -> SymbolicLaw:
-    """A :class:`SymbolicLaw` for a law without inertial parameters (a trained network).
+def parameter_free_law(name: str, ports: list[ca.SX], tau: ca.SX, gains: Gains) -> SymbolicLaw:
+    """A :class:`SymbolicLaw` for a law without inertial parameters (PD, a trained network).
 
     Parameters
     ----------

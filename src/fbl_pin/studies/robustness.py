@@ -1,0 +1,256 @@
+"""Monte Carlo robustness: tracking under mass errors of the plant, for every controller.
+
+The controllers keep their nominal model (or the network trained on the nominal plant)
+while the plant's body masses are off by a relative error δ_i on each link, drawn
+uniformly in [−δ_max, δ_max] (the thesis cites tracking under parametric errors up to
+50 %), optionally with velocity measurement noise. Every run is the thesis's 2 s quintic at
+1 ms with zero-order hold, through the compiled closed loop
+(:mod:`fbl_pin.fast_simulation`): one C library per controller, the plant's inertial
+parameters an input, runs spread over threads (the C call releases the GIL).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.colors import LogNorm
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
+from tqdm import tqdm
+
+from .._validation import check_positive
+from ..controllers.base import Controller
+from ..exceptions import InvalidArgument
+from ..fast_simulation import CompiledClosedLoop
+from ..robot import Robot
+from ..symbolic import dynamic_parameters
+from ..trajectory import Quintic, Trajectory
+
+
+@dataclass
+class Robustness:
+    """Results of :func:`mass_error_sweep`.
+
+    Attributes
+    ----------
+    mass_errors : numpy.ndarray, shape (runs, n)
+        Relative mass error δ of each link in each random run (plant = nominal · (1 + δ)).
+    max_errors : dict of str to numpy.ndarray, shape (runs, n)
+        max_t |e| of each joint in each run [rad]; ``inf`` where the run diverged.
+    grid : numpy.ndarray, shape (g,)
+        Mass errors of the first two links on the heatmap grid.
+    heatmaps : dict of str to numpy.ndarray, shape (g, g)
+        Worst joint's max |e| over the grid [rad]; rows: δ of link 1, columns: link 2.
+    settings : dict
+        Runs, δ_max, noise, seed, robot.
+    """
+
+    mass_errors: NDArray[np.float64]
+    max_errors: dict[str, NDArray[np.float64]]
+    grid: NDArray[np.float64]
+    heatmaps: dict[str, NDArray[np.float64]]
+    settings: dict[str, Any]
+
+    def table(self) -> list[dict[str, Any]]:
+        """One row per controller, best first (ranked by the 95th percentile)."""
+        rows = []
+        for name, errors in self.max_errors.items():
+            worst = errors.max(axis=1)
+            finite = worst[np.isfinite(worst)]
+            rows.append(
+                {
+                    "controller": name,
+                    "median": float(np.median(worst)),
+                    "p95": float(np.percentile(worst, 95)),
+                    "max": float(worst.max()),
+                    "diverged": int(worst.size - finite.size),
+                }
+            )
+        rows.sort(key=lambda row: (row["p95"], row["max"]))
+        for rank, row in enumerate(rows, start=1):
+            row["rank"] = rank
+        return rows
+
+    def markdown(self) -> str:
+        """The ranking table as GitHub markdown (worst joint's max error [rad])."""
+        lines = [
+            "| rank | controller | median [rad] | 95 % [rad] | max [rad] | diverged |",
+            "|---:|---|---:|---:|---:|---:|",
+        ]
+        lines += [
+            f"| {r['rank']} | {r['controller']} | {r['median']:.3g} | {r['p95']:.3g} | "
+            f"{r['max']:.3g} | {r['diverged']} |"
+            for r in self.table()
+        ]
+        return "\n".join(lines)
+
+    def heatmap_figure(self) -> Figure:
+        """One panel per controller: worst max |e| over the (δ1, δ2) grid, log colour."""
+        names = list(self.heatmaps)
+        figure = Figure(figsize=(3.4 * len(names) + 1.0, 3.4), layout="constrained")
+        axes = figure.subplots(1, len(names), squeeze=False)[0]
+        values = np.concatenate([m[np.isfinite(m)].ravel() for m in self.heatmaps.values()])
+        norm = LogNorm(vmin=max(float(values.min()), 1e-7), vmax=float(values.max()))
+        extent = (100 * self.grid[0], 100 * self.grid[-1], 100 * self.grid[0], 100 * self.grid[-1])
+        image = None
+        for axis, name in zip(axes, names, strict=True):
+            image = axis.imshow(
+                self.heatmaps[name],
+                origin="lower",
+                extent=extent,
+                norm=norm,
+                cmap="viridis",
+                aspect="equal",
+            )
+            axis.set_title(name)
+            axis.set_xlabel("link 2 mass error [%]")
+            axis.set_ylabel("link 1 mass error [%]")
+        if image is not None:
+            figure.colorbar(image, ax=list(axes), label="max |e|, worst joint [rad]")
+        return figure
+
+    def save(self, folder: str | Path) -> Path:
+        """Write ``robustness.md``, ``robustness.json`` and ``robustness.png``."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "robustness.md").write_text(self.markdown() + "\n")
+        document = {"settings": self.settings, "ranking": self.table()}
+        (folder / "robustness.json").write_text(json.dumps(document, indent=2) + "\n")
+        self.heatmap_figure().savefig(folder / "robustness.png", dpi=110)
+        return folder
+
+
+def mass_error_sweep(
+    plant: Robot,
+    controllers: Mapping[str, Controller],
+    *,
+    runs: int = 1000,
+    max_relative_error: float = 0.5,
+    velocity_noise: float = 0.0,
+    grid_points: int = 11,
+    trajectory: Trajectory | None = None,
+    dt: float = 1e-3,
+    seed: int = 0,
+    workers: int | None = None,
+    progress: bool = True,
+) -> Robustness:
+    """Run every controller on plants with random mass errors, and on a grid of them.
+
+    Parameters
+    ----------
+    plant : Robot
+        The nominal arm; each run's plant is ``plant.with_mass_scale(1 + δ)``.
+    controllers : mapping of str to Controller
+        Laws built on the nominal model (each must have a CasADi form, see
+        :meth:`~fbl_pin.Controller.symbolic`).
+    runs : int
+        Random runs per controller.
+    max_relative_error : float
+        δ_max: each link's mass error is uniform in [−δ_max, δ_max] (0.5 is ±50 %).
+    velocity_noise : float
+        Standard deviation of the velocity measurement noise [rad/s].
+    grid_points : int
+        Points per axis of the (δ1, δ2) heatmap grid (0 to skip it).
+    trajectory : Trajectory, optional
+        Reference; the thesis's quintic (0 → 1 rad in 2 s on every joint) by default.
+    dt : float
+        Sample time [s].
+    seed : int
+        Seed of the mass errors and of the noise: the same seed gives the same numbers.
+    workers : int, optional
+        Threads running the compiled loops; the number of cores by default.
+    progress : bool
+        Show a progress bar.
+    """
+    if not isinstance(runs, int) or runs < 1:
+        raise InvalidArgument(f"runs must be a positive integer; got {runs!r}")
+    if not controllers:
+        raise InvalidArgument("controllers must name at least one controller")
+    delta_max = check_positive("max_relative_error", max_relative_error)
+    if delta_max >= 1.0:
+        raise InvalidArgument(
+            f"max_relative_error must be below 1 (no negative mass); got {delta_max}"
+        )
+    noise_std = check_positive("velocity_noise", velocity_noise, allow_zero=True)
+    n = plant.nq
+    reference = trajectory or Quintic(np.zeros(n), np.ones(n), 2.0)
+    samples = round(reference.duration / dt)
+    times = np.arange(samples + 1) * dt
+    ref = reference.sample(times)
+    rng = np.random.default_rng(seed)
+    mass_errors = rng.uniform(-delta_max, delta_max, (runs, n))
+    grid = (
+        np.linspace(-delta_max, delta_max, grid_points)
+        if grid_points > 0 and n >= 2
+        else np.zeros(0)
+    )
+    grid_errors = np.zeros((grid.size**2, n))  # links beyond the second keep their mass
+    if grid.size:
+        first, second = np.meshgrid(grid, grid, indexing="ij")
+        grid_errors[:, 0], grid_errors[:, 1] = first.ravel(), second.ravel()
+    scenarios = np.vstack([mass_errors, grid_errors])
+    noise_seeds = rng.integers(0, 2**63, scenarios.shape[0])
+    # A density change scales all ten dynamic parameters of a body (m, m c, I) alike, so
+    # the plant of δ has exactly the parameters of plant.with_mass_scale(1 + δ).
+    params = dynamic_parameters(plant.model) * np.repeat(1.0 + scenarios, 10, axis=1)
+    q0 = ref.position[0]
+    workers = workers or os.cpu_count() or 1
+    max_errors: dict[str, NDArray[np.float64]] = {}
+    heatmaps: dict[str, NDArray[np.float64]] = {}
+    bar = tqdm(
+        total=len(controllers) * scenarios.shape[0],
+        desc="robustness",
+        unit="run",
+        disable=not progress,
+    )
+
+    for name, controller in controllers.items():
+        loop = CompiledClosedLoop(controller, plant)
+
+        def one(index: int, loop: CompiledClosedLoop = loop) -> NDArray[np.float64]:
+            noise = None
+            if noise_std > 0.0:
+                noise = np.random.default_rng(noise_seeds[index]).normal(
+                    0.0, noise_std, (samples + 1, n)
+                )
+            run = loop.run(
+                q0,
+                np.zeros(n),
+                ref.position,
+                ref.velocity,
+                ref.acceleration,
+                dt,
+                plant_params=params[index],
+                noise=noise,
+            )
+            if run.status != 0:
+                return np.full(n, np.inf)
+            return np.abs(ref.position - run.y).max(axis=0)
+
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            errors = []
+            for result in pool.map(one, range(scenarios.shape[0])):
+                errors.append(result)
+                bar.update()
+        errors_array = np.array(errors)
+        max_errors[name] = errors_array[:runs]
+        if grid.size:
+            heatmaps[name] = errors_array[runs:].max(axis=1).reshape(grid.size, grid.size)
+    bar.close()
+    settings = {
+        "robot": plant.name,
+        "runs": runs,
+        "max_relative_error": delta_max,
+        "velocity_noise": noise_std,
+        "seed": seed,
+        "dt": dt,
+        "duration": reference.duration,
+    }
+    return Robustness(mass_errors, max_errors, grid, heatmaps, settings)
