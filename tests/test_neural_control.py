@@ -161,22 +161,35 @@ def test_nctc_generalises_to_untrained_trajectories(two_link, nctc):
 
 def test_online_retraining_recovers_after_a_mass_change(two_link, nctc):
     reference = back_and_forth([0.0, 0.0], [1.0, 1.0], 2.0, 4)
-    events = [MassChange(1.0, NEW_MASSES)]
-    fixed = simulate(two_link, NeuralComputedTorque(nctc), reference, 8.0, events=events)
-    online_controller = OnlineNeuralComputedTorque(nctc)
-    online = simulate(two_link, online_controller, reference, 8.0, events=events)
-    before = np.array(fixed.metrics_between(6.0, 8.0).max_abs_error)
-    after = np.array(online.metrics_between(6.0, 8.0).max_abs_error)
-    # issue: ≤ half of the same run without retraining over the last move; measured
-    # 0.028 / 0.10 rad without and ~1.5e-3 rad with retraining
-    assert np.all(after <= 0.5 * before), (after, before)
-    assert online_controller.updates > 100
-    # reset() restores the offline network: a second run is identical, the input untouched
-    repeat = simulate(two_link, online_controller, reference, 8.0, events=events)
+    # the default network at t_c = 1 s (the issue's case) and 3.3 s (change while
+    # decelerating: the old fine-tuning peaked at 7x the fixed network there), and a weak
+    # network (4000 samples, 150 LM iterations, ~2 s to train; the old controller diverged
+    # with it) at t_c = 0.5 s, its worst case
+    weak = train_nctc(two_link, seed=0, samples=4000, iterations=150)[0]
+    for network, t_change in ((nctc, 1.0), (nctc, 3.3), (weak, 0.5)):
+        events = [MassChange(t_change, NEW_MASSES)]
+        fixed = simulate(two_link, NeuralComputedTorque(network), reference, 8.0, events=events)
+        controller = OnlineNeuralComputedTorque(network)
+        online = simulate(two_link, controller, reference, 8.0, events=events)
+        last_fixed = np.array(fixed.metrics_between(7.5, 8.0).max_abs_error)
+        last_online = np.array(online.metrics_between(7.5, 8.0).max_abs_error)
+        peak_fixed = np.array(fixed.metrics.max_abs_error)
+        peak_online = np.array(online.metrics.max_abs_error)
+        # issue: the last 0.5 s within half of the fixed network's error (measured
+        # 0.06-0.11x, e.g. 1.6e-3 / 3.7e-3 against 0.022 / 0.10 rad at t_c = 1 s)
+        assert np.all(last_online <= 0.5 * last_fixed), (t_change, last_online, last_fixed)
+        # adapting must not make the transient worse than not adapting (10 % allowed);
+        # measured 0.16-0.55x the fixed network's peak
+        assert np.all(peak_online <= 1.1 * peak_fixed), (t_change, peak_online, peak_fixed)
+        assert controller.updates > 100  # one refit per 50 samples once 50 records are in
+    # reset() clears the correction: a second run is identical, the input network untouched
+    repeat = simulate(two_link, controller, reference, 8.0, events=events)
     np.testing.assert_array_equal(repeat.q, online.q)
     np.testing.assert_array_equal(
-        simulate(two_link, NeuralComputedTorque(nctc), reference, 8.0, events=events).q, fixed.q
+        simulate(two_link, NeuralComputedTorque(weak), reference, 8.0, events=events).q, fixed.q
     )
+    with pytest.raises(InvalidArgument, match="min_samples"):
+        OnlineNeuralComputedTorque(nctc, buffer_size=10, min_samples=20)
 
 
 def test_same_seed_gives_identical_weights_for_both_trainers(two_link):

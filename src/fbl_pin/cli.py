@@ -466,6 +466,24 @@ def _run_robustness(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_build_kernel(commands: argparse._SubParsersAction) -> None:
+    parser = commands.add_parser(
+        "build-kernel",
+        help="compile the symbolic-dynamics kernel now (else on first use, about 3 min)",
+        description="Compile the C++ kernel that runs Pinocchio's algorithms on CasADi symbols "
+        "into the per-user cache. It is built once per installation of pin and casadi.",
+    )
+    parser.add_argument("--force", action="store_true", help="rebuild even if cached")
+    parser.set_defaults(run=_run_build_kernel)
+
+
+def _run_build_kernel(args: argparse.Namespace) -> int:
+    from .symbolic import build_kernel
+
+    print(f"kernel: {build_kernel(force=args.force)}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``fbl-pin`` with all its sub-commands."""
     parser = argparse.ArgumentParser(
@@ -480,6 +498,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_codegen_command(commands)
     _add_reproduce(commands)
     _add_robustness(commands)
+    _add_build_kernel(commands)
     return parser
 
 
