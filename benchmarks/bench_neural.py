@@ -103,20 +103,30 @@ def main() -> None:
     )
 
     reference = back_and_forth([0.0, 0.0], [1.0, 1.0], 2.0, 4)
-    for t_change in (0.5, 1.0):
-        events = [MassChange(t_change, NEW_MASSES)]
-        print(f"\nonline retraining, 4 moves of 2 s, mass change at t_c = {t_change} s")
-        for label, controller in (
-            ("NCTC, no retraining", NeuralComputedTorque(nctc)),
-            ("NCTC, online retraining", OnlineNeuralComputedTorque(nctc)),
-        ):
+    weak, _ = train_nctc(plant, seed=args.seed, samples=4000, iterations=150)
+    print(
+        "\nonline retraining, 4 moves of 2 s, mass change at t_c; max |e| [rad] link 1 / link 2"
+        "\n  network  t_c | fixed last 0.5 s | online last 0.5 s | online peak | fixed peak"
+        " | online cost [µs/sample]"
+    )
+    for label, network in (("default", nctc), ("weak", weak)):
+        for t_change in (1.0, 0.5, 2.0, 3.3):
+            events = [MassChange(t_change, NEW_MASSES)]
+            fixed = simulate(plant, NeuralComputedTorque(network), reference, 8.0, events=events)
             tic = time.perf_counter()
-            run = simulate(plant, controller, reference, 8.0, events=events)
+            simulate(plant, NeuralComputedTorque(network), reference, 8.0, events=events)
+            fixed_time = time.perf_counter() - tic
+            tic = time.perf_counter()
+            online = simulate(
+                plant, OnlineNeuralComputedTorque(network), reference, 8.0, events=events
+            )
+            extra = (time.perf_counter() - tic - fixed_time) / online.time.size * 1e6
             print(
-                f"  {label:<24} whole {fmt(run.metrics.max_abs_error)} | last move "
-                f"{fmt(run.metrics_between(6.0, 8.0).max_abs_error)} | last 0.5 s "
-                f"{fmt(run.metrics_between(7.5, 8.0).max_abs_error)}  "
-                f"({time.perf_counter() - tic:.1f} s)"
+                f"  {label:<7} {t_change:3.1f} | "
+                f"{fmt(fixed.metrics_between(7.5, 8.0).max_abs_error)} | "
+                f"{fmt(online.metrics_between(7.5, 8.0).max_abs_error)} | "
+                f"{fmt(online.metrics.max_abs_error)} | {fmt(fixed.metrics.max_abs_error)} | "
+                f"+{extra:.0f}"
             )
 
     print("\ngeneralisation (networks trained once, nominal plant)")

@@ -45,10 +45,10 @@ from ._validation import check_positive, check_vector
 from .controllers.base import Controller
 from .controllers.symbolic_law import LAW_INPUTS, SymbolicLaw
 from .events import Event
-from .exceptions import InvalidArgument, SimulationDiverged
+from .exceptions import InvalidArgument
 from .results import Results
 from .robot import Robot
-from .simulate import DEFAULT_DIVERGENCE_LIMIT, _describe, _schedule, _torque_limit
+from .run_setup import DEFAULT_DIVERGENCE_LIMIT, RunSetup, diverged, prepare_run, run_info
 from .trajectory import Trajectory
 
 #: Optimisation of the closed-loop library (no -march=native: portable, and see the
@@ -528,31 +528,26 @@ def simulate_compiled(
     CompilationError
         If no C compiler is found or it fails.
     """
-    duration = check_positive("duration", trajectory.duration if duration is None else duration)
-    dt = check_positive("dt", dt)
-    if trajectory.dimension != controller.output_dimension:
-        raise InvalidArgument(
-            f"trajectory has dimension {trajectory.dimension}; controller "
-            f"{controller.name!r} expects a reference of dimension {controller.output_dimension}"
-        )
-    samples = round(duration / dt)
-    if samples < 1 or abs(samples * dt - duration) > 1e-9 * max(1.0, duration):
-        raise InvalidArgument(f"duration ({duration} s) must be a positive multiple of dt ({dt} s)")
-    if q0 is None and not controller.joint_space:
-        raise InvalidArgument(
-            f"controller {controller.name!r} tracks a task-space output: give q0, the joint "
-            "positions [rad] to start from"
-        )
+    setup = prepare_run(
+        plant,
+        controller,
+        trajectory,
+        duration,
+        dt=dt,
+        substeps=substeps,
+        q0=q0,
+        v0=v0,
+        events=events,
+        velocity_noise=velocity_noise,
+        torque_limit=torque_limit,
+        seed=seed,
+        divergence_limit=divergence_limit,
+    )
     loop = compiled_closed_loop(controller, plant)
-    nq = plant.nq
-    q = check_vector("q0", trajectory.sample(0.0).position if q0 is None else q0, nq)
-    v = check_vector("v0", np.zeros(nq) if v0 is None else v0, nq)
-    limit = _torque_limit(plant, torque_limit)
-    schedule = _schedule(plant, events, samples, dt, velocity_noise, seed)
-    time = np.arange(samples + 1) * dt
-    reference = trajectory.sample(time)
+    samples, dt = setup.samples, setup.dt
+    reference = trajectory.sample(setup.time)
     # Segments of constant plant: a change at sample k applies from the step k -> k + 1.
-    changes = sorted((index, robot) for index, robot in schedule.plants.items() if index < samples)
+    changes = sorted((index, robot) for index, robot in setup.plants.items() if index < samples)
     bounds = [0, *(index for index, _ in changes if index > 0), samples]
     from .symbolic import dynamic_parameters
 
@@ -564,55 +559,31 @@ def simulate_compiled(
                 "compiled simulation cannot follow it: use fbl_pin.simulate"
             )
         params[index] = dynamic_parameters(robot.model)
-    histories = _run_segments(
-        loop,
-        bounds,
-        params,
-        q,
-        v,
-        reference,
-        dt,
-        substeps,
-        limit,
-        schedule.disturbance,
-        schedule.noise,
-        divergence_limit,
+    histories = _run_segments(loop, bounds, params, reference, setup)
+    info = run_info(
+        setup,
+        plant,
+        controller,
+        trajectory,
+        events,
+        evaluation="sampled",
+        integrator="rk4",
+        velocity_noise=velocity_noise,
+        seed=seed,
+        engine="compiled",
     )
-    info: dict[str, Any] = {
-        "robot": plant.name,
-        "robot_source": plant.source,
-        "controller": controller.name,
-        "dt": dt,
-        "duration": duration,
-        "evaluation": "sampled",
-        "integrator": "rk4",
-        "substeps": substeps,
-        "velocity_noise": velocity_noise,
-        "seed": seed,
-        "events": [_describe(event) for event in events],
-        "joint_names": plant.joint_names,
-        "output_names": plant.joint_names
-        if controller.joint_space
-        else list(controller.output_labels) or [f"y{i + 1}" for i in range(trajectory.dimension)],
-        "engine": "compiled",
-    }
-    return Results(time=time.astype(np.float64), **histories, info=info)
+    return Results(time=setup.time, **histories, info=info)
 
 
 def _run_segments(
     loop: CompiledClosedLoop,
     bounds: list[int],
     params: dict[int, NDArray[np.float64]],
-    q: NDArray[np.float64],
-    v: NDArray[np.float64],
     reference: Any,
-    dt: float,
-    substeps: int,
-    limit: NDArray | None,
-    disturbance: NDArray | None,
-    noise: NDArray | None,
-    divergence_limit: float,
+    setup: RunSetup,
 ) -> dict[str, NDArray[np.float64]]:
+    q, v, dt = setup.q0, setup.v0, setup.dt
+    disturbance, noise = setup.disturbance, setup.noise
     pieces: list[ClosedLoopRun] = []
     plant_params = params[0]
     for start, stop in itertools.pairwise(bounds):
@@ -626,23 +597,15 @@ def _run_segments(
             reference.acceleration[window],
             dt,
             plant_params=plant_params,
-            substeps=substeps,
-            torque_limit=limit,
+            substeps=setup.substeps,
+            torque_limit=setup.torque_limit,
             disturbance=None if disturbance is None else disturbance[start:stop],
             noise=None if noise is None else noise[window],
-            divergence_limit=divergence_limit,
+            divergence_limit=setup.divergence_limit,
         )
         if run.status:
             k = run.last
-            raise SimulationDiverged(
-                f"simulation diverged at t = {(start + k) * dt:.6g} s ({_STATUS[run.status]}); "
-                f"q = {np.array2string(run.q[k], precision=4)}, "
-                f"v = {np.array2string(run.v[k], precision=4)}. Check the gains, the sample "
-                "time and the controller's model, or lower the reference's speed.",
-                time=(start + k) * dt,
-                q=run.q[k].copy(),
-                v=run.v[k].copy(),
-            )
+            raise diverged((start + k) * dt, run.q[k], run.v[k], _STATUS[run.status])
         pieces.append(run)
         q, v = run.q[-1], run.v[-1]
 

@@ -1,0 +1,233 @@
+"""What every simulated run prepares before its loop: checked inputs and per-sample events.
+
+Shared by the Python loop (:func:`fbl_pin.simulate`) and the compiled one
+(:func:`fbl_pin.fast_simulation.simulate_compiled`), so that both read their arguments,
+schedule events, draw noise and describe the run identically.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._validation import check_nonnegative_vector, check_positive, check_vector
+from .controllers.base import Controller
+from .events import Event, MassChange, PlantChange, TorqueDisturbance
+from .exceptions import InvalidArgument, SimulationDiverged
+from .robot import Robot
+from .trajectory import Trajectory
+
+#: A state whose norm ‖[q; q̇]‖ exceeds this is taken as diverged [rad, rad/s].
+DEFAULT_DIVERGENCE_LIMIT = 1e3
+
+
+@dataclass(frozen=True)
+class RunSetup:
+    """The checked inputs of one run and its per-sample schedule.
+
+    Attributes
+    ----------
+    duration, dt : float
+        Simulated time and sample time [s].
+    substeps : int
+        RK4 steps per sample period.
+    time : numpy.ndarray, shape (N + 1,)
+        Sampling instants [s].
+    q0, v0 : numpy.ndarray, shape (nq,)
+        Initial state [rad, rad/s].
+    torque_limit : numpy.ndarray or None
+        Symmetric saturation of the applied torque [N m].
+    plants : dict of int to Robot
+        The plant from each sample index on where an event changes it.
+    disturbance : numpy.ndarray, shape (N, nq), or None
+        Torque added to the plant's input over each sample period [N m].
+    noise : numpy.ndarray, shape (N + 1, nq), or None
+        Velocity measurement noise at each sample [rad/s].
+    divergence_limit : float
+        Bound of ‖[q; q̇]‖.
+    """
+
+    duration: float
+    dt: float
+    substeps: int
+    time: NDArray[np.float64]
+    q0: NDArray[np.float64]
+    v0: NDArray[np.float64]
+    torque_limit: NDArray[np.float64] | None
+    plants: dict[int, Robot]
+    disturbance: NDArray[np.float64] | None
+    noise: NDArray[np.float64] | None
+    divergence_limit: float
+
+    @property
+    def samples(self) -> int:
+        """Number of sample periods N."""
+        return int(self.time.shape[0] - 1)
+
+
+def prepare_run(
+    plant: Robot,
+    controller: Controller,
+    trajectory: Trajectory,
+    duration: float | None,
+    *,
+    dt: float,
+    substeps: int,
+    q0: ArrayLike | None,
+    v0: ArrayLike | None,
+    events: Sequence[Event],
+    velocity_noise: float,
+    torque_limit: ArrayLike | str | None,
+    seed: int | None,
+    divergence_limit: float,
+) -> RunSetup:
+    """Check a run's arguments (see :func:`fbl_pin.simulate`) and schedule its events.
+
+    Raises
+    ------
+    InvalidArgument
+        For inconsistent sizes, non-positive times, noise without a seed, unknown events.
+    """
+    duration = check_positive("duration", trajectory.duration if duration is None else duration)
+    dt = check_positive("dt", dt)
+    if not isinstance(substeps, int) or substeps < 1:
+        raise InvalidArgument(f"substeps must be a positive integer; got {substeps!r}")
+    if controller.nq != plant.nq:
+        raise InvalidArgument(
+            f"controller {controller.name!r} drives {controller.nq} joints; "
+            f"plant {plant.name!r} has {plant.nq}"
+        )
+    if trajectory.dimension != controller.output_dimension:
+        raise InvalidArgument(
+            f"trajectory has dimension {trajectory.dimension}; controller "
+            f"{controller.name!r} expects a reference of dimension {controller.output_dimension}"
+        )
+    samples = round(duration / dt)
+    if samples < 1 or abs(samples * dt - duration) > 1e-9 * max(1.0, duration):
+        raise InvalidArgument(f"duration ({duration} s) must be a positive multiple of dt ({dt} s)")
+    if q0 is None and not controller.joint_space:
+        raise InvalidArgument(
+            f"controller {controller.name!r} tracks a task-space output: give q0, the joint "
+            "positions [rad] to start from"
+        )
+    nq = plant.nq
+    plants, disturbance = _schedule_events(plant, events, samples, dt)
+    return RunSetup(
+        duration=duration,
+        dt=dt,
+        substeps=substeps,
+        time=np.arange(samples + 1, dtype=np.float64) * dt,
+        q0=check_vector("q0", trajectory.sample(0.0).position if q0 is None else q0, nq),
+        v0=check_vector("v0", np.zeros(nq) if v0 is None else v0, nq),
+        torque_limit=_torque_limit(plant, torque_limit),
+        plants=plants,
+        disturbance=disturbance,
+        noise=_velocity_noise(velocity_noise, seed, (samples + 1, nq)),
+        divergence_limit=check_positive("divergence_limit", divergence_limit),
+    )
+
+
+def run_info(
+    setup: RunSetup,
+    plant: Robot,
+    controller: Controller,
+    trajectory: Trajectory,
+    events: Sequence[Event],
+    **extra: Any,
+) -> dict[str, Any]:
+    """The JSON-serialisable description of a run stored in :attr:`Results.info`."""
+    return {
+        "robot": plant.name,
+        "robot_source": plant.source,
+        "controller": controller.name,
+        "dt": setup.dt,
+        "duration": setup.duration,
+        "substeps": setup.substeps,
+        **extra,
+        "events": [describe_event(event) for event in events],
+        "joint_space": controller.joint_space,
+        "joint_names": plant.joint_names,
+        "output_names": plant.joint_names
+        if controller.joint_space
+        else list(controller.output_labels) or [f"y{i + 1}" for i in range(trajectory.dimension)],
+    }
+
+
+def diverged(t: float, q: NDArray, v: NDArray, what: str) -> SimulationDiverged:
+    """The error a run raises when its state or torque leaves the admissible range."""
+    return SimulationDiverged(
+        f"simulation diverged at t = {t:.6g} s ({what}); q = {np.array2string(q, precision=4)}, "
+        f"v = {np.array2string(v, precision=4)}. Check the gains, the sample time and the "
+        "controller's model, or lower the reference's speed.",
+        time=t,
+        q=q.copy(),
+        v=v.copy(),
+    )
+
+
+def describe_event(event: Event) -> dict[str, object]:
+    """An event as a JSON-serialisable dictionary."""
+    if isinstance(event, MassChange):
+        return {"type": "mass_change", "time": event.time, "masses": list(map(float, event.masses))}
+    if isinstance(event, PlantChange):
+        return {"type": "plant_change", "time": event.time, "masses": event.robot.masses.tolist()}
+    return {
+        "type": "torque_disturbance",
+        "start": event.start,
+        "stop": event.stop,
+        "torque": np.atleast_1d(np.asarray(event.torque, dtype=float)).tolist(),
+    }
+
+
+def _torque_limit(plant: Robot, torque_limit: ArrayLike | str | None) -> NDArray | None:
+    if torque_limit is None:
+        return None
+    if isinstance(torque_limit, str):
+        if torque_limit != "urdf":
+            raise InvalidArgument(f"torque_limit must be a vector or 'urdf'; got {torque_limit!r}")
+        return check_nonnegative_vector("model.effortLimit", plant.model.effortLimit, plant.nq)
+    return check_nonnegative_vector("torque_limit", torque_limit, plant.nq)
+
+
+def _schedule_events(
+    plant: Robot, events: Sequence[Event], samples: int, dt: float
+) -> tuple[dict[int, Robot], NDArray[np.float64] | None]:
+    plants: dict[int, Robot] = {}
+    current = plant
+    disturbance = None
+    for event in sorted(
+        events, key=lambda e: e.start if isinstance(e, TorqueDisturbance) else e.time
+    ):
+        if isinstance(event, MassChange | PlantChange):
+            index = int(np.ceil(event.time / dt - 1e-9))  # first sample at or after it
+            if index <= samples:
+                current = event.apply(current)
+                plants[index] = current
+        elif isinstance(event, TorqueDisturbance):
+            if disturbance is None:
+                disturbance = np.zeros((samples, plant.nq))
+            start = int(np.ceil(event.start / dt - 1e-9))
+            stop = int(np.ceil(event.stop / dt - 1e-9))
+            disturbance[start:stop] += event.torque_vector(plant.nq)
+        else:
+            raise InvalidArgument(
+                f"events must be MassChange, PlantChange or TorqueDisturbance; got {event!r}"
+            )
+    return plants, disturbance
+
+
+def _velocity_noise(
+    deviation: float, seed: int | None, shape: tuple[int, int]
+) -> NDArray[np.float64] | None:
+    deviation = check_positive("velocity_noise", deviation, allow_zero=True)
+    if deviation == 0.0:
+        return None
+    if seed is None:
+        raise InvalidArgument(
+            "velocity_noise needs an explicit seed so that the run can be reproduced"
+        )
+    return np.random.default_rng(seed).normal(0.0, deviation, shape)
