@@ -10,25 +10,16 @@ from pathlib import Path
 
 import numpy as np
 
+from ._cli_arguments import add_gain_arguments, floats, gains_from_arguments, per_output
 from .codegen.cli import add_codegen_command
 from .controllers import CONTROLLERS, Controller, make_controller
 from .events import Event, MassChange, PlantChange
 from .exceptions import FblError, InvalidArgument
-from .gains import DEFAULT_DAMPING, DEFAULT_NATURAL_FREQUENCY, Gains
 from .neural.workflow import add_train_command
 from .results import Results
 from .robot import load_robot
 from .simulate import simulate
 from .trajectory import Circle, Cubic, Quintic, Sinusoid, Trajectory
-
-
-def _floats(text: str) -> list[float]:
-    try:
-        return [float(item) for item in text.split(",") if item.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected comma-separated numbers, got {text!r}"
-        ) from None
 
 
 def _add_simulate(commands: argparse._SubParsersAction) -> None:
@@ -69,27 +60,27 @@ def _add_simulate(commands: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--q0",
-        type=_floats,
+        type=floats,
         default=None,
         help="initial joint positions [rad] (default: the reference's start; needed by fl-task)",
     )
     parser.add_argument(
         "--start",
-        type=_floats,
+        type=floats,
         default=None,
         help="start of the reference per output [rad, m for fl-task] "
         "(default: zeros, or the output at --q0)",
     )
-    parser.add_argument("--centre", type=_floats, default=None, help="circle centre [m]")
+    parser.add_argument("--centre", type=floats, default=None, help="circle centre [m]")
     parser.add_argument("--radius", type=float, default=0.2, help="circle radius [m]")
     parser.add_argument(
         "--goal",
-        type=_floats,
+        type=floats,
         default=[1.0],
         help="goal per output [rad, m for fl-task], one value for all (default: 1)",
     )
-    parser.add_argument("--amplitude", type=_floats, default=[0.5], help="sinusoid amplitude [rad]")
-    parser.add_argument("--frequency", type=_floats, default=[0.5], help="sinusoid frequency [Hz]")
+    parser.add_argument("--amplitude", type=floats, default=[0.5], help="sinusoid amplitude [rad]")
+    parser.add_argument("--frequency", type=floats, default=[0.5], help="sinusoid frequency [Hz]")
     parser.add_argument("--duration", type=float, default=2.0, help="move and run time [s]")
     parser.add_argument("--dt", type=float, default=1e-3, help="sample time [s] (default 1 ms)")
     parser.add_argument("--evaluation", default="sampled", choices=["sampled", "continuous"])
@@ -102,29 +93,16 @@ def _add_simulate(commands: argparse._SubParsersAction) -> None:
         "in generated C, 30-100x faster (laws with a CasADi form)",
     )
     parser.add_argument("--substeps", type=int, default=1, help="RK4 steps per sample")
-    parser.add_argument(
-        "--natural-frequency",
-        type=float,
-        default=DEFAULT_NATURAL_FREQUENCY,
-        help="outer-loop natural frequency [rad/s] (default 10)",
-    )
-    parser.add_argument(
-        "--damping",
-        type=float,
-        default=DEFAULT_DAMPING,
-        help="outer-loop damping ratio (default 1)",
-    )
-    parser.add_argument("--kp", type=_floats, default=None, help="explicit K_p [1/s^2]")
-    parser.add_argument("--kv", type=_floats, default=None, help="explicit K_v [1/s]")
+    add_gain_arguments(parser)
     parser.add_argument(
         "--estimate-masses",
-        type=_floats,
+        type=floats,
         default=None,
         help="body masses of the controller's model [kg] (default: the plant's)",
     )
     parser.add_argument(
         "--mass-change",
-        type=_floats,
+        type=floats,
         default=None,
         help="new plant body masses [kg], e.g. 2.5,1 (thesis)",
     )
@@ -147,7 +125,7 @@ def _add_simulate(commands: argparse._SubParsersAction) -> None:
         help="std of the velocity measurement noise [rad/s]",
     )
     parser.add_argument("--seed", type=int, default=None, help="seed of the noise")
-    parser.add_argument("--torque-limit", type=_floats, default=None, help="torque limit [N m]")
+    parser.add_argument("--torque-limit", type=floats, default=None, help="torque limit [N m]")
     parser.add_argument(
         "--out", type=Path, default=None, help="folder for metrics.json, results.npz and plots.png"
     )
@@ -155,13 +133,7 @@ def _add_simulate(commands: argparse._SubParsersAction) -> None:
 
 
 def _joint_vector(name: str, values: list[float] | None, nq: int, default: float) -> np.ndarray:
-    if values is None:
-        return np.full(nq, default)
-    if len(values) == 1:
-        return np.full(nq, values[0])
-    if len(values) != nq:
-        raise InvalidArgument(f"--{name} needs 1 or {nq} values; got {len(values)}")
-    return np.array(values)
+    return np.array(per_output(name, [default] if values is None else values, nq))
 
 
 def _trajectory(args: argparse.Namespace, nq: int, initial: np.ndarray | None) -> Trajectory:
@@ -186,23 +158,13 @@ def _trajectory(args: argparse.Namespace, nq: int, initial: np.ndarray | None) -
     return profile(start, goal, args.duration)
 
 
-def _gains(args: argparse.Namespace, nq: int) -> Gains:
-    if args.kp is not None or args.kv is not None:
-        if args.kp is None or args.kv is None:
-            raise InvalidArgument("give both --kp and --kv, or neither")
-        return Gains.from_values(
-            nq, _joint_vector("kp", args.kp, nq, 0), _joint_vector("kv", args.kv, nq, 0)
-        )
-    return Gains.from_natural_frequency(nq, args.natural_frequency, args.damping)
-
-
 def _run_simulate(args: argparse.Namespace) -> int:
     plant = load_robot(args.robot)
     estimate = plant if args.estimate_masses is None else plant.with_masses(args.estimate_masses)
     controller = make_controller(
         args.controller,
         estimate,
-        _gains(args, plant.nq),
+        gains_from_arguments(args, plant.nq),
         compiled=args.compiled,
         frame=args.frame,
         network=args.network,

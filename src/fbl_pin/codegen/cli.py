@@ -5,20 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..exceptions import InvalidArgument
-from ..gains import DEFAULT_DAMPING, DEFAULT_NATURAL_FREQUENCY, Gains
+from .._cli_arguments import add_gain_arguments, floats, gains_from_arguments
 from ..robot import load_robot
 from .build import STRICT_FLAGS, compile_c
 from .laws import EXAMPLE_SOURCE, LAWS, generate_law, write_example
-
-
-def _floats(text: str) -> list[float]:
-    try:
-        return [float(item) for item in text.split(",") if item.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected comma-separated numbers, got {text!r}"
-        ) from None
 
 
 def add_codegen_command(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -77,23 +67,10 @@ def add_codegen_command(commands: argparse._SubParsersAction) -> argparse.Argume
         action="store_true",
         help="also output the decoupling matrix (fl-task, or with --lie-form)",
     )
-    parser.add_argument(
-        "--natural-frequency",
-        type=float,
-        default=DEFAULT_NATURAL_FREQUENCY,
-        help="outer-loop natural frequency [rad/s] (default 10)",
-    )
-    parser.add_argument(
-        "--damping",
-        type=float,
-        default=DEFAULT_DAMPING,
-        help="outer-loop damping ratio (default 1)",
-    )
-    parser.add_argument("--kp", type=_floats, default=None, help="explicit K_p [1/s^2]")
-    parser.add_argument("--kv", type=_floats, default=None, help="explicit K_v [1/s]")
+    add_gain_arguments(parser)
     parser.add_argument(
         "--masses",
-        type=_floats,
+        type=floats,
         default=None,
         help="body masses of the controller's model [kg] (default: the URDF's)",
     )
@@ -108,16 +85,6 @@ def add_codegen_command(commands: argparse._SubParsersAction) -> argparse.Argume
     )
     parser.set_defaults(run=run_codegen)
     return parser
-
-
-def _gains(args: argparse.Namespace, n: int) -> Gains:
-    if args.kp is not None or args.kv is not None:
-        if args.kp is None or args.kv is None:
-            raise InvalidArgument("give both --kp and --kv, or neither")
-        kp = args.kp[0] if len(args.kp) == 1 else args.kp  # one value for every output
-        kv = args.kv[0] if len(args.kv) == 1 else args.kv
-        return Gains.from_values(n, kp, kv)
-    return Gains.from_natural_frequency(n, args.natural_frequency, args.damping)
 
 
 def run_codegen(args: argparse.Namespace) -> int:
@@ -135,7 +102,7 @@ def run_codegen(args: argparse.Namespace) -> int:
     generated = generate_law(
         robot,
         args.law,
-        _gains(args, robot.nq),
+        gains_from_arguments(args, robot.nq),
         bake_gains=args.bake_gains,
         bake_params=args.bake_params,
         frame=args.frame,

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from threadpoolctl import threadpool_limits
 
+from .._cli_arguments import floats
 from .._validation import check_positive, check_vector
 from ..controllers.base import Controller
 from ..exceptions import InvalidArgument, NetworkMismatch, NetworkNotFound
@@ -247,15 +248,6 @@ def neural_controller(
 
 
 # -- command line ----------------------------------------------------------------------------
-def _floats(text: str) -> list[float]:
-    try:
-        return [float(item) for item in text.split(",") if item.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected comma-separated numbers, got {text!r}"
-        ) from None
-
-
 def add_train_command(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add the ``train`` sub-command (runs :func:`run_train`) to ``fbl-pin``'s sub-parsers."""
     parser = subparsers.add_parser(
@@ -273,7 +265,7 @@ def add_train_command(subparsers: argparse._SubParsersAction) -> argparse.Argume
     parser.add_argument("--iterations", type=int, default=None, help="LM iterations / epochs")
     parser.add_argument(
         "--masses",
-        type=_floats,
+        type=floats,
         default=None,
         help="body masses of the plant the data are measured on [kg], e.g. 2.5,1 to "
         "retrain after the thesis's mass change (default: the robot's own)",
