@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import fbl_pin.neural as neural
-from fbl_pin.exceptions import InvalidArgument, NetworkMismatch
+from fbl_pin.exceptions import InvalidArgument, NetworkMismatch, NetworkNotFound
 from fbl_pin.neural import (
     MLP,
     MinMaxScaler,
@@ -320,7 +320,7 @@ def test_load_rejects_a_network_for_something_else(
 
 
 def test_load_rejects_missing_and_garbage_files(trained: NeuralModel, tmp_path: Path) -> None:
-    with pytest.raises(InvalidArgument, match="no network file"):
+    with pytest.raises(NetworkNotFound, match="no network file"):
         load_model(tmp_path / "missing.npz")
     garbage = tmp_path / "garbage.npz"
     garbage.write_bytes(b"\x00not a network" * 100)

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import InvalidArgument, NetworkMismatch
+from ..exceptions import InvalidArgument, NetworkMismatch, NetworkNotFound
 from .model import NeuralModel
 from .scaling import MinMaxScaler
 
@@ -184,8 +184,9 @@ def save_model(
 def _read(path: str | os.PathLike[str]) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     source = Path(path)
     if not source.is_file():
-        raise InvalidArgument(
-            f"no network file at {source}; train a model and write it with save_model"
+        raise NetworkNotFound(
+            f"no network file at {source}; train a model and write it with save_model "
+            "(or `fbl-pin train --out PATH`)"
         )
     try:
         with np.load(source, allow_pickle=False) as archive:
@@ -224,8 +225,10 @@ def read_metadata(path: str | os.PathLike[str]) -> ModelMetadata:
 
     Raises
     ------
+    NetworkNotFound
+        If the file does not exist.
     InvalidArgument
-        If the file is missing, unreadable or not an fbl_pin network file.
+        If the file is unreadable or not an fbl_pin network file.
     NetworkMismatch
         If the file was written in a newer format.
     """
@@ -260,8 +263,10 @@ def load_model(
 
     Raises
     ------
+    NetworkNotFound
+        If the file does not exist.
     InvalidArgument
-        If the file is missing, unreadable, corrupted or not an fbl_pin network file.
+        If the file is unreadable, corrupted or not an fbl_pin network file.
     NetworkMismatch
         If the robot, joint count or role differs from what is expected, or the file was
         written in a newer format.
