@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from .._validation import check_positive
@@ -161,9 +162,15 @@ def _run(
     split = _prepare(model, features, targets, validation_fraction, rng, refit_scalers)
     start = time.perf_counter()
     iterations, reasons, train_hist, val_hist = [], [], [], []
-    with tqdm(
-        total=total_per_output * model.n_outputs, desc=method, disable=not progress, leave=False
-    ) as bar:
+    with (
+        threadpool_limits(1),  # multi-threaded BLAS is ~10-40x slower on these small products
+        tqdm(
+            total=total_per_output * model.n_outputs,
+            desc=method,
+            disable=not progress,
+            leave=False,
+        ) as bar,
+    ):
         for k, (net, idx) in enumerate(zip(model.subnetworks, model.input_indices, strict=True)):
             bar.set_description(f"{method} {model.output_names[k]}")
             columns = list(idx)

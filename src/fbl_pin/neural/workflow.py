@@ -16,7 +16,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
-from threadpoolctl import threadpool_limits
 
 from .._cli_arguments import floats
 from .._validation import check_positive, check_vector
@@ -104,29 +103,28 @@ def train_nctc(
         feature_names=joint_feature_names(n),
         output_names=[f"tau{i + 1}" for i in range(n)],
     )
-    with threadpool_limits(1):  # multi-threaded BLAS is ~40x slower on these small systems
-        if method == "lm":
-            report = train_levenberg_marquardt(
-                model,
-                data.nctc_features(),
-                data.tau,
-                max_iterations=iterations or DEFAULT_NCTC_ITERATIONS,
-                seed=seed,
-                progress=progress,
-            )
-        else:
-            report = train_backprop(
-                model,
-                data.nctc_features(),
-                data.tau,
-                epochs=iterations or 300,
-                learning_rate=0.01,
-                batch_size=32,
-                momentum=0.9,
-                patience=30,
-                seed=seed,
-                progress=progress,
-            )
+    if method == "lm":
+        report = train_levenberg_marquardt(
+            model,
+            data.nctc_features(),
+            data.tau,
+            max_iterations=iterations or DEFAULT_NCTC_ITERATIONS,
+            seed=seed,
+            progress=progress,
+        )
+    else:
+        report = train_backprop(
+            model,
+            data.nctc_features(),
+            data.tau,
+            epochs=iterations or 300,
+            learning_rate=0.01,
+            batch_size=32,
+            momentum=0.9,
+            patience=30,
+            seed=seed,
+            progress=progress,
+        )
     model.training_info["data"] = dict(data.info)
     return model, report
 
