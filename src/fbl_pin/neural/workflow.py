@@ -40,6 +40,8 @@ Method = Literal["lm", "backprop"]
 
 #: LM iterations of the NCTC default (200 leaves ~1.5e-3 rad of tracking error, 500 ~3e-4).
 DEFAULT_NCTC_ITERATIONS = 500
+#: Back-propagation epochs of the NCTC default (1000: tracking 7.8e-3 / 1.3e-2 rad).
+DEFAULT_BACKPROP_EPOCHS = 1000
 #: LM iterations of the NFL default.
 DEFAULT_NFL_ITERATIONS = 300
 #: Controller names :func:`neural_controller` knows.
@@ -73,7 +75,8 @@ def train_nctc(
     hidden : sequence of int
         Hidden layers of each joint's sub-network; the thesis's (10, 5) by default.
     iterations : int, optional
-        LM iterations (500 by default) or back-propagation epochs (300 by default).
+        LM iterations (500 by default) or back-propagation epochs (1000 by default: at
+        300 epochs the network's torque error, ~3 N m RMS, still destabilises the loop).
     data : PlantData, optional
         Use these measurements instead of running :func:`~fbl_pin.neural.data.nctc_data`.
     excitation_gains : Gains, optional
@@ -117,7 +120,7 @@ def train_nctc(
             model,
             data.nctc_features(),
             data.tau,
-            epochs=iterations or 300,
+            epochs=iterations or DEFAULT_BACKPROP_EPOCHS,
             learning_rate=0.01,
             batch_size=32,
             momentum=0.9,
