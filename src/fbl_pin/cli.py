@@ -276,7 +276,7 @@ def _run_animate(args: argparse.Namespace) -> int:
     if not source:
         raise InvalidArgument(f"{args.results} does not say which robot it simulated")
     robot = load_robot(source)
-    q_desired = results.y_desired if results.y_desired.shape == results.q.shape else None
+    q_desired = results.y_desired if results.info.get("joint_space", True) else None
     trace = args.trace_frame or robot.frame_names()[-1]
     if args.html is not None:
         path = viz.export_html(

@@ -114,7 +114,7 @@ def _draw(
         if reference:
             axis.plot(time, run.y_desired[:, column], "k--", lw=1, label="desired")
     elif quantity == "velocity":
-        velocity = run.v if run.y.shape[1] == run.q.shape[1] else None
+        velocity = run.v if run.info.get("joint_space", True) else None
         if velocity is not None:
             axis.plot(time, velocity[:, column], label=label)
         if reference:
