@@ -65,8 +65,8 @@ def check_positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
     return number
 
 
-def check_nonnegative_vector(name: str, value: Any, size: int) -> NDArray[np.float64]:
-    """Return ``value`` as a finite, non-negative vector of length ``size``."""
+def check_nonnegative_vector(name: str, value: Any, size: int | None = None) -> NDArray[np.float64]:
+    """Return ``value`` as a finite, non-negative vector (of length ``size`` if given)."""
     array = check_vector(name, value, size)
     if np.any(array < 0.0):
         raise InvalidArgument(f"{name} must be non-negative; got {array}")

@@ -168,6 +168,7 @@ def _run_simulate(args: argparse.Namespace) -> int:
         compiled=args.compiled,
         frame=args.frame,
         network=args.network,
+        dt=args.dt,
     )
     q0 = None if args.q0 is None else _joint_vector("q0", args.q0, plant.nq, 0.0)
     if q0 is None and not controller.joint_space:
@@ -384,15 +385,14 @@ def _run_robustness(args: argparse.Namespace) -> int:
 
     plant = load_robot(args.robot)
     names = [name.strip() for name in args.controllers.split(",") if name.strip()]
-    unknown = [name for name in names if name not in CONTROLLERS]
+    swept = sorted(set(CONTROLLERS) - {"nctc-online", "fl-task"})  # no fixed compiled form
+    unknown = [name for name in names if name not in swept]
     if unknown or not names:
-        raise InvalidArgument(
-            f"--controllers: unknown {unknown}; choose from {sorted(CONTROLLERS)}"
-        )
+        raise InvalidArgument(f"--controllers: cannot sweep {unknown}; choose from {swept}")
     iterations = 150 if args.quick else None
     controllers: dict[str, Controller] = {}
     for name in names:
-        if name.startswith("nctc"):
+        if name == "nctc":
             from .controllers import NeuralComputedTorque
 
             network, _ = train_nctc(plant, seed=args.seed, iterations=iterations, progress=True)

@@ -85,6 +85,7 @@ class TorqueDisturbance:
 
     def __post_init__(self) -> None:
         check_positive("TorqueDisturbance.start", self.start, allow_zero=True)
+        check_positive("TorqueDisturbance.stop", self.stop)
         if not self.stop > self.start:
             raise InvalidArgument(
                 f"TorqueDisturbance.stop must be after start; got start={self.start}, "

@@ -465,7 +465,7 @@ def _rows(name: str, array: NDArray | None, rows: int, columns: int) -> NDArray 
 
 @dataclass
 class _Entry:
-    signature: bytes
+    signature: tuple[bytes, object]  # plant kinematics, controller.symbolic_version()
     loop: CompiledClosedLoop
 
 
@@ -478,7 +478,7 @@ def compiled_closed_loop(controller: Controller, plant: Robot) -> CompiledClosed
 
     It is kept while the controller lives; any plant with the same kinematics reuses it.
     """
-    signature = _kinematic_signature(plant.model)
+    signature = (_kinematic_signature(plant.model), controller.symbolic_version())
     with _loops_lock:
         for entry in _loops.get(controller, []):
             if entry.signature == signature:

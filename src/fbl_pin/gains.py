@@ -30,6 +30,16 @@ class Gains:
     kp: NDArray[np.float64]
     kv: NDArray[np.float64]
 
+    def __post_init__(self) -> None:
+        kp = check_nonnegative_vector("kp", self.kp)
+        kv = check_nonnegative_vector("kv", self.kv, kp.shape[0])
+        if kp.shape[0] == 0:
+            raise InvalidArgument("gains need at least one output")
+        for array in (kp, kv):
+            array.setflags(write=False)  # shared by the laws that use them: keep them fixed
+        object.__setattr__(self, "kp", kp)
+        object.__setattr__(self, "kv", kv)
+
     @classmethod
     def from_natural_frequency(
         cls,
@@ -48,6 +58,7 @@ class Gains:
         damping : float or array_like, shape (n,)
             Damping ratio ρ, non-negative (1 is critical damping).
         """
+        _check_dimension(dimension)
         omega = check_nonnegative_vector("natural_frequency", natural_frequency, dimension)
         if np.any(omega == 0.0):
             raise InvalidArgument(f"natural_frequency must be positive; got {omega}")
@@ -57,6 +68,7 @@ class Gains:
     @classmethod
     def from_values(cls, dimension: int, kp: ArrayLike, kv: ArrayLike) -> Gains:
         """Gains from explicit K_p [1/s²] and K_v [1/s] (scalars broadcast), both ≥ 0."""
+        _check_dimension(dimension)
         return cls(
             kp=check_nonnegative_vector("kp", kp, dimension),
             kv=check_nonnegative_vector("kv", kv, dimension),
@@ -66,3 +78,8 @@ class Gains:
     def dimension(self) -> int:
         """Number of controlled outputs."""
         return int(self.kp.shape[0])
+
+
+def _check_dimension(dimension: int) -> None:
+    if isinstance(dimension, bool) or not isinstance(dimension, int) or dimension < 1:
+        raise InvalidArgument(f"dimension must be a positive integer; got {dimension!r}")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import zipfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -141,7 +142,7 @@ class Results:
             with np.load(arrays_path) as data:
                 arrays = {name: data[name] for name in _ARRAY_FIELDS}
             summary = json.loads(metrics_path.read_text())
-        except (OSError, ValueError, KeyError) as error:
+        except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile) as error:
             raise InvalidArgument(f"results in {str(folder)!r} are unreadable: {error}") from error
         metric_names = set(Metrics.__dataclass_fields__)
         info = {key: value for key, value in summary.items() if key not in metric_names}

@@ -96,29 +96,33 @@ class Robot:
     # -- numeric dynamics (Pinocchio) ----------------------------------------------------
     def inverse_dynamics(self, q: NDArray, v: NDArray, a: NDArray) -> NDArray[np.float64]:
         """Joint torques τ = M(q) a + h(q, v) by RNEA [N m or N]."""
-        return pin.rnea(self.model, self.data, q, v, a)
+        return pin.rnea(self.model, self.data, *self._vectors(q=q, v=v, a=a))
 
     def forward_dynamics(self, q: NDArray, v: NDArray, tau: NDArray) -> NDArray[np.float64]:
         """Joint accelerations q̈ = M(q)⁻¹ (τ − h(q, v)) by ABA [rad/s²]."""
-        return pin.aba(self.model, self.data, q, v, tau)
+        return pin.aba(self.model, self.data, *self._vectors(q=q, v=v, tau=tau))
 
     def mass_matrix(self, q: NDArray) -> NDArray[np.float64]:
         """Joint-space inertia matrix M(q) by CRBA, symmetric [kg m²]."""
-        return pin.crba(self.model, self.data, q)
+        return pin.crba(self.model, self.data, *self._vectors(q=q))
 
     def nonlinear_effects(self, q: NDArray, v: NDArray) -> NDArray[np.float64]:
         """Coriolis, centrifugal and gravity torques h(q, v) = V(q, v) + G(q) [N m]."""
-        return pin.nonLinearEffects(self.model, self.data, q, v)
+        return pin.nonLinearEffects(self.model, self.data, *self._vectors(q=q, v=v))
 
     def gravity_torque(self, q: NDArray) -> NDArray[np.float64]:
         """Gravity torques G(q) [N m]."""
-        return pin.computeGeneralizedGravity(self.model, self.data, q)
+        return pin.computeGeneralizedGravity(self.model, self.data, *self._vectors(q=q))
 
     def frame_position(self, q: NDArray, frame: str) -> NDArray[np.float64]:
         """World position of ``frame`` at configuration ``q`` [m]."""
         frame_id = self.frame_id(frame)
-        pin.framesForwardKinematics(self.model, self.data, q)
+        pin.framesForwardKinematics(self.model, self.data, *self._vectors(q=q))
         return self.data.oMf[frame_id].translation.copy()
+
+    def _vectors(self, **vectors: NDArray) -> list[NDArray[np.float64]]:
+        """The named vectors checked to be finite and of size nq (for the methods above)."""
+        return [check_vector(name, value, self.nq) for name, value in vectors.items()]
 
     def frame_id(self, frame: str) -> int:
         """Index of ``frame`` in the model.
@@ -246,7 +250,9 @@ def load_robot(source: str | Path) -> Robot:
     if text.startswith(EXAMPLE_ROBOT_DATA_PREFIX):
         return _load_example_robot(text.removeprefix(EXAMPLE_ROBOT_DATA_PREFIX))
     if text in BUILTIN_ROBOTS:
-        return load_urdf(builtin_urdf(text), name=text)
+        robot = load_urdf(builtin_urdf(text), name=text)
+        robot.source = text  # portable: results name the built-in, not this install's path
+        return robot
     if text.endswith(".urdf") or "/" in text or isinstance(source, Path):
         return load_urdf(Path(text))
     return _load_example_robot(text)
@@ -262,7 +268,11 @@ def load_urdf(path: str | Path, name: str | None = None) -> Robot:
     name : str, optional
         Robot name; the URDF's ``<robot name>`` by default.
     """
+    if not isinstance(path, str | Path):
+        raise InvalidArgument(f"path must be a str or Path; got {type(path).__name__}")
     path = Path(path)
+    if path.is_dir():
+        raise RobotNotFound(f"{str(path)!r} is a folder; give the path of a .urdf file")
     if not path.is_file():
         raise RobotNotFound(f"URDF file {str(path)!r} does not exist")
     try:

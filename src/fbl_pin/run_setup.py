@@ -92,6 +92,17 @@ def prepare_run(
     InvalidArgument
         For inconsistent sizes, non-positive times, noise without a seed, unknown events.
     """
+    for name, value, kind in (
+        ("plant", plant, Robot),
+        ("controller", controller, Controller),
+        ("trajectory", trajectory, Trajectory),
+    ):
+        if not isinstance(value, kind):
+            raise InvalidArgument(
+                f"{name} must be a fbl_pin.{kind.__name__}; got {type(value).__name__}"
+            )
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise InvalidArgument(f"seed must be a non-negative integer or None; got {seed!r}")
     duration = check_positive("duration", trajectory.duration if duration is None else duration)
     dt = check_positive("dt", dt)
     if not isinstance(substeps, int) or substeps < 1:
@@ -109,6 +120,11 @@ def prepare_run(
     samples = round(duration / dt)
     if samples < 1 or abs(samples * dt - duration) > 1e-9 * max(1.0, duration):
         raise InvalidArgument(f"duration ({duration} s) must be a positive multiple of dt ({dt} s)")
+    if controller.sample_time is not None and abs(controller.sample_time - dt) > 1e-12 * dt:
+        raise InvalidArgument(
+            f"controller {controller.name!r} was built for a sample time of "
+            f"{controller.sample_time} s; the run uses dt = {dt} s: build it with dt={dt}"
+        )
     if q0 is None and not controller.joint_space:
         raise InvalidArgument(
             f"controller {controller.name!r} tracks a task-space output: give q0, the joint "
@@ -196,6 +212,11 @@ def _torque_limit(plant: Robot, torque_limit: ArrayLike | str | None) -> NDArray
 def _schedule_events(
     plant: Robot, events: Sequence[Event], samples: int, dt: float
 ) -> tuple[dict[int, Robot], NDArray[np.float64] | None]:
+    for event in events:
+        if not isinstance(event, MassChange | PlantChange | TorqueDisturbance):
+            raise InvalidArgument(
+                f"events must be MassChange, PlantChange or TorqueDisturbance; got {event!r}"
+            )
     plants: dict[int, Robot] = {}
     current = plant
     disturbance = None
@@ -204,19 +225,26 @@ def _schedule_events(
     ):
         if isinstance(event, MassChange | PlantChange):
             index = int(np.ceil(event.time / dt - 1e-9))  # first sample at or after it
-            if index <= samples:
-                current = event.apply(current)
-                plants[index] = current
-        elif isinstance(event, TorqueDisturbance):
+            if index > samples:
+                raise InvalidArgument(
+                    f"{type(event).__name__} at t = {event.time} s comes after the end of the "
+                    f"run ({samples * dt} s)"
+                )
+            current = event.apply(current)
+            plants[index] = current
+        else:
             if disturbance is None:
                 disturbance = np.zeros((samples, plant.nq))
+            # The torque is held over each sample period: the disturbance acts in the
+            # periods whose start lies in [start, stop).
             start = int(np.ceil(event.start / dt - 1e-9))
-            stop = int(np.ceil(event.stop / dt - 1e-9))
+            stop = min(int(np.ceil(min(event.stop, samples * dt) / dt - 1e-9)), samples)
+            if stop <= start:
+                raise InvalidArgument(
+                    f"TorqueDisturbance [{event.start}, {event.stop}) s contains no sampling "
+                    f"instant of the run (dt = {dt} s, end {samples * dt} s): widen it"
+                )
             disturbance[start:stop] += event.torque_vector(plant.nq)
-        else:
-            raise InvalidArgument(
-                f"events must be MassChange, PlantChange or TorqueDisturbance; got {event!r}"
-            )
     return plants, disturbance
 
 

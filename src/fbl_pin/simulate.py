@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from ._validation import check_positive
 from .controllers.base import Controller
 from .events import Event
 from .exceptions import InvalidArgument
@@ -106,6 +107,7 @@ def simulate(
         raise InvalidArgument(f"evaluation must be 'sampled' or 'continuous'; got {evaluation!r}")
     if integrator not in ("rk4", "rk45"):
         raise InvalidArgument(f"integrator must be 'rk4' or 'rk45'; got {integrator!r}")
+    rtol, atol = check_positive("rtol", rtol), check_positive("atol", atol)
     setup = prepare_run(
         plant,
         controller,
@@ -121,6 +123,11 @@ def simulate(
         seed=seed,
         divergence_limit=divergence_limit,
     )
+    if controller.sample_time is not None and evaluation != "sampled":
+        raise InvalidArgument(
+            f"controller {controller.name!r} learns from its samples: it needs "
+            "evaluation='sampled' (one call per sample)"
+        )
     if integrator == "rk45":
         histories = _loop_rk45(plant, controller, trajectory, setup, evaluation, (rtol, atol))
     else:

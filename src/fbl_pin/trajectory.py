@@ -215,7 +215,7 @@ class Circle(Trajectory):
         gram = np.array([[self.u @ self.u, self.u @ self.w], [self.w @ self.u, self.w @ self.w]])
         if not np.allclose(gram, np.eye(2), atol=1e-9):
             raise InvalidArgument("axes must be two orthonormal vectors")
-        self.start_angle = float(start_angle)
+        self.start_angle = float(check_vector("start_angle", [start_angle], 1)[0])
         self.duration = self.period if duration is None else check_positive("duration", duration)
 
     def _evaluate(self, t: NDArray[np.float64]) -> Reference:

@@ -109,9 +109,15 @@ def animate(
         If the robot has no visual model.
     """
     run = _check_run(robot, time, q, q_desired, fps, trace_frame)
+    started = viewer is None
     if viewer is None:
         viewer = meshcat.Visualizer()
-    visualizer = _build_scene(robot, run, viewer)
+    try:
+        visualizer = _build_scene(robot, run, viewer)
+    except BaseException:
+        if started:
+            close_viewer(viewer)  # do not leak the meshcat server we started
+        raise
     if open:
         viewer.open()
     return visualizer

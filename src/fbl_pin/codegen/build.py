@@ -7,6 +7,7 @@ compiled once, not once per run.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import shutil
@@ -122,7 +123,9 @@ def build_library(code: CSource, *, flags: Sequence[str] = OPTIMISATION) -> Path
     CompilationError
         If no C compiler is found or it fails; the message carries the compiler's output.
     """
-    digest = hashlib.sha256("\0".join([code.source, *flags]).encode()).hexdigest()[:20]
+    compiler = find_compiler()
+    identity = [code.source, *flags, compiler, _compiler_version(compiler)]
+    digest = hashlib.sha256("\0".join(identity).encode()).hexdigest()[:20]
     folder = cache_folder() / digest
     library = folder / f"lib{code.name}.so"
     if library.is_file():
@@ -130,6 +133,21 @@ def build_library(code: CSource, *, flags: Sequence[str] = OPTIMISATION) -> Path
     folder.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=folder) as scratch:
         source, _ = code.write(scratch)
-        built = compile_c([source], Path(scratch) / library.name, flags=flags)
+        built = compile_c([source], Path(scratch) / library.name, flags=flags, compiler=compiler)
         os.replace(built, library)  # atomic: no process ever loads a half-written library
     return library
+
+
+@functools.lru_cache(maxsize=8)
+def _compiler_version(compiler: str) -> str:
+    """First line of ``compiler --version``, part of the cache key.
+
+    An upgraded or another compiler so never reuses a library it did not build.
+    """
+    try:
+        result = subprocess.run(
+            [compiler, "--version"], capture_output=True, text=True, check=False, timeout=30
+        )
+    except (OSError, subprocess.TimeoutExpired):
+        return "unknown"
+    return (result.stdout or result.stderr).splitlines()[0] if result.returncode == 0 else "unknown"

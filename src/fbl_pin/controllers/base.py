@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Hashable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -42,6 +43,9 @@ class Controller(ABC):
     joint_space: bool = True
     #: Names of the output components in task space (joint names are used otherwise).
     output_labels: tuple[str, ...] = ()
+    #: The sample time [s] the law was built for, if it needs one (it learns from the
+    #: differences of its samples); the simulator then refuses any other.
+    sample_time: float | None = None
 
     @abstractmethod
     def compute(
@@ -73,8 +77,8 @@ class Controller(ABC):
         """
 
     def output(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Controlled output y = h(q) at joint positions ``q``; identity by default."""
-        return q
+        """Controlled output y = h(q) at joint positions ``q``; a copy of ``q`` by default."""
+        return np.array(q, dtype=float)
 
     def symbolic(self) -> SymbolicLaw:
         """The same law as a CasADi Function, for code generation and the compiled simulator.
@@ -85,6 +89,14 @@ class Controller(ABC):
             If this law has no symbolic form.
         """
         raise InvalidArgument(f"controller {self.name!r} has no CasADi form")
+
+    def symbolic_version(self) -> Hashable:
+        """A token that changes whenever :meth:`symbolic` would give another law.
+
+        Compiled forms are cached per controller and version: a network retrained in place
+        gets a new version, hence a new compiled law. Model-based laws never change.
+        """
+        return None
 
     def reset(self) -> None:  # noqa: B027 (a no-op is the right default)
         """Forget any internal state (filters, integrators, learning buffers)."""

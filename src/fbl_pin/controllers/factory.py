@@ -36,6 +36,7 @@ def make_controller(
     compiled: bool | None = None,
     frame: str | None = None,
     network: str | Path | None = None,
+    dt: float = 1e-3,
 ) -> Controller:
     """Build the controller called ``name`` on the model ``robot``.
 
@@ -54,6 +55,8 @@ def make_controller(
         Frame whose position ``fl-task`` controls; the model's last frame by default.
     network : str or Path, optional
         Trained network file (``fbl-pin train``), required by the neural laws.
+    dt : float
+        Sample time [s] of the loop (used by ``nctc-online``, which learns from samples).
 
     Raises
     ------
@@ -67,7 +70,7 @@ def make_controller(
             raise InvalidArgument(f"controller {name!r} needs a trained network file (--network)")
         from ..neural.workflow import neural_controller
 
-        return neural_controller(name, robot, gains, network)
+        return neural_controller(name, robot, gains, network, dt)
     if network is not None:
         raise InvalidArgument(f"controller {name!r} uses no network; drop --network")
     if name == "pd":

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Hashable
+
 import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
@@ -72,6 +74,15 @@ class NeuralComputedTorque(Controller):
         x[n : 2 * n] = v
         x[2 * n :] = ddy_desired + self._kv * (dy_desired - v) + self._kp * (y_desired - q)
         return self._predict(x)
+
+    def symbolic_version(self) -> Hashable:
+        """Changes when the network is retrained (weights or scalers)."""
+        model = self.model
+        return (
+            id(model.input_scaler),
+            id(model.output_scaler),
+            *(net.revision for net in model.subnetworks),
+        )
 
     def symbolic(self) -> SymbolicLaw:
         """The same law as a CasADi Function (the network's SX export), e.g. for C code."""

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Hashable
+
 import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
@@ -63,6 +65,12 @@ class NeuroFeedbackLinearization(Controller):
         if self.feedforward:
             w += ddy_desired
         return self._predict(q, v, w)
+
+    def symbolic_version(self) -> Hashable:
+        """Changes when the networks are retrained (weights or scalers)."""
+        model = self.model
+        scalers = (model.state_scaler, model.input_scaler, model.output_scaler)
+        return (*map(id, scalers), *(net.revision for net in (*model.alphas, *model.betas)))
 
     def symbolic(self) -> SymbolicLaw:
         """The same law as a CasADi Function (the networks' SX export), e.g. for C code."""

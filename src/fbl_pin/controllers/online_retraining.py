@@ -13,6 +13,7 @@ from ..exceptions import InvalidArgument
 from ..gains import Gains
 from ..neural.model import NeuralModel
 from .neural_computed_torque import NeuralComputedTorque
+from .symbolic_law import SymbolicLaw
 
 #: The correction's scaled inputs are clipped to ±1.2: 20 % beyond the offline excitation.
 FEATURE_LIMIT = 1.2
@@ -205,7 +206,7 @@ class OnlineNeuralComputedTorque(NeuralComputedTorque):
             raise InvalidArgument(
                 f"min_samples ({min_samples}) must not exceed buffer_size ({buffer_size})"
             )
-        self.dt = check_positive("dt", dt)
+        self.dt = self.sample_time = check_positive("dt", dt)
         self.buffer_size = buffer_size
         self.update_every = update_every
         self.min_samples = min_samples
@@ -238,6 +239,19 @@ class OnlineNeuralComputedTorque(NeuralComputedTorque):
         self._count = 0  # samples seen
         self._stored = 0  # records admitted (ring index = stored % size)
         self.updates = 0
+
+    def symbolic(self) -> SymbolicLaw:
+        """Refused: the online correction changes every few samples; no fixed CasADi form.
+
+        Raises
+        ------
+        InvalidArgument
+            Always; simulate this controller with :func:`fbl_pin.simulate`.
+        """
+        raise InvalidArgument(
+            f"controller {self.name!r} learns while it runs and has no fixed CasADi form: "
+            "use fbl_pin.simulate (sampled), not the compiled loop or code generation"
+        )
 
     def compute(
         self,

@@ -89,6 +89,33 @@ DEFAULT_SAMPLES = 10_000
 DEFAULT_EXCITATION_FREQUENCY = 30.0
 
 
+def default_excitation_gains(
+    plant: Robot,
+    natural_frequency: float = DEFAULT_EXCITATION_FREQUENCY,
+    configuration: ArrayLike = 0.5,
+    dt: float = 1e-3,
+) -> Gains:
+    """PD gains of the excitation experiment: unit-inertia gains, or per-joint scaled ones.
+
+    The unit-inertia gains ``K_p = ω_n²``, ``K_v = 2 ω_n`` (in N m/rad and N m s/rad) are
+    kept when the sampled loop is far from its stability limit ``K_v dt < 2 λ_min(M)``
+    (a margin of 4: ``K_v dt ≤ λ_min(M) / 2``), as on the thesis's two-link arm
+    (λ_min ≈ 0.7 kg m²). Otherwise (the UR5: wrist inertia 0.017 kg m², where ω_n = 30
+    diverges) each joint gets ``K_p,i = ω_n² M_ii``, ``K_v,i = 2 ω_n M_ii``, so every joint
+    sees about the same bandwidth ω_n: the shoulder no longer sags by ~0.6 rad under gravity
+    and the wrist stays stable. ``M`` is the arm's nominal inertia at ``configuration``
+    [rad] (what a datasheet or URDF gives); it only tunes the experiment, the recorded data
+    remain measurements.
+    """
+    omega = check_positive("natural_frequency", natural_frequency)
+    n = plant.nq
+    inertia = plant.mass_matrix(check_vector("configuration", configuration, n))
+    if 2.0 * omega * check_positive("dt", dt) <= 0.5 * float(np.linalg.eigvalsh(inertia)[0]):
+        return Gains.from_natural_frequency(n, omega)
+    diagonal = np.diag(inertia).copy()
+    return Gains.from_values(n, omega**2 * diagonal, 2.0 * omega * diagonal)
+
+
 class MultiSine(Trajectory):
     """Sum of sinusoids per joint: ``q_d,i(t) = c_i + Σ_m a_im sin(2π f_im t + φ_im)``.
 
@@ -502,9 +529,10 @@ def collect_plant_data(
     dt : float
         Sampling period [s].
     gains : Gains, optional
-        PD gains of the experiment; ω_n = 30 rad/s, ρ = 1 by default (stiff enough that
-        gravity sag stays ~0.1 rad on the two-link arm). Lower them for arms with small
-        inertias: the sampled PD loop needs ``K_v dt < 2 λ_min(M)``.
+        PD gains of the experiment; :func:`default_excitation_gains` by default: ω_n = 30
+        rad/s, ρ = 1 (stiff enough that gravity sag stays ~0.1 rad on the two-link arm),
+        scaled per joint by the joint's inertia on arms with small inertias such as the
+        UR5's wrist (the sampled PD loop needs ``K_v dt < 2 λ_min(M)``).
     events : sequence of Event
         Plant changes during the experiment.
     position_noise : float
@@ -543,7 +571,7 @@ def collect_plant_data(
             "position_noise needs an explicit seed so that data can be reproduced"
         )
     if gains is None:
-        gains = Gains.from_natural_frequency(plant.nq, DEFAULT_EXCITATION_FREQUENCY)
+        gains = default_excitation_gains(plant, dt=dt)
     loop = PD(plant, gains)
     total = discard + samples * stride + 2  # positions q_0 .. q_total: total - 2 intervals
     results = simulate(plant, loop, reference, total * dt, dt=dt, events=events)

@@ -80,9 +80,10 @@ def train_nctc(
     data : PlantData, optional
         Use these measurements instead of running :func:`~fbl_pin.neural.data.nctc_data`.
     excitation_gains : Gains, optional
-        PD gains of the data experiment (ω_n = 30 rad/s by default, right for the two-link
-        arm; arms with small link inertias such as the UR5's wrist need ω_n = 10, since the
-        sampled PD loop needs K_v dt < 2 λ_min(M)).
+        PD gains of the data experiment; by default
+        :func:`~fbl_pin.neural.data.default_excitation_gains`: ω_n = 30 rad/s on the
+        two-link arm, scaled per joint by the joint's inertia on arms with small link
+        inertias such as the UR5's wrist (the sampled PD loop needs K_v dt < 2 λ_min(M)).
     progress : bool
         Show a progress bar.
 
@@ -185,7 +186,11 @@ def back_and_forth(
 
 
 def neural_controller(
-    name: str, robot: Robot, gains: Gains | None, network_path: str | Path | None
+    name: str,
+    robot: Robot,
+    gains: Gains | None,
+    network_path: str | Path | None,
+    dt: float = 1e-3,
 ) -> Controller:
     """Build the neural controller ``name`` from a saved network, for the CLI's factory.
 
@@ -201,6 +206,9 @@ def neural_controller(
         Outer-loop gains.
     network_path : str or pathlib.Path
         File written by ``fbl-pin train``.
+    dt : float
+        Sample time [s] of the loop; the online-retraining law differences its samples
+        with it.
 
     Raises
     ------
@@ -244,7 +252,7 @@ def neural_controller(
         path, expected_robot=robot.name, expected_joints=robot.nq, expected_role="nctc"
     )
     if name == "nctc-online":
-        return OnlineNeuralComputedTorque(model, gains)
+        return OnlineNeuralComputedTorque(model, gains, dt=dt)
     return NeuralComputedTorque(model, gains)
 
 

@@ -28,7 +28,7 @@ from tqdm import tqdm
 from .._validation import check_positive
 from ..controllers.base import Controller
 from ..exceptions import InvalidArgument
-from ..fast_simulation import CompiledClosedLoop
+from ..fast_simulation import CompiledClosedLoop, compiled_closed_loop
 from ..robot import Robot
 from ..symbolic import dynamic_parameters
 from ..trajectory import Quintic, Trajectory
@@ -62,15 +62,15 @@ class Robustness:
         """One row per controller, best first (ranked by the 95th percentile)."""
         rows = []
         for name, errors in self.max_errors.items():
-            worst = errors.max(axis=1)
-            finite = worst[np.isfinite(worst)]
+            worst = errors.max(axis=1)  # inf where the run diverged
+            # "higher" picks an actual run: diverged runs make a statistic inf, never NaN.
             rows.append(
                 {
                     "controller": name,
-                    "median": float(np.median(worst)),
-                    "p95": float(np.percentile(worst, 95)),
+                    "median": float(np.percentile(worst, 50, method="higher")),
+                    "p95": float(np.percentile(worst, 95, method="higher")),
                     "max": float(worst.max()),
-                    "diverged": int(worst.size - finite.size),
+                    "diverged": int(np.count_nonzero(~np.isfinite(worst))),
                 }
             )
         rows.sort(key=lambda row: (row["p95"], row["max"]))
@@ -94,10 +94,15 @@ class Robustness:
     def heatmap_figure(self) -> Figure:
         """One panel per controller: worst max |e| over the (δ1, δ2) grid, log colour."""
         names = list(self.heatmaps)
-        figure = Figure(figsize=(3.4 * len(names) + 1.0, 3.4), layout="constrained")
+        figure = Figure(figsize=(3.4 * max(len(names), 1) + 1.0, 3.4), layout="constrained")
+        if not names:  # a one-joint arm, or a sweep without grid
+            figure.text(0.5, 0.5, "no (δ1, δ2) grid in this sweep", ha="center")
+            return figure
         axes = figure.subplots(1, len(names), squeeze=False)[0]
         values = np.concatenate([m[np.isfinite(m)].ravel() for m in self.heatmaps.values()])
-        norm = LogNorm(vmin=max(float(values.min()), 1e-7), vmax=float(values.max()))
+        if values.size == 0:  # every grid run diverged: all cells stay blank
+            values = np.array([1e-7, 1.0])
+        norm = LogNorm(vmin=max(float(values.min()), 1e-7), vmax=max(float(values.max()), 1e-6))
         extent = (100 * self.grid[0], 100 * self.grid[-1], 100 * self.grid[0], 100 * self.grid[-1])
         image = None
         for axis, name in zip(axes, names, strict=True):
@@ -179,9 +184,16 @@ def mass_error_sweep(
             f"max_relative_error must be below 1 (no negative mass); got {delta_max}"
         )
     noise_std = check_positive("velocity_noise", velocity_noise, allow_zero=True)
+    dt = check_positive("dt", dt)
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise InvalidArgument(f"workers must be a positive integer; got {workers!r}")
     n = plant.nq
     reference = trajectory or Quintic(np.zeros(n), np.ones(n), 2.0)
     samples = round(reference.duration / dt)
+    if samples < 1 or abs(samples * dt - reference.duration) > 1e-9 * reference.duration:
+        raise InvalidArgument(
+            f"the reference's duration ({reference.duration} s) must be a multiple of dt ({dt} s)"
+        )
     times = np.arange(samples + 1) * dt
     ref = reference.sample(times)
     rng = np.random.default_rng(seed)
@@ -212,7 +224,7 @@ def mass_error_sweep(
     )
 
     for name, controller in controllers.items():
-        loop = CompiledClosedLoop(controller, plant)
+        loop = compiled_closed_loop(controller, plant)
 
         def one(index: int, loop: CompiledClosedLoop = loop) -> NDArray[np.float64]:
             noise = None
