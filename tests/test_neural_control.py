@@ -231,18 +231,27 @@ def test_nfl_beta_is_the_mass_matrix(two_link, nfl):
 
 # -- UR5 ----------------------------------------------------------------------------------------
 def test_ur5_nctc_reduced_training_fits_held_out_torques(ur5):
-    from fbl_pin.gains import Gains
+    from fbl_pin.neural.data import default_excitation_gains
 
-    # PD at ω_n = 10 rad/s: the wrist inertia (0.017 kg m²) makes the default 30 unstable
-    data = nctc_data(ur5, seed=0, samples=3000, gains=Gains.from_natural_frequency(ur5.nq, 10.0))
+    # the default excitation gains scale with each joint's inertia on the UR5 (wrist
+    # 0.017 kg m²: unit gains at ω_n = 30 rad/s diverge), so the shoulder holds against
+    # gravity and every joint sees the same PD bandwidth
+    gains = default_excitation_gains(ur5)
+    diagonal = np.diag(ur5.mass_matrix(np.full(ur5.nq, 0.5)))
+    np.testing.assert_allclose(gains.kp, 900.0 * diagonal)
+    np.testing.assert_allclose(gains.kv, 60.0 * diagonal)
+    two_link_gains = default_excitation_gains(load_robot("two_link"))
+    np.testing.assert_allclose(two_link_gains.kp, 900.0)  # the thesis arm keeps ω_n = 30
+    data = nctc_data(ur5, seed=0, samples=3000)
+    assert np.abs(data.q).max() < 1.7  # excitation range [-0.6, 1.6], no gravity sag
     model, report = train_nctc(ur5, seed=0, iterations=100, data=data)
     assert model.n_outputs == 6 and model.n_features == 18
     assert report.validation_rms is not None
     ratio = report.validation_rms / data.tau.std(axis=0)
     # A reduced budget (3000 samples, 100 LM iterations, ~5 s) for CI; the full run
-    # (10,000 samples, 500 iterations, ~60 s) and its tracking errors are in
+    # (10,000 samples, 500 iterations, ~65 s) and its tracking errors are in
     # benchmarks/bench_neural.py. Held-out torque RMS must stay below 1/4 of each joint's
-    # torque spread (an untrained network gives ~1; measured ≤ 0.14, wrist joint 5 worst).
+    # torque spread (an untrained network gives ~1).
     assert np.all(ratio < 0.25), ratio
 
 

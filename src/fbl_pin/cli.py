@@ -90,7 +90,7 @@ def _add_simulate(commands: argparse._SubParsersAction) -> None:
         default="python",
         choices=["python", "compiled"],
         help="python: the library's loop (every option); compiled: the whole sampled RK4 run "
-        "in generated C, 30-100x faster (laws with a CasADi form)",
+        "in generated C, 60-100x faster (laws with a CasADi form)",
     )
     parser.add_argument("--substeps", type=int, default=1, help="RK4 steps per sample")
     add_gain_arguments(parser)
@@ -188,7 +188,9 @@ def _run_simulate(args: argparse.Namespace) -> int:
         "events": events,
         "velocity_noise": args.velocity_noise,
         "seed": args.seed,
-        "torque_limit": args.torque_limit,
+        "torque_limit": None
+        if args.torque_limit is None
+        else per_output("torque-limit", args.torque_limit, plant.nq),
     }
     if args.engine == "compiled":
         from .fast_simulation import simulate_compiled

@@ -77,8 +77,8 @@ def law_controller(
     ----------
     robot : Robot
         The controller's model of the arm.
-    law : {"ctc", "fl", "fl-thesis", "fl-task"}
-        Which law (see :data:`LAWS`).
+    law : {"ctc", "fl", "fl-thesis", "fl-task", "nctc", "nfl", "nfl-ff"}
+        Which law (see :data:`LAWS`; the neural ones need ``network``).
     gains : Gains, optional
         Outer-loop gains; ω_n = 10 rad/s, ρ = 1 by default.
     frame : str, optional
@@ -137,8 +137,8 @@ def law_function(
     ----------
     robot : Robot
         The controller's model of the arm (its inertias are the nominal ``params``).
-    law : {"ctc", "fl", "fl-thesis", "fl-task"}
-        Which law (see :data:`LAWS`).
+    law : {"ctc", "fl", "fl-thesis", "fl-task", "nctc", "nfl", "nfl-ff"}
+        Which law (see :data:`LAWS`; the neural ones need ``network``).
     gains : Gains, optional
         Outer-loop gains (used when baked; ω_n = 10 rad/s, ρ = 1 by default).
     bake_gains : bool

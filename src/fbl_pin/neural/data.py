@@ -18,14 +18,15 @@ interval's midpoint ``t_{k+½}``, from the thesis's backward differences
          = (q_{k+2} − q_{k+1} − q_k + q_{k−1}) / (2 dt²)
     τ_k                                           torque held over [t_k, t_{k+1}]
 
-Why this pairing: a second difference ``∇²q_j / dt²`` is the triangle-weighted mean of the
-acceleration over ``[t_{j−1}, t_{j+1}]``, half under the torque before ``t_j`` and half
-under the one after. Paired with ``τ_k`` alone at ``t_k`` it therefore mixes in
-``τ_{k−1}``: a bias of ``(τ_k − τ_{k−1}) / 2`` that is 0.1-0.2 N m RMS on the two-link
-excitation (measured against Pinocchio's inverse dynamics on the same samples). The mean
-of the second differences at ``k + 1`` and ``k + 2`` puts half its weight uniformly on
-``τ_k``'s own interval and a quarter on each neighbour, symmetrically, so the torque ramp
-cancels and the residual ``ID(q̄_k, q̇_k, q̈_k) − τ_k`` drops to ~5e-4 N m RMS (all three
+Why this pairing: the second difference ``∇²q_{j+1} / dt² = (q_{j+1} − 2 q_j + q_{j−1}) / dt²``
+is the triangle-weighted mean of the acceleration over ``[t_{j−1}, t_{j+1}]``, half under
+the torque before ``t_j`` and half under the one after. Paired with ``τ_k`` alone at
+``t_k`` it therefore mixes in ``τ_{k−1}``: a bias of ``(τ_k − τ_{k−1}) / 2`` that is
+0.1-0.2 N m RMS on the two-link excitation (measured against Pinocchio's inverse dynamics
+on the same samples). The mean of ``∇²q_{k+1}`` and ``∇²q_{k+2}`` (centred on ``t_k`` and
+``t_{k+1}``) puts half its weight uniformly on ``τ_k``'s own interval and a quarter on each
+neighbour, symmetrically, so the torque ramp cancels and the residual
+``ID(q̄_k, q̇_k, q̈_k) − τ_k`` drops to ~5e-4 N m RMS (all three
 estimates are second-order accurate at ``t_{k+½}``). The records are time-stamped
 ``t_k + dt/2``. The network so learns the continuous-time inverse dynamics
 ``τ = M(q) q̈ + h(q, q̇)``, which the sampled controller then evaluates at ``t_k`` exactly
