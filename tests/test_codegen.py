@@ -4,7 +4,6 @@ the compiled closed-loop fast path vs the Python loop."""
 from __future__ import annotations
 
 import argparse
-import os
 import subprocess
 from pathlib import Path
 
@@ -388,4 +387,3 @@ def test_fast_path_rejects_what_it_cannot_do(two_link, thesis_quintic):
 
     with pytest.raises(InvalidArgument, match=r"use fbl_pin\.simulate"):
         simulate_compiled(two_link, Custom(), thesis_quintic)
-    assert os.environ.get("CC") != "/bin/false"

@@ -99,10 +99,16 @@ def test_rk45_agrees_with_rk4(two_link, thesis_quintic):
     np.testing.assert_allclose(rk45.q, rk4.q, atol=1e-9)
 
 
-def test_substeps_converge(two_link, thesis_quintic):
-    one = simulate(two_link, ComputedTorque(two_link), thesis_quintic, 0.5)
-    four = simulate(two_link, ComputedTorque(two_link), thesis_quintic, 0.5, substeps=4)
-    np.testing.assert_allclose(one.q, four.q, atol=1e-10)
+def test_substeps_refine_the_integration(two_link, thesis_quintic):
+    # RK4's global error goes as h⁴: with a 10 ms sample, 4 substeps cut the error against
+    # a 16-substep reference by ~4⁴ = 256 (more than 50 asserted); it is tiny but not zero.
+    runs = {
+        m: simulate(two_link, ComputedTorque(two_link), thesis_quintic, 0.5, dt=1e-2, substeps=m)
+        for m in (1, 4, 16)
+    }
+    one, four = (np.abs(runs[m].q - runs[16].q).max() for m in (1, 4))
+    assert 0.0 < one < 1e-6
+    assert four < one / 50
 
 
 def test_torque_disturbance_is_rejected(two_link, thesis_quintic):

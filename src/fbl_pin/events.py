@@ -73,7 +73,7 @@ class TorqueDisturbance:
     Parameters
     ----------
     start, stop : float
-        Window of the disturbance [s], 0 ≤ start < stop.
+        Window of the disturbance [s], 0 ≤ start < stop (``stop = inf``: to the end).
     torque : array_like, shape (nq,)
         Disturbance torque [N m] (enters as τ − τ_d would in thesis eq. 3.1 with the sign
         reversed: the plant receives τ + torque).
@@ -85,7 +85,6 @@ class TorqueDisturbance:
 
     def __post_init__(self) -> None:
         check_positive("TorqueDisturbance.start", self.start, allow_zero=True)
-        check_positive("TorqueDisturbance.stop", self.stop)
         if not self.stop > self.start:
             raise InvalidArgument(
                 f"TorqueDisturbance.stop must be after start; got start={self.start}, "
