@@ -109,7 +109,7 @@ def test_online_retraining_needs_its_own_sampling(two_link):
     with pytest.raises(InvalidArgument, match="no fixed CasADi form"):
         online.symbolic()
     quintic = Quintic([0, 0], [1, 1], 0.5)
-    with pytest.raises(InvalidArgument, match="sample time of 0.001 s; the run uses dt = 0.002"):
+    with pytest.raises(InvalidArgument, match=r"sample time of 0\.001 s; the run uses dt = 0\.002"):
         simulate(two_link, online, quintic, dt=2e-3)
     with pytest.raises(InvalidArgument, match="needs evaluation='sampled'"):
         simulate(two_link, online, quintic, evaluation="continuous")
