@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import zipfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -13,6 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._files import atomic_write
 from .exceptions import InvalidArgument
 
 #: File names inside a results folder; scripts may rely on ``metrics.json``.
@@ -117,9 +116,9 @@ class Results:
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         arrays = {name: getattr(self, name) for name in _ARRAY_FIELDS}
-        _atomic_write(folder / ARRAYS_FILE, lambda f: np.savez_compressed(f, **arrays))
+        atomic_write(folder / ARRAYS_FILE, lambda f: np.savez_compressed(f, **arrays))
         text = json.dumps(self.summary(), indent=2) + "\n"
-        _atomic_write(folder / METRICS_FILE, lambda f: f.write(text.encode()))
+        atomic_write(folder / METRICS_FILE, lambda f: f.write(text.encode()))
         return folder
 
     @classmethod
@@ -147,15 +146,3 @@ class Results:
         metric_names = set(Metrics.__dataclass_fields__)
         info = {key: value for key, value in summary.items() if key not in metric_names}
         return cls(**arrays, info=info)
-
-
-def _atomic_write(path: Path, write: Any) -> None:
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            write(stream)
-        os.chmod(temporary, 0o644)  # mkstemp's 0600 would hide results from other users
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise

@@ -16,8 +16,6 @@ meshcat is imported with this module only; ``import fbl_pin`` does not load it.
 from __future__ import annotations
 
 import html
-import os
-import tempfile
 import warnings
 from pathlib import Path
 from typing import Any
@@ -26,6 +24,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from ._files import atomic_write
 from ._validation import check_positive
 from .exceptions import InvalidArgument, InvalidRobot
 from .robot import Robot
@@ -178,7 +177,8 @@ def export_html(
     recorder = _SceneRecorder(title=f"{robot.name} - fbl_pin")
     viewer = meshcat.Visualizer(window=recorder)
     _build_scene(robot, run, viewer)
-    _write_atomically(target, viewer.static_html())
+    page = viewer.static_html().encode("utf-8")
+    atomic_write(target, lambda stream: stream.write(page))
     return target
 
 
@@ -499,18 +499,3 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 </body>
 </html>
 """
-
-
-def _write_atomically(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.chmod(temporary, 0o644)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise

@@ -23,7 +23,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 import time
 import zipfile
 from collections.abc import Sequence
@@ -37,6 +36,7 @@ from numpy.typing import NDArray
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
+from .._files import atomic_savez
 from .._validation import check_positive
 from ..exceptions import InvalidArgument, NetworkMismatch, NetworkNotFound
 from ._checks import check_matrix
@@ -528,15 +528,7 @@ def save_affine_model(
     for i in range(model.n_joints):
         arrays[f"alpha{i}"] = model.alphas[i].parameters
         arrays[f"beta{i}"] = model.betas[i].parameters
-    descriptor, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.")
-    try:
-        with os.fdopen(descriptor, "wb") as handle:
-            np.savez(handle, **arrays)  # type: ignore[arg-type]
-        os.replace(temporary, target)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return target
+    return atomic_savez(target, arrays)
 
 
 def is_affine_file(path: str | os.PathLike[str]) -> bool:

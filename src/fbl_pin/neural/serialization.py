@@ -14,7 +14,6 @@ import json
 import os
 import platform
 import re
-import tempfile
 import zipfile
 from dataclasses import asdict, dataclass, field
 from datetime import datetime, timezone
@@ -23,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from .._files import atomic_savez
 from ..exceptions import InvalidArgument, NetworkMismatch, NetworkNotFound
 from .model import NeuralModel
 from .scaling import MinMaxScaler
@@ -166,19 +166,7 @@ def save_model(
         for layer in range(net.n_layers):
             arrays[f"net{k}_W{layer}"] = np.array(net.weights(layer))
             arrays[f"net{k}_b{layer}"] = np.array(net.biases(layer))
-    descriptor, temporary = tempfile.mkstemp(
-        dir=target.parent, prefix=f".{target.name}.", suffix=".tmp"
-    )
-    try:
-        with os.fdopen(descriptor, "wb") as handle:
-            np.savez(handle, **arrays)  # type: ignore[arg-type]
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temporary, target)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return target
+    return atomic_savez(target, arrays)
 
 
 def _read(path: str | os.PathLike[str]) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
