@@ -160,7 +160,7 @@ def main() -> None:
         run = simulate(ur5, NeuralComputedTorque(model), ur5_quintic)
         print(f"\nUR5 NCTC ({time.perf_counter() - tic:.0f} s incl. training), quintic 0 -> 1 rad:")
         print(f"  max |e| per joint {fmt(run.metrics.max_abs_error)}")
-        print(f"  (measured: 2.8e-2 1.1e-2 2.4e-2 1.6e-2 1.7e-2 1.7e-2, {rep.train_time:.0f} s)")
+        print(f"  training time {rep.train_time:.0f} s")
         ctc = simulate(ur5, ComputedTorque(ur5), ur5_quintic)
         print(f"  CTC (exact model) {fmt(ctc.metrics.max_abs_error)}")
         pd_run = simulate(ur5, PD(ur5), ur5_quintic)
