@@ -15,13 +15,12 @@ import argparse
 import time
 
 import numpy as np
-import pinocchio as pin
-from numpy.typing import NDArray
 
 from _timing import best_of, microseconds
 from fbl_pin import Quintic, Sinusoid, load_robot, simulate
 from fbl_pin.controllers.base import Controller
 from fbl_pin.controllers.computed_torque import ComputedTorque
+from fbl_pin.controllers.feedback_linearization import FeedbackLinearization
 from fbl_pin.controllers.neural_computed_torque import NeuralComputedTorque
 from fbl_pin.controllers.neuro_feedback_linearization import NeuroFeedbackLinearization
 from fbl_pin.controllers.online_retraining import OnlineNeuralComputedTorque
@@ -32,26 +31,6 @@ from fbl_pin.robot import Robot
 
 THESIS_QUINTIC = Quintic([0.0, 0.0], [1.0, 1.0], 2.0)
 NEW_MASSES = [2.5, 1.0]
-
-
-class ThesisFeedbackLinearization(Controller):
-    """Thesis FL law with an exact model: τ = M(q)(K_D ė + K_p e) + h(q, q̇) (no ÿ_d)."""
-
-    name = "fl-thesis"
-
-    def __init__(self, robot: Robot) -> None:
-        self.robot, self.nq, self.output_dimension = robot, robot.nq, robot.nq
-
-    def compute(
-        self,
-        q: NDArray[np.float64],
-        v: NDArray[np.float64],
-        y_desired: NDArray[np.float64],
-        dy_desired: NDArray[np.float64],
-        ddy_desired: NDArray[np.float64],
-    ) -> NDArray[np.float64]:
-        w = 20.0 * (dy_desired - v) + 100.0 * (y_desired - q)
-        return pin.rnea(self.robot.model, self.robot.data, q, v, w)
 
 
 def fmt(values: list[float]) -> str:
@@ -87,7 +66,8 @@ def main() -> None:
     nfl_e = err(plant, NeuroFeedbackLinearization(nfl))
     print(f"NFL, v = K_D ė + K_p e (4.42)       {fmt(nfl_e)}    0.008 / 0.027")
     print(
-        f"  model-based thesis FL law (floor) {fmt(err(plant, ThesisFeedbackLinearization(plant)))}"
+        "  model-based thesis FL law (floor) "
+        + fmt(err(plant, FeedbackLinearization(plant, feedforward=False)))
     )
     print(
         f"NFL, v = ÿ_d + K_D ė + K_p e        "

@@ -11,12 +11,12 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from fbl_pin import Quintic, Robot, Sinusoid, load_robot, simulate
 from fbl_pin.controllers.base import Controller
 from fbl_pin.controllers.computed_torque import ComputedTorque
+from fbl_pin.controllers.feedback_linearization import FeedbackLinearization
 from fbl_pin.controllers.neural_computed_torque import NeuralComputedTorque
 from fbl_pin.controllers.neuro_feedback_linearization import NeuroFeedbackLinearization
 from fbl_pin.controllers.online_retraining import OnlineNeuralComputedTorque
@@ -54,19 +54,6 @@ def nfl(two_link: Robot) -> AffineNeuralModel:
 
 def max_error(plant: Robot, controller: Controller, trajectory: object) -> np.ndarray:
     return np.array(simulate(plant, controller, trajectory).metrics.max_abs_error)  # type: ignore[arg-type]
-
-
-class ThesisFL(Controller):
-    """Model-based thesis FL law, exact model: τ = M(q)(K_D ė + K_p e) + h(q, q̇)."""
-
-    name = "fl-thesis"
-
-    def __init__(self, robot: Robot) -> None:
-        self.robot, self.nq, self.output_dimension = robot, robot.nq, robot.nq
-
-    def compute(self, q, v, y_desired, dy_desired, ddy_desired):  # type: ignore[no-untyped-def]
-        w = 20.0 * (dy_desired - v) + 100.0 * (y_desired - q)
-        return pin.rnea(self.robot.model, self.robot.data, q, v, w)
 
 
 # -- data ---------------------------------------------------------------------------------------
@@ -207,7 +194,7 @@ def test_same_seed_gives_identical_weights_for_both_trainers(two_link):
 # -- NFL ----------------------------------------------------------------------------------------
 def test_nfl_with_the_thesis_outer_loop_sits_on_the_fl_floor(two_link, nfl, thesis_quintic):
     error = max_error(two_link, NeuroFeedbackLinearization(nfl), thesis_quintic)
-    floor = max_error(two_link, ThesisFL(two_link), thesis_quintic)
+    floor = max_error(two_link, FeedbackLinearization(two_link, feedforward=False), thesis_quintic)
     # without ÿ_d the exact law lags by ~ÿ_d / K_p: 0.0133 rad on both links (the thesis
     # reports 0.008 / 0.027 for NFL). The network adds ~1e-5 rad on top; 5 % is loose.
     np.testing.assert_allclose(floor, [0.0133, 0.0134], rtol=0.02)
