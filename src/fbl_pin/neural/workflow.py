@@ -292,6 +292,10 @@ def add_train_command(subparsers: argparse._SubParsersAction) -> argparse.Argume
 
 def run_train(args: argparse.Namespace) -> int:
     """Body of ``fbl-pin train``: train, save, print a one-line report; returns 0."""
+    if args.iterations is not None and args.iterations < 1:
+        raise InvalidArgument(f"--iterations must be at least 1; got {args.iterations}")
+    if args.samples < 1:
+        raise InvalidArgument(f"--samples must be at least 1; got {args.samples}")
     plant = load_robot(args.robot)
     if args.masses is not None:
         plant = plant.with_masses(args.masses)
@@ -302,7 +306,7 @@ def run_train(args: argparse.Namespace) -> int:
             plant,
             seed=args.seed,
             samples=args.samples,
-            iterations=args.iterations or DEFAULT_NFL_ITERATIONS,
+            iterations=DEFAULT_NFL_ITERATIONS if args.iterations is None else args.iterations,
             progress=args.progress,
         )
         written = save_affine_model(affine, args.out, robot=plant.name)
