@@ -184,7 +184,10 @@ def law_function(
             f"law {law!r} has no decoupling output in closed form; use law 'fl-task' or "
             "lie_form=True for a joint-space FL"
         )
-    base = _closed_form_fl(robot, controller, law == "fl") if closed_form else controller.law
+    if closed_form:  # A = M⁻¹, b = −M⁻¹h exactly: A⁻¹(w − b) = RNEA(q, v, w)
+        base = SymbolicComputedTorque(robot, controller.gains, feedforward=law == "fl").law
+    else:
+        base = controller.law
     symbols = base.sx_in()
     baked: dict[str, NDArray[np.float64]] = {}
     if bake_gains:
@@ -208,26 +211,6 @@ def law_function(
         outputs[: len(out_names)],
         [port for port, _ in kept],
         out_names,
-    )
-
-
-def _closed_form_fl(robot: Robot, controller: SymbolicLaw, feedforward: bool) -> ca.Function:
-    """Joint-space FL as RNEA(q, v, w), w the controller's outer loop (see module notes)."""
-    from ..symbolic import symbolic_dynamics
-
-    n = controller.nq
-    q, v, y_d, dy_d, ddy_d, kp, kv = (ca.SX.sym(port, n) for port in LAW_INPUTS[:7])
-    params = ca.SX.sym("params", controller.params.shape[0])
-    w = kv * (dy_d - v) + kp * (y_d - q)
-    if feedforward:
-        w = ddy_d + w
-    rnea = symbolic_dynamics(robot.model).rnea
-    return ca.Function(
-        "fl",
-        [q, v, y_d, dy_d, ddy_d, kp, kv, params],
-        [rnea(q, v, w, params)],
-        list(LAW_INPUTS),
-        ["tau"],
     )
 
 

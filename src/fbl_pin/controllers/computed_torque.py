@@ -69,9 +69,19 @@ class SymbolicComputedTorque(SymbolicLaw):
         Outer-loop gains; ω_n = 10 rad/s, ρ = 1 by default.
     compiled : bool
         Evaluate the law through generated, compiled C instead of CasADi's virtual machine.
+    feedforward : bool
+        Include q̈_d in u. Without it the torque is RNEA(q, q̇, K_v ė + K_p e): the closed
+        form of the thesis's feedback-linearizing law for the joint output (eq. 4.42).
     """
 
-    def __init__(self, robot: Robot, gains: Gains | None = None, *, compiled: bool = False):
+    def __init__(
+        self,
+        robot: Robot,
+        gains: Gains | None = None,
+        *,
+        compiled: bool = False,
+        feedforward: bool = True,
+    ):
         from ..symbolic import symbolic_dynamics
 
         dynamics = symbolic_dynamics(robot.model)
@@ -80,7 +90,9 @@ class SymbolicComputedTorque(SymbolicLaw):
             ca.SX.sym(port, n) for port in ("q", "v", "y_d", "dy_d", "ddy_d", "kp", "kv")
         )
         params = ca.SX.sym("params", dynamics.params.shape[0])
-        u = ddy_d + kv * (dy_d - v) + kp * (y_d - q)
+        u = kv * (dy_d - v) + kp * (y_d - q)
+        if feedforward:
+            u = ddy_d + u
         law = ca.Function(
             "ctc",
             [q, v, y_d, dy_d, ddy_d, kp, kv, params],
