@@ -37,9 +37,8 @@ from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from .._files import atomic_savez
-from .._validation import check_positive
+from .._validation import check_matrix, check_positive
 from ..exceptions import InvalidArgument, NetworkMismatch, NetworkNotFound
-from ._checks import check_matrix
 from .network import MLP
 from .scaling import MinMaxScaler
 from .training import TrainingReport

@@ -10,9 +10,8 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from .._validation import check_vector
+from .._validation import check_matrix, check_vector
 from ..exceptions import InvalidArgument
-from ._checks import check_matrix
 from .network import MLP, OutputActivation
 from .scaling import MinMaxScaler
 

@@ -8,9 +8,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validation import check_positive, check_vector
+from .._validation import check_matrix, check_positive, check_vector
 from ..exceptions import InvalidArgument
-from ._checks import check_matrix
 
 #: Relative width below which a feature is treated as constant.
 _ZERO_RANGE = 1e-12

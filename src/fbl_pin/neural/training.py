@@ -21,9 +21,8 @@ from numpy.typing import NDArray
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
-from .._validation import check_positive
+from .._validation import check_matrix, check_positive
 from ..exceptions import InvalidArgument
-from ._checks import check_matrix
 from .model import NeuralModel
 from .network import MLP
 
