@@ -29,6 +29,7 @@ LAYERS: dict[str, int] = {
     "gains": 3,
     "results": 3,
     "lie": 3,
+    "formulas": 3,
     "differences": 3,
     "plotting": 3,
     "neural": 4,

@@ -28,6 +28,7 @@ from .exceptions import (
     InvalidArgument,
     InvalidRobot,
     KernelError,
+    MissingDependency,
     NetworkMismatch,
     NetworkNotFound,
     RobotNotFound,
@@ -35,6 +36,7 @@ from .exceptions import (
     SimulationDiverged,
     SingularDecoupling,
 )
+from .formulas import LieFormulas, casadi_to_sympy, lie_formulas, simplify_trig
 from .gains import Gains
 from .learning import (
     OperatingEnvelope,
@@ -88,8 +90,10 @@ __all__ = [
     "InvalidArgument",
     "InvalidRobot",
     "KernelError",
+    "LieFormulas",
     "MassChange",
     "Metrics",
+    "MissingDependency",
     "MuJoCoPlant",
     "NetworkMismatch",
     "NetworkNotFound",
@@ -118,7 +122,9 @@ __all__ = [
     "Trajectory",
     "__version__",
     "back_and_forth",
+    "casadi_to_sympy",
     "collect_plant_data",
+    "lie_formulas",
     "load_network",
     "load_robot",
     "load_urdf",
@@ -128,6 +134,7 @@ __all__ = [
     "nfl_data",
     "plot_comparison",
     "plot_results",
+    "simplify_trig",
     "simulate",
     "simulate_compiled",
     "train_nctc",

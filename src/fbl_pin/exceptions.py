@@ -84,3 +84,7 @@ class NetworkMismatch(FblError, ValueError):
 
 class SchedulerUnreachable(FblError, ConnectionError):
     """The Dask scheduler at the given address does not answer (a sweep's cluster)."""
+
+
+class MissingDependency(FblError, ImportError):
+    """An optional package a feature needs is not installed; the message says what to install."""
