@@ -29,6 +29,7 @@ from fbl_pin import (
 from fbl_pin.formulas import (
     casadi_to_sympy,
     exact_constant,
+    group_terms,
     lie_formulas,
     mass_parameters,
     simplify_trig,
@@ -206,3 +207,21 @@ def test_missing_sympy_gives_the_install_hint(monkeypatch):
         x = ca.SX.sym("x")
         sx_to_sympy(x * 2, [(x, [1])])
     assert isinstance(caught.value, ImportError)
+
+
+@pytest.mark.kernel
+def test_latex_groups_terms_without_changing_the_value(formulas):
+    # The shown form of L_f² h(1) is one fraction over m_1 + m_2 sin² q_2 (the thesis's −D),
+    # grouped by velocities, with sin q_1 sin q_2 − cos q_1 cos q_2 recombined.
+    m1, m2 = formulas.masses
+    fixed = set(formulas.q) | set(formulas.masses)
+    shown = group_terms(formulas.Lf2_h[0], fixed)
+    assert simplify_trig(shown - formulas.Lf2_h[0]) == 0
+    assert sp.fraction(shown)[1] == 100 * (m1 + m2 * sp.sin(formulas.q[1]) ** 2)
+    assert "sin{\\left(q_{1} + q_{2} \\right)}" in formulas.latex("Lf2_h")
+    assert (
+        formulas.latex("Lf_h")
+        == r"L_f h = \left[\begin{matrix}\dot{q}_{1}\\\dot{q}_{2}\end{matrix}\right]"
+    )
+    with pytest.raises(InvalidArgument, match="name must be one of"):
+        formulas.latex("Lf3_h")

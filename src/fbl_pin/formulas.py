@@ -359,8 +359,20 @@ class LieFormulas:
         tau = casadi_to_sympy(law, arguments)["tau"]
         return simplify_trig(tau) if simplify else tau
 
-    def latex(self, name: str) -> str:
-        """LaTeX of the attribute ``name`` (e.g. ``"Lg_Lf_h"``), as ``L_g L_f h = ...``."""
+    def latex(self, name: str, expression: Any | None = None) -> str:
+        """LaTeX ``label = ...`` of an attribute (e.g. ``"Lg_Lf_h"``) or of ``expression``.
+
+        Each entry is written as one fraction whose numerator is grouped by the monomials
+        of the velocities and other non-angle, non-mass symbols (:func:`group_terms`), e.g.
+        L_f² h(1) = (... q̇_1² + ... q̇_1 q̇_2 + ... + gravity terms) / (m_1 + m_2 sin² q_2).
+
+        Parameters
+        ----------
+        name : str
+            An attribute of this object, or the label of ``expression`` (LaTeX).
+        expression : sympy.Expr or sympy.Matrix, optional
+            Show this instead of an attribute (e.g. the result of :meth:`law`).
+        """
         sp = _sympy()
         labels = {
             "h": "h",
@@ -371,10 +383,41 @@ class LieFormulas:
             "decoupling": "A",
             "drift": "b",
         }
-        if name not in labels or getattr(self, name) is None:
-            present = [key for key in labels if getattr(self, key) is not None]
-            raise InvalidArgument(f"name must be one of {present}; got {name!r}")
-        return f"{labels[name]} = {sp.latex(getattr(self, name))}"
+        if expression is None:
+            if name not in labels or getattr(self, name) is None:
+                present = [key for key in labels if getattr(self, key) is not None]
+                raise InvalidArgument(f"name must be one of {present}; got {name!r}")
+            expression, name = getattr(self, name), labels[name]
+        fixed = set(self.q) | set(self.masses)
+        if isinstance(expression, sp.MatrixBase):
+            shown = expression.applyfunc(lambda entry: group_terms(entry, fixed))
+        else:
+            shown = group_terms(expression, fixed)
+        return f"{name} = {sp.latex(shown)}"
+
+
+def group_terms(expression: Any, fixed: set[Any] | frozenset[Any] = frozenset()) -> Any:
+    """``expression`` as numerator / denominator, the numerator grouped by monomials.
+
+    The monomials are those of the free symbols not in ``fixed`` (for a Lie derivative:
+    the velocities, with the angles and masses fixed); each one's coefficient is factored
+    and its trigonometric products are recombined (``sympy.trigsimp``), so that e.g.
+    sin q_1 sin q_2 − cos q_1 cos q_2 reads −cos(q_1 + q_2). The value is unchanged.
+    """
+    sp = _sympy()
+    numerator, denominator = sp.fraction(sp.together(sp.sympify(expression)))
+    variables = sorted(numerator.free_symbols - set(fixed), key=str)
+    if not variables:
+        return sp.trigsimp(sp.factor(numerator)) / sp.factor(denominator)
+    polynomial = sp.Poly(sp.expand(numerator), *variables)
+    grouped = sp.Add(
+        *(
+            sp.trigsimp(sp.factor(coefficient))
+            * sp.Mul(*(v**k for v, k in zip(variables, powers, strict=True)))
+            for powers, coefficient in polynomial.terms()
+        )
+    )
+    return grouped / sp.factor(denominator)
 
 
 def mass_parameters(
