@@ -192,6 +192,9 @@ def test_bad_arguments_are_named():
         casadi_to_sympy(function, {"x": [1], "w": [2]})
     with pytest.raises(InvalidArgument, match="'y' has the wrong number of entries; expected 1"):
         casadi_to_sympy(function, {"x": [1], "y": [2, 3]})
+    with pytest.raises(InvalidArgument, match="'y' must hold SymPy expressions or numbers"):
+        casadi_to_sympy(function, {"x": [1], "y": [object()]})
+    assert casadi_to_sympy(function, {"x": 3, "y": sp.Symbol("b")})["z"][0] == 3 * sp.Symbol("b")
     with pytest.raises(InvalidArgument, match="must be one of the purely symbolic arguments"):
         sx_to_sympy(x * y, [(x, [1])])
     with pytest.raises(InvalidArgument, match=r"function must be a casadi\.Function of SX"):

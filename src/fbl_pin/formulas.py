@@ -188,14 +188,25 @@ def _port_entries(function: ca.Function, port: int, value: Any, sp: Any) -> list
     """The SymPy value of each structural nonzero of input ``port``."""
     sparsity = function.sparsity_in(port)
     rows_count = sparsity.size1()
-    entries = list(value) if not isinstance(value, sp.MatrixBase) else list(value.T)
+    if isinstance(value, sp.MatrixBase):
+        entries = list(value.T)  # column-major, as CasADi stores a dense matrix
+    elif isinstance(value, str) or not hasattr(value, "__iter__"):
+        entries = [value]
+    else:
+        entries = list(value)
     if len(entries) != sparsity.numel():
         raise InvalidArgument(
             f"argument {function.name_in(port)!r} has the wrong number of entries; expected "
             f"{sparsity.numel()} instead of {len(entries)}"
         )
     rows, columns = sparsity.get_triplet()
-    return [sp.sympify(entries[r + c * rows_count]) for r, c in zip(rows, columns, strict=True)]
+    try:
+        return [sp.sympify(entries[r + c * rows_count]) for r, c in zip(rows, columns, strict=True)]
+    except (sp.SympifyError, TypeError) as error:
+        raise InvalidArgument(
+            f"argument {function.name_in(port)!r} must hold SymPy expressions or numbers; "
+            f"got {value!r}"
+        ) from error
 
 
 def sx_to_sympy(expression: ca.SX, arguments: Sequence[tuple[ca.SX, Any]]) -> sympy.Matrix:
