@@ -125,9 +125,13 @@ def test_mass_symbols_give_back_the_urdf_parameters(formulas, two_link):
 def test_fl_law_is_the_thesis_law_exactly(formulas, thesis, two_link):
     # Thesis eq. 4.29/4.34: u = (L_g L_f h)⁻¹ (v − L_f² h), with the corrected 4.58 and 4.60.
     law = FeedbackLinearization(two_link, feedforward=False, compiled=False).law
+    inverse = simplify_trig(thesis["Lg_Lf_h"].inv())  # = M of eq. 4.44-4.45
     v = sp.Matrix(sp.symbols("v_1:3", real=True))
-    expected = thesis["Lg_Lf_h"].inv() * (v - thesis["Lf2_h"])
-    assert simplify_trig(formulas.law(law) - expected) == sp.zeros(2, 1)
+    ours = formulas.law(law, simplify=False)
+    assert simplify_trig(ours - inverse * (v - thesis["Lf2_h"])) == sp.zeros(2, 1)
+    # ... and the printed 4.58 would give another law: its inverse, the gain on v, differs.
+    wrong = simplify_trig(thesis["printed_4_58"].inv())
+    assert simplify_trig(wrong - inverse) != sp.zeros(2, 2)
     # Every port symbolic: v = k_D ė + k_p e with e = r − q (eq. 4.40-4.42), as in eq. 4.43.
     r, dr, ddr, kp, kd = (
         sp.Matrix(sp.symbols(f"{s}_1:3", real=True)) for s in "r dr ddr kp kd".split()
@@ -136,11 +140,7 @@ def test_fl_law_is_the_thesis_law_exactly(formulas, thesis, two_link):
     tau = casadi_to_sympy(law, ports)["tau"]
     q, dq = sp.Matrix(formulas.q), sp.Matrix(formulas.dq)
     command = kd.multiply_elementwise(dr - dq) + kp.multiply_elementwise(r - q)
-    expected = thesis["Lg_Lf_h"].inv() * (command - thesis["Lf2_h"])
-    assert simplify_trig(tau - expected) == sp.zeros(2, 1)
-    # ... and the printed 4.58 would give another law.
-    wrong = thesis["printed_4_58"].inv() * (v - thesis["Lf2_h"])
-    assert simplify_trig(formulas.law(law) - wrong) != sp.zeros(2, 1)
+    assert simplify_trig(tau - inverse * (command - thesis["Lf2_h"])) == sp.zeros(2, 1)
 
 
 def test_conversion_agrees_with_casadi_numerically():
