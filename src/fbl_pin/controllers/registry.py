@@ -16,13 +16,17 @@ from ..exceptions import InvalidArgument, NetworkMismatch
 from ..gains import Gains
 from ..neural import AffineNeuralModel, NeuralModel, load_network
 from ..robot import Robot
+from .adaptive import AdaptiveComputedTorque
 from .base import Controller
 from .computed_torque import ComputedTorque, SymbolicComputedTorque
 from .feedback_linearization import FeedbackLinearization
 from .neural_computed_torque import NeuralComputedTorque
 from .neuro_feedback_linearization import NeuroFeedbackLinearization
+from .nn_adaptive import NeuralAdaptiveController
 from .online_retraining import OnlineNeuralComputedTorque
 from .pd import PD
+from .robust import RobustComputedTorque
+from .symbolic_law import symbolic_form
 
 #: What a law's network is: a NeuralModel (NCTC role) or an AffineNeuralModel (NFL role).
 Network = NeuralModel | AffineNeuralModel
@@ -132,6 +136,26 @@ def _nfl(feedforward: bool) -> Callable[[LawRequest], Controller]:
     return build
 
 
+def _through_c(controller: Controller, compiled: bool | None) -> Controller:
+    """``controller``, or its CasADi form evaluated through generated C when compiled."""
+    if not compiled:
+        return controller
+    law = symbolic_form(controller)
+    return law.with_law(law.law, compiled=True)
+
+
+def _adaptive(r: LawRequest) -> Controller:
+    return _through_c(AdaptiveComputedTorque(r.robot, r.gains, dt=r.dt), r.compiled)
+
+
+def _robust(r: LawRequest) -> Controller:
+    return _through_c(RobustComputedTorque(r.robot, r.gains), r.compiled)
+
+
+def _nn_adaptive(r: LawRequest) -> Controller:
+    return _through_c(NeuralAdaptiveController(r.robot, r.gains, dt=r.dt), r.compiled)
+
+
 #: Every law, by name, in the order the command line lists them.
 LAWS: dict[str, Law] = {
     law.name: law
@@ -188,6 +212,26 @@ LAWS: dict[str, Law] = {
             "neuro feedback linearization with feedforward ÿ_d + K_D ė + K_p e",
             _nfl(True),
             network="nfl",
+        ),
+        Law(
+            "adaptive",
+            "Slotine-Li adaptive computed torque, inertial parameters estimated online",
+            _adaptive,
+            needs_sample_time=True,
+            takes_compiled=True,
+        ),
+        Law(
+            "robust",
+            "Spong's robust computed torque (boundary layer, stated uncertainty bound)",
+            _robust,
+            takes_compiled=True,
+        ),
+        Law(
+            "nn-adaptive",
+            "neural network tuned online by a Lyapunov law (Lewis), no offline training",
+            _nn_adaptive,
+            needs_sample_time=True,
+            takes_compiled=True,
         ),
     )
 }
