@@ -144,7 +144,12 @@ static casadi_real @NAME@_det_sign(casadi_real* a, casadi_int* tiny) {
  * of det A differs from the previous sample's. The caller then decides with numpy's
  * check, and resumes at that sample with `confirmed` = 1 if it passes. `*sign` is, on
  * entry, the sign of det A at the sample before (0 if none); on return, the sign at *last
- * (status 4: still the one before). */
+ * (status 4: still the one before).
+ *
+ * Stateful laws (compiled in when the law has the ports state -> state_next): `state0`
+ * (@NS@ entries) is the law's state at the first sample, and row k of `state` (samples + 1
+ * rows) receives the state the law used at sample k; the law's state_next of sample k is
+ * row k + 1. Both are NULL (and unused) for the other laws. */
 int @NAME@_run(casadi_int samples, casadi_real dt, casadi_int substeps,
     const casadi_real* x0, const casadi_real* y_d, const casadi_real* dy_d,
     const casadi_real* ddy_d, const casadi_real* kp, const casadi_real* kv,
@@ -152,7 +157,8 @@ int @NAME@_run(casadi_int samples, casadi_real dt, casadi_int substeps,
     const casadi_real* limit, const casadi_real* disturbance, const casadi_real* noise,
     casadi_real bound, casadi_real* q, casadi_real* v, casadi_real* tau, casadi_real* y,
     casadi_int* last, casadi_real max_condition, casadi_int confirmed, casadi_real* sign,
-    casadi_real* matrix, casadi_real* condition) {
+    casadi_real* matrix, casadi_real* condition, const casadi_real* state0,
+    casadi_real* state) {
   const casadi_real* arg[@SZ_ARG@];
   casadi_real* res[@SZ_RES@];
   casadi_int iw[@SZ_IW@];
@@ -160,6 +166,9 @@ int @NAME@_run(casadi_int samples, casadi_real dt, casadi_int substeps,
   casadi_real measured[@NQ@], applied[@NQ@], qa[@NQ@], va[@NQ@], qb[@NQ@], vb[@NQ@];
   const casadi_real h = dt / (casadi_real)substeps;
   casadi_int k, s, i;
+#if @STATEFUL@
+  casadi_real state_after[@NS@]; /* state_next of the last sample (not returned) */
+#endif
 #if @CHECK@
   /* Up to this condition number the sign of det A from LU is certain (its backward error,
    * n^2 2^n eps |A| at most, cannot reach the nearest singular matrix), and the condition
@@ -174,6 +183,12 @@ int @NAME@_run(casadi_int samples, casadi_real dt, casadi_int substeps,
   (void)sign;
   (void)matrix;
   (void)condition;
+#endif
+#if @STATEFUL@
+  for (i = 0; i < @NS@; ++i) state[i] = state0[i];
+#else
+  (void)state0;
+  (void)state;
 #endif
   for (i = 0; i < @NQ@; ++i) {
     q[i] = x0[i];
@@ -202,6 +217,10 @@ int @NAME@_run(casadi_int samples, casadi_real dt, casadi_int substeps,
     res[0] = tk;
 #if @CHECK@
     res[1] = matrix;
+#endif
+#if @STATEFUL@
+    arg[8] = state + k * @NS@;
+    res[1] = k == samples ? state_after : state + (k + 1) * @NS@;
 #endif
     if (@NAME@_law(arg, res, iw, w, 0)) {
       *last = k;

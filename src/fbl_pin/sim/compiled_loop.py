@@ -56,6 +56,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._validation import check_positive, check_vector
 from ..controllers.base import Controller
 from ..controllers.registry import law_names
+from ..controllers.stateful_law import STATEFUL_LAW_INPUTS, StatefulLaw, is_stateful
 from ..controllers.symbolic_law import LAW_INPUTS, SymbolicLaw, symbolic_form
 from ..exceptions import InvalidArgument, SingularDecoupling
 from ..lie import check_decoupling
@@ -112,6 +113,10 @@ class ClosedLoopRun(NamedTuple):
     singularity : SingularDecoupling or None
         On status 4, the error :func:`~fbl_pin.lie.check_decoupling` raised there (the
         Python engine's message, measured state and condition number).
+    state : numpy.ndarray, shape (samples + 1, state_size), or None
+        For a stateful law (:class:`~fbl_pin.controllers.StatefulLaw`), its state at each
+        sample, before that sample's update (row k is the state the torque of row k used);
+        ``None`` for the other laws.
     """
 
     q: NDArray[np.float64]
@@ -122,6 +127,7 @@ class ClosedLoopRun(NamedTuple):
     last: int
     det_sign: float = 0.0
     singularity: SingularDecoupling | None = None
+    state: NDArray[np.float64] | None = None
 
 
 def _symbolic_law(controller: Controller) -> SymbolicLaw:
@@ -162,7 +168,8 @@ _LOOP_H = """int @NAME@_run(casadi_int samples, casadi_real dt, casadi_int subst
     const casadi_real* limit, const casadi_real* disturbance, const casadi_real* noise,
     casadi_real bound, casadi_real* q, casadi_real* v, casadi_real* tau, casadi_real* y,
     casadi_int* last, casadi_real max_condition, casadi_int confirmed, casadi_real* sign,
-    casadi_real* matrix, casadi_real* condition);
+    casadi_real* matrix, casadi_real* condition, const casadi_real* state0,
+    casadi_real* state);
 """
 
 _pointer = ctypes.c_void_p
@@ -175,7 +182,7 @@ _ARGTYPES: list[Any] = [
     *[_pointer] * 5,
     ctypes.c_double,
     ctypes.c_longlong,
-    *[_pointer] * 3,
+    *[_pointer] * 5,
 ]
 
 
@@ -220,12 +227,27 @@ class CompiledClosedLoop:
                 f"plant {plant.name!r} has {plant.nq}"
             )
         law = symbolic.law if law is None else law
-        if tuple(law.name_in()) != LAW_INPUTS:
+        # A stateful law (adaptive estimates, tuned weights) has one more port each way;
+        # the C loop carries its state from sample to sample.
+        stateful = is_stateful(law)
+        if stateful and not isinstance(symbolic, StatefulLaw):
             raise InvalidArgument(
-                f"law {law.name()!r} has ports {law.name_in()}; expected {LAW_INPUTS}"
+                f"law {law.name()!r} has a state port but controller {symbolic.name!r} is "
+                "not a StatefulLaw (it has no initial state)"
+            )
+        if tuple(law.name_in()) != LAW_INPUTS and not stateful:
+            raise InvalidArgument(
+                f"law {law.name()!r} has ports {law.name_in()}; expected {LAW_INPUTS} "
+                f"(or {STATEFUL_LAW_INPUTS} for a stateful law)"
             )
         symbols = law.sx_in()
         outputs = law.call(symbols)
+        self.state_size = int(law.nnz_in(len(LAW_INPUTS))) if stateful else 0
+        self.initial_state = (
+            np.array(symbolic.initial_state)
+            if isinstance(symbolic, StatefulLaw) and stateful
+            else np.zeros(0)
+        )
         # The singularity check of SymbolicLaw.compute: with max_condition and a
         # "decoupling" output, the law also returns A (tau's code is the same either way).
         self.max_condition: float | None = None
@@ -245,6 +267,14 @@ class CompiledClosedLoop:
                 [outputs[0], ca.densify(decoupling)],
                 list(LAW_INPUTS),
                 ["tau", "decoupling"],
+            )
+        elif stateful:
+            law_c = ca.Function(
+                "law",
+                symbols,
+                [outputs[0], outputs[1]],
+                list(STATEFUL_LAW_INPUTS),
+                ["tau", "state_next"],
             )
         else:
             law_c = ca.Function("law", symbols, [outputs[0]], list(LAW_INPUTS), ["tau"])
@@ -267,6 +297,8 @@ class CompiledClosedLoop:
             "NY": self.ny,
             "CHECK": int(self.max_condition is not None),
             "ND": max(self.decoupling_size, 1),
+            "STATEFUL": int(stateful),
+            "NS": max(self.state_size, 1),
             "NAME": name,
         }
 
@@ -307,6 +339,7 @@ class CompiledClosedLoop:
         noise: NDArray[np.float64] | None = None,
         divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT,
         det_sign: float = 0.0,
+        state0: ArrayLike | None = None,
     ) -> ClosedLoopRun:
         """Run the closed loop over ``len(y_desired) - 1`` sample periods.
 
@@ -336,6 +369,9 @@ class CompiledClosedLoop:
         det_sign : float
             Sign of det A at the sample before the first, for the singularity check of a
             run that continues another (its :attr:`ClosedLoopRun.det_sign`); 0 for none.
+        state0 : array_like, shape (state_size,), optional
+            Initial state of a stateful law (the controller's initial state by default;
+            the last row of a previous run's :attr:`ClosedLoopRun.state` to continue it).
 
         Returns
         -------
@@ -382,6 +418,15 @@ class CompiledClosedLoop:
         matrix = np.zeros(max(size_d, 1) ** 2)
         sign, condition = np.array([float(det_sign)]), np.zeros(1)
         last = ctypes.c_longlong(0)
+        if self.state_size:
+            first_state = check_vector(
+                "state0", self.initial_state if state0 is None else state0, self.state_size
+            )
+            state: NDArray[np.float64] | None = np.empty((samples + 1, self.state_size))
+        else:
+            if state0 is not None and np.size(state0):
+                raise InvalidArgument(f"law {self.controller.name!r} has no state; drop state0")
+            first_state, state = None, None
 
         def pointer(array: NDArray[np.float64] | None, start: int) -> int | None:
             return None if array is None else array[start:].ctypes.data
@@ -410,10 +455,12 @@ class CompiledClosedLoop:
                 sign.ctypes.data,
                 matrix.ctypes.data,
                 condition.ctypes.data,
+                None if first_state is None else first_state.ctypes.data,
+                None if state is None else state.ctypes.data,
             )
             k = start + int(last.value)
             if status != SINGULAR:
-                return ClosedLoopRun(q, v, tau, y, int(status), k, float(sign[0]))
+                return ClosedLoopRun(q, v, tau, y, int(status), k, float(sign[0]), None, state)
             measured = v[k] if noise_ is None else v[k] + noise_[k]
             state = np.concatenate([q[k], measured])
             try:
@@ -550,6 +597,7 @@ def simulate_compiled(
             )
         params[index] = dynamic_parameters(robot.model)
     histories = _run_segments(loop, bounds, params, reference, setup)
+    state = histories.pop("state", None)
     info = run_info(
         setup,
         engine,
@@ -562,6 +610,8 @@ def simulate_compiled(
         seed=seed,
         engine="compiled",
     )
+    if state is not None:  # a stateful law: its state at the last sample (before its update)
+        info["controller_state"] = state[-1].tolist()
     return Results(time=setup.time, **histories, info=info)
 
 
@@ -577,6 +627,7 @@ def _run_segments(
     pieces: list[ClosedLoopRun] = []
     plant_params = params[0]
     det_sign = 0.0  # the controller's, carried over the segments (reset at the start)
+    state = None  # a stateful law's, carried over the segments (its initial state first)
     for start, stop in itertools.pairwise(bounds):
         plant_params = params.get(start, plant_params)
         window = slice(start, stop + 1)
@@ -594,6 +645,7 @@ def _run_segments(
             noise=None if noise is None else noise[window],
             divergence_limit=setup.divergence_limit,
             det_sign=det_sign,
+            state0=state,
         )
         if run.singularity is not None:
             error = run.singularity
@@ -608,6 +660,8 @@ def _run_segments(
             raise diverged((start + k) * dt, run.q[k], run.v[k], _STATUS[run.status])
         pieces.append(run)
         q, v, det_sign = run.q[-1], run.v[-1], run.det_sign
+        if run.state is not None:  # the boundary sample is redone by the next segment
+            state = run.state[-1]
 
     # Consecutive segments share their boundary sample; keep the later one's row (same
     # state, torque of the law at that state).
@@ -615,7 +669,7 @@ def _run_segments(
         rows = [getattr(piece, field)[:-1] for piece in pieces[:-1]]
         return np.concatenate([*rows, getattr(pieces[-1], field)])
 
-    return {
+    histories = {
         "q": join("q"),
         "v": join("v"),
         "tau": join("tau"),
@@ -624,3 +678,6 @@ def _run_segments(
         "dy_desired": reference.velocity,
         "ddy_desired": reference.acceleration,
     }
+    if pieces[-1].state is not None:
+        histories["state"] = join("state")
+    return histories
