@@ -13,6 +13,12 @@ system with the symbolic M⁻¹; 14x slower on Panda). ``lie_form=True`` keeps t
 controller's expression verbatim. The two forms agree to rounding (relative 1e-11 at
 random Panda states, where cond(M) reaches 1e4).
 
+Stateful laws (``adaptive``, ``nn-adaptive``: an estimate or weights updated every sample)
+have one more port each way, ``state`` in and ``state_next`` out; the caller keeps the
+state and passes ``state_next`` back as ``state`` at the next sample (the header documents
+the layout, ``law_config.h`` holds the initial state and the example carries it over its
+samples). The update is discretised for the sample time the law was built for.
+
 Robot, joint and frame names and the URDF path are untrusted text: they reach the
 generated files only inside comments, escaped by
 :func:`~fbl_pin.toolchain.identifiers.c_comment_text` (the header's comment is escaped by
@@ -40,6 +46,12 @@ from ..controllers import (
     symbolic_form,
 )
 from ..controllers import LAWS as REGISTERED_LAWS
+from ..controllers.stateful_law import (
+    STATEFUL_LAW_INPUTS,
+    STATEFUL_LAW_OUTPUTS,
+    StatefulLaw,
+    is_stateful,
+)
 from ..exceptions import InvalidArgument
 from ..gains import Gains
 from ..neural import AffineNeuralModel, NeuralModel
@@ -66,6 +78,8 @@ _NOTES = {
     "params": "inertial parameters, 10 per body (m, m c, I about the joint) [SI]",
     "tau": "joint torques [N m]",
     "decoupling": "decoupling matrix A = Lg Lf h (column-major)",
+    "state": "the law's state at this sample (see the layout above)",
+    "state_next": "the law's state at the next sample: pass it as state next time",
 }
 
 
@@ -175,6 +189,9 @@ def law_function(
     else:
         name = check_c_identifier(name, "name")
     closed_form = law in ("fl", "fl-thesis") and not lie_form
+    stateful = is_stateful(controller.law)
+    if decoupling and stateful:
+        raise InvalidArgument(f"law {law!r} has no decoupling output")
     if decoupling and (law == "ctc" or closed_form):
         raise InvalidArgument(
             f"law {law!r} has no decoupling output in closed form; use law 'fl-task' or "
@@ -185,6 +202,7 @@ def law_function(
     else:
         base = controller.law
     symbols = base.sx_in()
+    ports = STATEFUL_LAW_INPUTS if stateful else LAW_INPUTS
     baked: dict[str, NDArray[np.float64]] = {}
     if bake_gains:
         baked.update(kp=controller.gains.kp, kv=controller.gains.kv)
@@ -192,15 +210,15 @@ def law_function(
         baked["params"] = controller.params
     arguments = [
         ca.SX(ca.DM(baked[port])) if port in baked else symbol
-        for port, symbol in zip(LAW_INPUTS, symbols, strict=True)
+        for port, symbol in zip(ports, symbols, strict=True)
     ]
     outputs = base.call(arguments)
     kept = [
-        (port, symbol)
-        for port, symbol in zip(LAW_INPUTS, symbols, strict=True)
-        if port not in baked
+        (port, symbol) for port, symbol in zip(ports, symbols, strict=True) if port not in baked
     ]
     out_names = ["tau", "decoupling"] if decoupling else ["tau"]
+    if stateful:
+        out_names = list(STATEFUL_LAW_OUTPUTS)
     return ca.Function(
         name,
         [symbol for _, symbol in kept],
@@ -309,6 +327,8 @@ def generate_law(
         )
     if bake_params:
         description.append("Inertial parameters baked in (the model's nominal values).")
+    if isinstance(controller, StatefulLaw):
+        description += _state_description(controller)
     code = generate_c(
         function,
         function.name(),
@@ -396,6 +416,19 @@ def write_example(generated: GeneratedLaw, folder: str | Path) -> Path:
     return path
 
 
+def _state_description(controller: StatefulLaw) -> list[str]:
+    """Header lines documenting a stateful law's state ports."""
+    labels = controller.state_labels
+    layout = ", ".join(labels) if len(labels) <= 40 else ", ".join([*labels[:40], "..."])
+    return [
+        f"Stateful law: input 'state' and output 'state_next' hold {controller.state_size} "
+        f"numbers; the update is discretised for dt = {controller.sample_time!r} s.",
+        "At every sample call the law with the state it returned as 'state_next' at the "
+        "sample before; start from the initial state (fbl_state in law_config.h).",
+        f"State layout: {layout}.",
+    ]
+
+
 def _c_list(values: NDArray[np.float64]) -> str:
     """A C initializer of finite doubles (``repr`` round-trips; nan and inf are not C)."""
     numbers = np.ravel(np.asarray(values, dtype=float))
@@ -419,9 +452,17 @@ def _example_config(generated: GeneratedLaw) -> str:
             values = controller.params
             constants.append(f"static const double fbl_params[{values.size}] = {_c_list(values)};")
             arguments.append("fbl_params")
+        elif port == "state" and isinstance(controller, StatefulLaw):
+            values = controller.initial_state
+            # mutable: the law's state, carried from sample to sample (initial value here)
+            constants.append(
+                f"static const double fbl_state_initial[{values.size}] = {_c_list(values)};"
+            )
+            arguments.append("fbl_state")
         else:
             arguments.append(port)
     extra_outputs = list(function.name_out())[1:]
+    stateful = "state_next" in extra_outputs
     real = PRECISIONS[generated.precision]
     constants = [line.replace("static const double", f"static const {real}") for line in constants]
     if real != "double":
@@ -450,10 +491,34 @@ def _example_config(generated: GeneratedLaw) -> str:
         "static int fbl_law(const double* q, const double* v, const double* y_d,",
         "                   const double* dy_d, const double* ddy_d, double* tau) {",
     ]
+    if stateful:  # the state lives between calls; the first call starts from the initial
+        size = function.nnz_out(function.index_out("state_next"))
+        position = lines.index(
+            "/* One control step: tau = law(q, v, y_d, dy_d, ddy_d); returns 0 on success. */"
+        )
+        lines[position:position] = [
+            f"static {real} fbl_state[{size}]; /* the law's state between calls */",
+            "static int fbl_started = 0;",
+            "",
+        ]
     for output in extra_outputs:
         size = function.nnz_out(function.index_out(output))
-        lines.append(f"  {real} {output}[{size}]; /* not used by the example */")
-    if real == "double":
+        note = "the next state" if output == "state_next" else "not used by the example"
+        lines.append(f"  {real} {output}[{size}]; /* {note} */")
+    if stateful:
+        lines += [
+            "  int k;",
+            "  if (!fbl_started) {",
+            f"    for (k = 0; k < {size}; ++k) fbl_state[k] = ({real})fbl_state_initial[k];",
+            "    fbl_started = 1;",
+            "  }",
+        ]
+    if real == "double" and stateful:
+        call = ", ".join([*arguments, "tau", *extra_outputs])
+        lines.append(f"  if ({name}_eval({call})) return 1;")
+        lines.append(f"  for (k = 0; k < {size}; ++k) fbl_state[k] = state_next[k];")
+        lines.append("  return 0;")
+    elif real == "double":
         call = ", ".join([*arguments, "tau", *extra_outputs])
         lines.append(f"  return {name}_eval({call});")
     else:  # the law computes in float: convert the samples in, the torques out
@@ -470,6 +535,8 @@ def _example_config(generated: GeneratedLaw) -> str:
         converted = [f"{a}_f" if a in samples else a for a in arguments]
         call = ", ".join([*converted, "tau_f", *extra_outputs])
         lines.append(f"  status = {name}_eval({call});")
+        if stateful:
+            lines.append(f"  for (k = 0; k < {size}; ++k) fbl_state[k] = state_next[k];")
         lines.append("  for (i = 0; i < FBL_NQ; ++i) tau[i] = (double)tau_f[i];")
         lines.append("  return status;")
     lines += [
