@@ -12,12 +12,16 @@ excites; the others are reported (:meth:`AdaptiveComputedTorque.run_report`).
 
 Sampled at dt, the update is explicit Euler followed by the projection of
 :class:`~fbl_pin.controllers.parameter_bounds.ParameterBounds`:
-θ̂_{k+1} = P(θ̂_k − dt Γ Y_kᵀ s_k); the torque at sample k uses θ̂_k.
+θ̂_{k+1} = P(θ̂_k − dt Γ Y_kᵀ s_k), and the torque at sample k uses the updated estimate,
+τ_k = Y_k θ̂_{k+1} − K_D s_k (the a-posteriori form). Its phase lead over using θ̂_k keeps
+the sampled adaptation loop stable at rates several times higher: on the thesis arm at
+1 ms, the a-priori form drifts onto its bounds from γ = 500, the a-posteriori one from
+γ = 3000.
 
 The adaptation gain Γ (symmetric positive definite, shape (10 nb, 10 nb)) is, by default,
 diagonal: Γ = γ diag(w²), with w the half-width of each parameter's box and γ
-(``adaptation_rate``, 100 by default: tuned on the thesis mass change, where 10 leaves
-5x larger errors and 1000 drives the estimate onto its bounds) one rate for the normalised
+(``adaptation_rate``, 1000 by default: on the thesis mass change, 100 leaves 10x larger
+errors and 3000 drives the estimate onto its bounds) one rate for the normalised
 parameters θ / w. A diagonal Γ keeps the box projection exact (see the bounds' notes).
 """
 
@@ -49,8 +53,10 @@ from .slotine_li import (
 )
 from .stateful_law import STATEFUL_LAW_INPUTS, STATEFUL_LAW_OUTPUTS, StatefulLaw
 
+#: Samples between two rows of the estimate trajectory in :meth:`run_report`.
+REPORT_STRIDE = 100
 #: Default γ of Γ = γ diag(w²) (see the module notes).
-DEFAULT_ADAPTATION_RATE = 100.0
+DEFAULT_ADAPTATION_RATE = 1000.0
 
 
 def check_spd(name: str, matrix: ArrayLike, size: int) -> NDArray[np.float64]:
@@ -195,24 +201,33 @@ class AdaptiveComputedTorque(Controller):
         regressor = slotine_li_regressor(self.robot, q, v, v_r, a_r)
         theta = self._estimate
         self.history.append(theta)
-        tau = regressor @ theta - self._damping * s
         self._project.inputs[0][:] = theta - self.sample_time * (
             self.adaptation_gain @ (regressor.T @ s)
         )
         self._project.trigger()
         self._estimate = self._project.outputs[0].copy()
-        return tau
+        return regressor @ self._estimate - self._damping * s
 
     def estimate_history(self) -> NDArray[np.float64]:
         """θ̂ at every sample of the last run, shape (samples, 10 nb)."""
         return np.array(self.history) if self.history else np.zeros((0, self.nominal.size))
 
     def run_report(self) -> dict[str, Any]:
-        """Final estimate, estimated masses and which parameters are not identifiable."""
+        """Estimates of the last run and which parameters are not identifiable.
+
+        ``estimated_masses`` (at the end), ``estimated_masses_trajectory`` (every
+        :data:`REPORT_STRIDE`-th sample: the trajectory of the mass estimates), ``estimate``
+        (every parameter by label) and ``identifiability``
+        (:func:`~fbl_pin.controllers.slotine_li.identifiability`: how many combinations of
+        θ the regressor can identify, and which parameters have no effect at all, so that
+        no motion moves their estimate toward the truth).
+        """
         if self._identifiability is None:
             self._identifiability = identifiability(self.robot)
+        history = self.estimate_history()[::REPORT_STRIDE, ::PARAMETERS_PER_BODY]
         return {
             "estimated_masses": self.estimated_masses.tolist(),
+            "estimated_masses_trajectory": history.tolist(),
             "estimate": dict(zip(self.labels, self._estimate.tolist(), strict=True)),
             "identifiability": self._identifiability,
         }
@@ -231,12 +246,12 @@ class AdaptiveComputedTorque(Controller):
         s = v - v_r
         model_torque = symbolic_slotine_li_torque(dynamics, q, v, v_r, a_r, theta)
         regressor = ca.jacobian(model_torque, theta)
-        tau = model_torque - damping * s
         step = theta - self.sample_time * (ca.DM(self.adaptation_gain) @ (regressor.T @ s))
+        updated = self.bounds.projection(step)
         law = ca.Function(
             "adaptive",
             [q, v, y_d, dy_d, ddy_d, kp, kv, params, theta],
-            [tau, self.bounds.projection(step)],
+            [regressor @ updated - damping * s, updated],
             list(STATEFUL_LAW_INPUTS),
             list(STATEFUL_LAW_OUTPUTS),
         )

@@ -20,6 +20,12 @@ loop and generated C project identically:
    J that is already PSD changes by rounding only (eigenvalues that are zero, as for point
    masses, come out of the sweeps as ±1e-16).
 
+The order matters: the estimate is always physically consistent (step 2 comes last) and
+its mass positive; the lift may carry a parameter past its box by the amount it lifts
+(the next sample's box step clips it again), so the projection is not idempotent for
+estimates far outside the consistent set. Near the consistent set (small adaptation steps)
+the two steps rarely act at once.
+
 Why not a box alone: the set of consistent parameters is a convex cone, and a box lies
 inside it only if its 2¹⁰ corners do; for point masses (the thesis's arm) the nominal J has
 rank 1, so no box of non-zero width around it is consistent. Step 2 makes any box safe.
