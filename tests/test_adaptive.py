@@ -104,7 +104,8 @@ def test_adaptive_estimates_move_toward_the_changed_masses(two_link):
     # estimate cannot move toward 2.5 kg; it is reported, not hidden.
     assert "joint1.m" in identifiability["no_effect"]
     assert identifiability["identifiable_combinations"] == 6  # planar 2R: 6 base parameters
-    assert trajectory[:, 0] == pytest.approx(2.0, abs=0.05)
+    # m1 moves only through the consistency lift, which can only add mass (measured 2.04).
+    assert np.all((trajectory[:, 0] >= 2.0 - 1e-9) & (trajectory[:, 0] <= 2.1))
     # m2 moves from 3 kg toward 1 kg and stays on that side.
     m2 = trajectory[:, 1]
     assert m2[-1] < 2.5 and np.all(m2[10:] < 3.0)
@@ -123,10 +124,10 @@ def test_adaptive_repeated_move_last_cycle(two_link):
     error = _error(results)
     first, last = error[results.time < 4.0].max(axis=0), error[results.time >= 4.0].max(axis=0)
     print("8-s move, max error first / last cycle [rad]:", first, last)
-    # What this law reaches (measured 3.2e-5 / 4.7e-5): the 1e-5 target of the issue is
-    # NOT met at the thesis gains; exact-model CTC (no adaptation) has 3.0e-5 / 5.8e-5 at
-    # the same 1 ms zero-order hold (see the report). The last cycle is the first's /4.
-    assert np.all(last <= 6e-5) and np.all(last <= first / 3)
+    # The issue's target. Measured 3.4e-6 / 4.7e-6 rad: below exact-model CTC at the same
+    # 1 ms zero-order hold (3.0e-5 / 5.8e-5), since the adaptation also absorbs the hold.
+    assert np.all(last <= 1e-5), last
+    assert np.all(last <= first / 3)  # it converges (measured: 1/8 and 1/4 of the first cycle)
 
 
 def test_robust_stays_within_its_stated_bound(two_link, thesis_quintic):

@@ -268,6 +268,12 @@ def firmware_states(generated: GeneratedLaw, states: ArrayLike) -> str:
     width = 2 * nq + 3 * ny
     if rows.ndim != 2 or rows.shape[1] != width or rows.shape[0] == 0:
         raise InvalidArgument(f"states must have {width} numbers per row; got {rows.shape}")
+    if "state" in function.name_in():
+        raise InvalidArgument(
+            f"law {generated.law!r} is stateful (its state is updated every sample); the "
+            "firmware replays independent recorded states: use export_law(..., example=True), "
+            "whose example carries the state"
+        )
     offsets = {"q": 0, "v": nq, "y_d": 2 * nq, "dy_d": 2 * nq + ny, "ddy_d": 2 * nq + 2 * ny}
     constants, arguments = [], []
     for port in function.name_in():

@@ -1,36 +1,48 @@
 """Control laws; every one implements :class:`Controller`.
 
 One file per law, beside the interface (``base.py``) and the symbolic form every
-CasADi-expressible law shares (``symbolic_law.py``). :data:`LAWS` in ``registry.py``
-declares each law once: its name, a one-line description, what it needs (a network, a
-frame, a sample time) and whether it has a CasADi form. The command line, code generation,
-the compiled loop and the robustness study read it.
+CasADi-expressible law shares (``symbolic_law.py``; ``stateful_law.py`` for the laws whose
+state -- an estimate, online-tuned weights -- is a port of that form). :data:`LAWS` in
+``registry.py`` declares each law once: its name, a one-line description, what it needs
+(a network, a frame, a sample time) and whether it has a CasADi form. The command line,
+code generation, the compiled loop and the robustness study read it.
 
 Adding a law is one new file here plus one :class:`Law` entry in ``registry.py``.
 """
 
+from .adaptive import AdaptiveComputedTorque
 from .base import Controller
 from .computed_torque import ComputedTorque, SymbolicComputedTorque
 from .feedback_linearization import FeedbackLinearization
 from .neural_computed_torque import NeuralComputedTorque
 from .neuro_feedback_linearization import NeuroFeedbackLinearization
+from .nn_adaptive import NeuralAdaptiveController
 from .online_retraining import OnlineNeuralComputedTorque
+from .parameter_bounds import ParameterBounds
 from .pd import PD
 from .registry import LAWS, Law, LawRequest, get_law, law_names, make_controller
+from .robust import RobustComputedTorque
+from .stateful_law import STATEFUL_LAW_INPUTS, StatefulLaw
 from .symbolic_law import LAW_INPUTS, SymbolicLaw, symbolic_form
 
 __all__ = [
     "LAWS",
     "LAW_INPUTS",
     "PD",
+    "STATEFUL_LAW_INPUTS",
+    "AdaptiveComputedTorque",
     "ComputedTorque",
     "Controller",
     "FeedbackLinearization",
     "Law",
     "LawRequest",
+    "NeuralAdaptiveController",
     "NeuralComputedTorque",
     "NeuroFeedbackLinearization",
     "OnlineNeuralComputedTorque",
+    "ParameterBounds",
+    "RobustComputedTorque",
+    "StatefulLaw",
     "SymbolicComputedTorque",
     "SymbolicLaw",
     "get_law",

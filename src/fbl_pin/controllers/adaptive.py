@@ -138,7 +138,8 @@ class AdaptiveComputedTorque(Controller):
         self.robot = robot
         self.nq = self.output_dimension = robot.nq
         self.gains = check_gains(gains, robot.nq)
-        self.sample_time = check_positive("dt", dt)
+        self.dt = check_positive("dt", dt)  # [s]
+        self.sample_time = self.dt
         self.nominal = dynamic_parameters(robot.model)
         size = self.nominal.size
         if bounds is None:
@@ -201,7 +202,7 @@ class AdaptiveComputedTorque(Controller):
         regressor = slotine_li_regressor(self.robot, q, v, v_r, a_r)
         theta = self._estimate
         self.history.append(theta)
-        self._project.inputs[0][:] = theta - self.sample_time * (
+        self._project.inputs[0][:] = theta - self.dt * (
             self.adaptation_gain @ (regressor.T @ s)
         )
         self._project.trigger()
@@ -246,7 +247,7 @@ class AdaptiveComputedTorque(Controller):
         s = v - v_r
         model_torque = symbolic_slotine_li_torque(dynamics, q, v, v_r, a_r, theta)
         regressor = ca.jacobian(model_torque, theta)
-        step = theta - self.sample_time * (ca.DM(self.adaptation_gain) @ (regressor.T @ s))
+        step = theta - self.dt * (ca.DM(self.adaptation_gain) @ (regressor.T @ s))
         updated = self.bounds.projection(step)
         law = ca.Function(
             "adaptive",
@@ -264,6 +265,6 @@ class AdaptiveComputedTorque(Controller):
             np.zeros(0),
             self.nominal,
             self.name,
-            self.sample_time,
+            self.dt,
             self.labels,
         )

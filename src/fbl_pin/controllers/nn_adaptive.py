@@ -92,7 +92,8 @@ class NeuralAdaptiveController(Controller):
         self.robot = robot
         self.nq = self.output_dimension = n = robot.nq
         self.gains = check_gains(gains, n)
-        self.sample_time = check_positive("dt", dt)
+        self.dt = check_positive("dt", dt)  # [s]
+        self.sample_time = self.dt
         self.learning_rate = check_positive("learning_rate", learning_rate)
         self.e_modification = check_positive("e_modification", e_modification, allow_zero=True)
         self.hidden, self.seed = hidden, seed
@@ -131,7 +132,7 @@ class NeuralAdaptiveController(Controller):
         tau = weights.T @ phi + self._damping * r
         rate = self.learning_rate
         norm = float(np.sqrt(r @ r))
-        self._weights = weights + self.sample_time * (
+        self._weights = weights + self.dt * (
             rate * np.outer(phi, r) - self.e_modification * rate * norm * weights
         )
         return tau
@@ -155,7 +156,7 @@ class NeuralAdaptiveController(Controller):
         phi = ca.vertcat(1.0, ca.tanh(ca.DM(self.first_layer) @ x + ca.DM(self.first_bias)))
         tau = weights.T @ phi + damping * r
         rate = self.learning_rate
-        step = weights + self.sample_time * (
+        step = weights + self.dt * (
             rate * (phi @ r.T) - self.e_modification * rate * ca.norm_2(r) * weights
         )
         law = ca.Function(
@@ -175,6 +176,6 @@ class NeuralAdaptiveController(Controller):
             np.zeros(0),
             np.zeros(size),
             self.name,
-            self.sample_time,
+            self.dt,
             labels,
         )

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from itertools import combinations
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -48,7 +49,7 @@ from ..symbolic.dynamics import PARAMETERS_PER_BODY
 JACOBI_SWEEPS = 8
 
 
-def pseudo_inertia(body: NDArray[np.float64] | ca.SX) -> list[list[object]]:
+def pseudo_inertia(body: NDArray[np.float64] | ca.SX) -> list[list[Any]]:
     """The 4 x 4 pseudo-inertia of one body's ten parameters, as nested lists (rows)."""
     m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = (body[i] for i in range(PARAMETERS_PER_BODY))
     half_trace = 0.5 * (ixx + iyy + izz)

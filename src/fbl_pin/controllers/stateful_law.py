@@ -101,7 +101,8 @@ class StatefulLaw(SymbolicLaw):
         self._check = False
         self._max_condition = np.inf
         self.compiled = compiled
-        self.sample_time = float(sample_time)
+        self.dt = float(sample_time)  # [s]
+        self.sample_time = self.dt
         self.initial_state = check_vector("initial_state", initial_state, size).copy()
         self.initial_state.setflags(write=False)
         self.state_labels = tuple(state_labels)
@@ -168,7 +169,7 @@ class StatefulLaw(SymbolicLaw):
             self.params,
             np.array(self.initial_state),
             name or self.name,
-            self.sample_time,
+            self.dt,
             self.state_labels,
             self.compiled if compiled is None else compiled,
         )
