@@ -202,9 +202,7 @@ class AdaptiveComputedTorque(Controller):
         regressor = slotine_li_regressor(self.robot, q, v, v_r, a_r)
         theta = self._estimate
         self.history.append(theta)
-        self._project.inputs[0][:] = theta - self.dt * (
-            self.adaptation_gain @ (regressor.T @ s)
-        )
+        self._project.inputs[0][:] = theta - self.dt * (self.adaptation_gain @ (regressor.T @ s))
         self._project.trigger()
         self._estimate = self._project.outputs[0].copy()
         return regressor @ self._estimate - self._damping * s
