@@ -91,17 +91,25 @@ def recorded_states(generated: GeneratedLaw, count: int, seed: int) -> np.ndarra
 
 
 def python_torques(generated: GeneratedLaw, states: np.ndarray) -> np.ndarray:
-    """The law evaluated by CasADi in Python with the example's gains and parameters."""
+    """The law evaluated by CasADi in Python with the example's gains and parameters.
+
+    A stateful law (adaptive, nn-adaptive) starts from its initial state and carries
+    ``state_next`` from row to row, as the example does.
+    """
     function = generated.function
-    return np.array(
-        [
-            np.ravel(np.array(function.call([ca.DM(x) for x in law_inputs(generated, row)])[0]))
-            for row in states
-        ]
-    )
+    state = getattr(generated.controller, "initial_state", np.zeros(0))
+    torques = []
+    for row in states:
+        outputs = function.call([ca.DM(x) for x in law_inputs(generated, row, state)])
+        torques.append(np.ravel(np.array(outputs[0])))
+        if "state_next" in function.name_out():
+            state = np.ravel(np.array(outputs[function.name_out().index("state_next")]))
+    return np.array(torques)
 
 
-def law_inputs(generated: GeneratedLaw, row: np.ndarray) -> list[np.ndarray]:
+def law_inputs(
+    generated: GeneratedLaw, row: np.ndarray, state: np.ndarray | None = None
+) -> list[np.ndarray]:
     nq, ny = generated.controller.nq, generated.controller.output_dimension
     split = np.split(row, np.cumsum([nq, nq, ny, ny]))
     named = dict(zip(("q", "v", "y_d", "dy_d", "ddy_d"), split, strict=True))
@@ -109,6 +117,7 @@ def law_inputs(generated: GeneratedLaw, row: np.ndarray) -> list[np.ndarray]:
         kp=generated.controller.gains.kp,
         kv=generated.controller.gains.kv,
         params=generated.controller.params,
+        state=np.zeros(0) if state is None else state,
     )
     return [named[port] for port in generated.function.name_in()]
 
