@@ -136,7 +136,9 @@ def test_robust_stays_within_its_stated_bound(two_link, thesis_quintic):
     q2 = np.linspace(-np.pi, np.pi, 721)
     bound = controller.error_bound(np.column_stack([np.zeros_like(q2), q2]))
     rng = np.random.default_rng(2026)
-    masses = [CHANGED, *(np.array([2.0, 3.0]) * rng.uniform(0.5, 1.5, (6, 2)))]
+    # every mass on the way of the thesis change (2, 3) -> (2.5, 1) kg, and ±50 % masses
+    path = [np.array([2.0, 3.0]) + f * (np.array(CHANGED) - [2.0, 3.0]) for f in (0.25, 0.5, 1)]
+    masses = [*path, *(np.array([2.0, 3.0]) * rng.uniform(0.5, 1.5, (6, 2)))]
     law = fp.make_controller("robust", two_link)
     for pair in masses:
         results = fp.simulate_compiled(
