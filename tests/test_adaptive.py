@@ -173,6 +173,12 @@ def test_compiled_loop_equals_python_loop(two_link, thesis_quintic, law):
     assert np.abs(python.q - compiled.q).max() <= 1e-12
     assert np.abs(python.v - compiled.v).max() <= 1e-12
     assert np.abs(python.tau - compiled.tau).max() <= 1e-12 * np.abs(python.tau).max()
+    if law == "adaptive":  # the compiled run's estimates reach the controller's report
+        estimates = np.array(compiled.info["estimated_masses_trajectory"])
+        expected = np.array(python.info["estimated_masses_trajectory"])
+        assert estimates.shape == expected.shape == (21, 2)
+        assert np.abs(estimates - expected).max() <= 1e-12
+        assert np.array_equal(compiled.info["controller_state"], controller.estimate)
 
 
 @pytest.mark.codegen

@@ -51,7 +51,7 @@ from .slotine_li import (
     slotine_li_regressor,
     symbolic_slotine_li_torque,
 )
-from .stateful_law import STATEFUL_LAW_INPUTS, STATEFUL_LAW_OUTPUTS, StatefulLaw
+from .stateful_law import STATEFUL_LAW_INPUTS, STATEFUL_LAW_OUTPUTS, StatefulLaw, StateHistory
 
 #: Samples between two rows of the estimate trajectory in :meth:`run_report`.
 REPORT_STRIDE = 100
@@ -91,7 +91,7 @@ def check_spd(name: str, matrix: ArrayLike, size: int) -> NDArray[np.float64]:
     return array
 
 
-class AdaptiveComputedTorque(Controller):
+class AdaptiveComputedTorque(Controller, StateHistory):
     """Slotine-Li adaptive computed torque; the parameter estimate is the law's state.
 
     Parameters
@@ -206,6 +206,11 @@ class AdaptiveComputedTorque(Controller):
         self._project.trigger()
         self._estimate = self._project.outputs[0].copy()
         return regressor @ self._estimate - self._damping * s
+
+    def restore_state_history(self, history: NDArray[np.float64]) -> None:
+        """Adopt the estimates of a compiled run (θ̂ at each sample, before its update)."""
+        self.history = [np.array(row) for row in history]
+        self._estimate = np.array(history[-1])
 
     def estimate_history(self) -> NDArray[np.float64]:
         """θ̂ at every sample of the last run, shape (samples, 10 nb)."""

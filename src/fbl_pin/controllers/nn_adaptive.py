@@ -35,7 +35,7 @@ from ..gains import Gains
 from ..robot import Robot
 from .base import Controller, check_gains
 from .slotine_li import inertia_scale, sliding_gains
-from .stateful_law import STATEFUL_LAW_INPUTS, STATEFUL_LAW_OUTPUTS, StatefulLaw
+from .stateful_law import STATEFUL_LAW_INPUTS, STATEFUL_LAW_OUTPUTS, StatefulLaw, StateHistory
 
 #: Default number of hidden units.
 DEFAULT_HIDDEN = 10
@@ -45,7 +45,7 @@ DEFAULT_LEARNING_RATE = 5000.0
 DEFAULT_E_MODIFICATION = 0.01
 
 
-class NeuralAdaptiveController(Controller):
+class NeuralAdaptiveController(Controller, StateHistory):
     """Lewis-style online-tuned network (module notes); its weights are the law's state.
 
     Parameters
@@ -136,6 +136,10 @@ class NeuralAdaptiveController(Controller):
             rate * np.outer(phi, r) - self.e_modification * rate * norm * weights
         )
         return tau
+
+    def restore_state_history(self, history: NDArray[np.float64]) -> None:
+        """Adopt the weights of a compiled run (its last sample's, column-major)."""
+        self._weights = np.reshape(history[-1], (self.hidden + 1, self.nq), order="F").copy()
 
     def run_report(self) -> dict[str, Any]:
         """Size of the learned weights at the end of the run."""

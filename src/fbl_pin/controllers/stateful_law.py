@@ -10,6 +10,8 @@ loop carries it from sample to sample) and in generated C (the caller keeps it).
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
+
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -29,6 +31,19 @@ STATE_INPUT = "state"
 STATEFUL_LAW_INPUTS = (*LAW_INPUTS, STATE_INPUT)
 #: Output ports of a stateful law, in this order.
 STATEFUL_LAW_OUTPUTS = ("tau", "state_next")
+
+
+class StateHistory(ABC):
+    """A numeric controller whose CasADi form is stateful: it can adopt a run made elsewhere.
+
+    The compiled loop runs the controller's :class:`StatefulLaw`, not the controller
+    itself; it hands the state history back through :meth:`restore_state_history`, so that
+    :meth:`~fbl_pin.Controller.run_report` describes that run and not a previous one.
+    """
+
+    @abstractmethod
+    def restore_state_history(self, history: NDArray[np.float64]) -> None:
+        """Adopt the law's state at every sample of a run, shape (samples + 1, state size)."""
 
 
 def is_stateful(law: ca.Function) -> bool:

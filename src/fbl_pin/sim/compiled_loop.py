@@ -56,7 +56,12 @@ from numpy.typing import ArrayLike, NDArray
 from .._validation import check_positive, check_vector
 from ..controllers.base import Controller
 from ..controllers.registry import law_names
-from ..controllers.stateful_law import STATEFUL_LAW_INPUTS, StatefulLaw, is_stateful
+from ..controllers.stateful_law import (
+    STATEFUL_LAW_INPUTS,
+    StatefulLaw,
+    StateHistory,
+    is_stateful,
+)
 from ..controllers.symbolic_law import LAW_INPUTS, SymbolicLaw, symbolic_form
 from ..exceptions import InvalidArgument, SingularDecoupling
 from ..lie import check_decoupling
@@ -598,6 +603,8 @@ def simulate_compiled(
         params[index] = dynamic_parameters(robot.model)
     histories = _run_segments(loop, bounds, params, reference, setup)
     state = histories.pop("state", None)
+    if state is not None and isinstance(controller, StateHistory):
+        controller.restore_state_history(state)  # its run_report describes this run
     info = run_info(
         setup,
         engine,
