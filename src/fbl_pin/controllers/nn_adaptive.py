@@ -12,9 +12,11 @@ tuned online. The Lyapunov function L = ½ rᵀ M r + ½ tr(W̃ᵀ F⁻¹ W̃) d
 ball whose size shrinks with K_v (Lewis et al., Theorem 3.1 for this e-modification
 update, κ > 0: Ŵ stays bounded without persistent excitation). The bias unit φ₀ = 1 gives
 the law an integral action on r: a constant torque error (gravity of a new payload) is
-learned first. F = ``learning_rate`` · 1; κ = ``e_modification``.
+learned first. F = diag(γ M̂_jj) acts on the column of joint j (γ = ``learning_rate``,
+M̂_jj the joint's inertia at the neutral configuration: the adaptation loop's frequency,
+√(F‖φ‖²/M), is then alike on a heavy shoulder and a light wrist); κ = ``e_modification``.
 
-Sampled at dt: Ŵ_{k+1} = Ŵ_k + dt (F φ_k r_kᵀ − κ F ‖r_k‖ Ŵ_k); the torque at sample k uses
+Sampled at dt: Ŵ_{k+1} = Ŵ_k + dt (φ_k r_kᵀ − κ ‖r_k‖ Ŵ_k) F; the torque at sample k uses
 Ŵ_k. The state of the law is Ŵ, column-major (entry i + (hidden + 1) j is Ŵ[i, j]).
 
 K_v = K_v(gains) diag M̂(q_neutral): the only use of the robot's model is this scale of the
@@ -39,8 +41,8 @@ from .stateful_law import STATEFUL_LAW_INPUTS, STATEFUL_LAW_OUTPUTS, StatefulLaw
 
 #: Default number of hidden units.
 DEFAULT_HIDDEN = 10
-#: Default F (learning rate of every output weight) [N m / (rad/s) / s per unit φ²].
-DEFAULT_LEARNING_RATE = 5000.0
+#: Default γ of F = diag(γ M̂_jj) [1/s² per unit φ²]: on the thesis arm, F = (15 000, 5 000).
+DEFAULT_LEARNING_RATE = 740.0
 #: Default κ of the e-modification.
 DEFAULT_E_MODIFICATION = 0.01
 
@@ -59,7 +61,7 @@ class NeuralAdaptiveController(Controller, StateHistory):
     hidden : int
         Hidden units of the fixed random first layer.
     learning_rate : float
-        F > 0.
+        γ > 0 of F = diag(γ M̂_jj).
     e_modification : float
         κ ≥ 0.
     seed : int
@@ -102,6 +104,7 @@ class NeuralAdaptiveController(Controller, StateHistory):
         self.first_layer = rng.normal(0.0, 1.0 / np.sqrt(inputs), (hidden, inputs))
         self.first_bias = rng.uniform(-1.0, 1.0, hidden)
         self._lambda, self._damping = sliding_gains(robot, self.gains.kp, self.gains.kv)
+        self.rates = self.learning_rate * inertia_scale(robot)  # F, per joint
         self._weights = np.zeros((hidden + 1, n))
 
     @property
@@ -130,10 +133,9 @@ class NeuralAdaptiveController(Controller, StateHistory):
         phi = self._features(np.concatenate([e, de, y_desired, dy_desired, ddy_desired]))
         weights = self._weights
         tau = weights.T @ phi + self._damping * r
-        rate = self.learning_rate
         norm = float(np.sqrt(r @ r))
         self._weights = weights + self.dt * (
-            rate * np.outer(phi, r) - self.e_modification * rate * norm * weights
+            (np.outer(phi, r) - self.e_modification * norm * weights) * self.rates
         )
         return tau
 
@@ -159,9 +161,10 @@ class NeuralAdaptiveController(Controller, StateHistory):
         x = ca.vertcat(e, de, y_d, dy_d, ddy_d)
         phi = ca.vertcat(1.0, ca.tanh(ca.DM(self.first_layer) @ x + ca.DM(self.first_bias)))
         tau = weights.T @ phi + damping * r
-        rate = self.learning_rate
+        rates = ca.DM(self.rates).T  # a row: column j of Ŵ learns at F_j
         step = weights + self.dt * (
-            rate * (phi @ r.T) - self.e_modification * rate * ca.norm_2(r) * weights
+            (phi @ r.T - self.e_modification * ca.norm_2(r) * weights)
+            * ca.repmat(rates, phi.shape[0], 1)
         )
         law = ca.Function(
             "nn_adaptive",

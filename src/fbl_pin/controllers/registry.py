@@ -149,7 +149,7 @@ def _adaptive(r: LawRequest) -> Controller:
 
 
 def _robust(r: LawRequest) -> Controller:
-    return _through_c(RobustComputedTorque(r.robot, r.gains), r.compiled)
+    return _through_c(RobustComputedTorque(r.robot, r.gains, dt=r.dt), r.compiled)
 
 
 def _nn_adaptive(r: LawRequest) -> Controller:

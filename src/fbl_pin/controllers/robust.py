@@ -27,8 +27,11 @@ switch on the direction of w in continuous time); inside, it is linear with gain
 so the torque is continuous and there is no chattering in continuous time. Sampled at dt,
 the layer behaves as a damping ρ YYᵀ/ε held over dt: it stays smooth as long as
 dt ρ ‖Y‖²/ε is below about λ̲(M); a smaller ε tightens the bound above (∝ √ε) until that
-limit, beyond which the torque alternates from sample to sample. The default ε = 2 (in
-N m · rad/s, the units of w) keeps the thesis's arm on the smooth side at 1 ms.
+limit, beyond which the torque alternates from sample to sample, and the loop diverges
+further on. The default ε is that limit for the arm and dt, ε = dt ρ ȳ² / (2 λ̲), with ȳ² the
+largest ‖Y‖₂² and λ̲ the smallest eigenvalue of M̂ at 100 seeded states (positions over a
+turn, velocities within 1 rad/s): 3.4 N m rad/s on the thesis's arm at 1 ms, far larger
+on UR5 and Panda, whose light wrists make λ̲ small.
 """
 
 from __future__ import annotations
@@ -55,8 +58,8 @@ from .symbolic_law import LAW_INPUTS, SymbolicLaw
 
 #: Default relative uncertainty δ of each body's density (ρ = δ ‖θ₀‖).
 DEFAULT_UNCERTAINTY = 0.7
-#: Default boundary-layer width ε [N m rad/s] (see the module notes on chattering).
-DEFAULT_BOUNDARY_LAYER = 2.0
+#: States at which the default boundary layer is sized (see :func:`default_boundary_layer`).
+_LAYER_PROBES = 100
 
 
 class RobustComputedTorque(Controller):
@@ -70,8 +73,10 @@ class RobustComputedTorque(Controller):
         Λ = K_p / K_v, K_D = K_v diag M̂(q_neutral) (ω_n = 10 rad/s, ρ = 1 by default).
     uncertainty : float
         δ in (0, 1): the bodies' densities may be off by a factor in [1 − δ, 1 + δ].
-    boundary_layer : float
-        ε > 0 [N m rad/s].
+    boundary_layer : float, optional
+        ε > 0 [N m rad/s]; by default the sampled stability limit (module notes).
+    dt : float
+        Sample time [s] the default ε is sized for.
 
     Raises
     ------
@@ -89,7 +94,8 @@ class RobustComputedTorque(Controller):
         gains: Gains | None = None,
         *,
         uncertainty: float = DEFAULT_UNCERTAINTY,
-        boundary_layer: float = DEFAULT_BOUNDARY_LAYER,
+        boundary_layer: float | None = None,
+        dt: float = 1e-3,
     ):
         check_regressor_robot(robot, self.name)
         self.robot = robot
@@ -102,9 +108,11 @@ class RobustComputedTorque(Controller):
                 f"got {delta}"
             )
         self.uncertainty = delta
-        self.boundary_layer = check_positive("boundary_layer", boundary_layer)
         self.nominal = dynamic_parameters(robot.model)
         self.rho = delta * float(np.linalg.norm(self.nominal))
+        if boundary_layer is None:
+            boundary_layer = default_boundary_layer(robot, self.rho, check_positive("dt", dt))
+        self.boundary_layer = check_positive("boundary_layer", boundary_layer)
         self._lambda, self._damping = sliding_gains(robot, self.gains.kp, self.gains.kv)
 
     def compute(
@@ -179,3 +187,21 @@ class RobustComputedTorque(Controller):
         )
         output = ca.Function("output", [q], [q], ["q"], ["y"])
         return SymbolicLaw(law, output, self.robot, self.gains, self.nominal, self.name)
+
+
+def default_boundary_layer(robot: Robot, rho: float, dt: float) -> float:
+    """ε = dt ρ ȳ² / (2 λ̲): the boundary layer at the sampled stability limit [N m rad/s].
+
+    Inside the layer the robust term is a damping ρ Y Yᵀ / ε, and a damping D held over
+    dt stays stable while dt λ_max(M⁻¹ D) < 2; λ_max(M⁻¹ Y Yᵀ) ≤ ‖Y‖² / λ_min(M).
+    """
+    rng = np.random.default_rng(0)
+    largest, smallest = 0.0, np.inf
+    for _ in range(_LAYER_PROBES):
+        q = rng.uniform(-np.pi, np.pi, robot.nq)
+        v, v_r, a_r = rng.uniform(-1.0, 1.0, (3, robot.nq))
+        regressor = slotine_li_regressor(robot, q, v, v_r, a_r)
+        largest = max(largest, float(np.linalg.norm(regressor, 2)) ** 2)
+        mass = np.array(pin.crba(robot.model, robot.data, q))
+        smallest = min(smallest, float(np.linalg.eigvalsh(mass)[0]))
+    return dt * rho * largest / (2.0 * smallest)
