@@ -40,6 +40,9 @@ LAYERS: dict[str, int] = {
     "studies": 9,
     "cli": 10,
     "__init__": 11,
+    "rotations": 3,
+    "task_kinematics": 3,
+    "task_trajectory": 3,
 }
 
 

@@ -315,3 +315,48 @@ def check_output_file(option: str, path: Path, example: str = "network.npz") -> 
         )
     _check_creatable(option, path.parent)
     return path
+
+
+def add_task_space_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--output``, ``--posture`` and ``--dls-damping`` of the task-space law (fl-task)."""
+    parser.add_argument(
+        "--output",
+        default=None,
+        choices=["position", "orientation", "pose"],
+        help="fl-task's output: the frame's position [m], orientation (rotation vector "
+        "log3(R) [rad], world frame) or pose (both, 6). Default: position (on arms of at "
+        "most 3 joints, the first nq of its x, z, y components)",
+    )
+    parser.add_argument(
+        "--posture",
+        type=floats,
+        default=None,
+        help="fl-task's null-space posture, one value per joint [rad or m] (default: none, "
+        "the null space is only damped)",
+    )
+    parser.add_argument(
+        "--dls-damping",
+        type=float,
+        default=None,
+        help="fl-task: damped least squares with this λ² (units of J M⁻¹ Jᵀ) instead of "
+        "the exact inverse and its singularity check (default: exact)",
+    )
+
+
+def task_space_arguments(args: argparse.Namespace, task_space: bool) -> dict[str, object]:
+    """The keyword arguments of :func:`fbl_pin.make_controller` from those options.
+
+    Raises
+    ------
+    InvalidArgument
+        If one of them is given to a joint-space controller.
+    """
+    options = {"output": args.output, "posture": args.posture, "dls_damping": args.dls_damping}
+    for option in given(args, *options):
+        if not task_space:
+            refuse_together(
+                option,
+                f"--controller {args.controller}",
+                f"{args.controller} controls the joints; {option} applies to fl-task",
+            )
+    return options

@@ -29,6 +29,7 @@ from ..trajectory import Circle, Cubic, Quintic, Sinusoid, Trajectory
 from .arguments import (
     add_gain_arguments,
     add_plant_argument,
+    add_task_space_arguments,
     check_gain_arguments,
     check_output_folder,
     floats,
@@ -38,6 +39,7 @@ from .arguments import (
     per_output,
     refuse_together,
     refuse_without,
+    task_space_arguments,
 )
 
 #: The laws that take ``--compiled`` / ``--no-compiled`` (from the registry).
@@ -136,6 +138,7 @@ def add_command(commands: argparse._SubParsersAction) -> None:
         "--substeps", type=integer, default=None, help="RK4 steps per sample (default 1)"
     )
     add_gain_arguments(parser)
+    add_task_space_arguments(parser)
     parser.add_argument(
         "--estimate-masses",
         type=floats,
@@ -200,6 +203,7 @@ def check_arguments(args: argparse.Namespace) -> None:
     law = get_law(args.controller)
     controller = f"--controller {args.controller}"
     check_gain_arguments(args)
+    task_space_arguments(args, law.task_space)
     if args.frame is not None and not law.task_space:
         refuse_together(
             "--frame",
@@ -320,14 +324,21 @@ def run(args: argparse.Namespace) -> int:
         noise=bool(args.velocity_noise),  # None or 0: no noise
     )
     estimate = plant if args.estimate_masses is None else plant.with_masses(args.estimate_masses)
+    task_options = task_space_arguments(args, get_law(args.controller).task_space)
+    outputs = plant.nq
+    if task_options["output"] is not None or plant.nq > 3:  # operational-space fl-task
+        outputs = {"position": 3, "orientation": 3, "pose": 6}[
+            str(task_options["output"] or "position")
+        ]
     controller = make_controller(
         args.controller,
         estimate,
-        gains_from_arguments(args, plant.nq),
+        gains_from_arguments(args, outputs if get_law(args.controller).task_space else plant.nq),
         compiled=args.compiled,
         frame=args.frame,
         network=args.network,
         dt=args.dt,
+        **task_options,  # type: ignore[arg-type]
     )
     q0 = None if args.q0 is None else _joint_vector("q0", args.q0, plant.nq, 0.0)
     if q0 is None and not controller.joint_space:

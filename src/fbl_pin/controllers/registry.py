@@ -10,8 +10,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._validation import check_vector
 from ..exceptions import InvalidArgument, NetworkMismatch
 from ..gains import Gains
 from ..neural import AffineNeuralModel, NeuralModel, load_network
@@ -23,6 +27,7 @@ from .neural_computed_torque import NeuralComputedTorque
 from .neuro_feedback_linearization import NeuroFeedbackLinearization
 from .online_retraining import OnlineNeuralComputedTorque
 from .pd import PD
+from .task_space import NumericTaskSpaceControl, TaskSpaceControl
 
 #: What a law's network is: a NeuralModel (NCTC role) or an AffineNeuralModel (NFL role).
 Network = NeuralModel | AffineNeuralModel
@@ -47,6 +52,12 @@ class LawRequest:
         The trained network of a neural law.
     dt : float
         Sample time of the loop [s].
+    output : {"position", "orientation", "pose"} or None
+        Output of a task-space law; ``None`` keeps the law's default.
+    posture : numpy.ndarray or None
+        Joint posture [rad or m] of a task-space law's null-space task.
+    dls_damping : float or None
+        λ² of damped least squares in a task-space law; ``None`` for the exact inverse.
     """
 
     robot: Robot
@@ -55,6 +66,9 @@ class LawRequest:
     frame: str | None
     network: Network | None
     dt: float
+    output: str | None = None
+    posture: NDArray[np.float64] | None = None
+    dls_damping: float | None = None
 
 
 @dataclass(frozen=True)
@@ -111,7 +125,20 @@ def _fl(feedforward: bool) -> Callable[[LawRequest], Controller]:
 
 def _fl_task(r: LawRequest) -> Controller:
     frame = r.frame or r.robot.frame_names()[-1]
-    return FeedbackLinearization(r.robot, r.gains, frame=frame, compiled=r.compiled is not False)
+    legacy = r.output is None and r.posture is None and r.dls_damping is None
+    if legacy and r.robot.nq <= 3:  # as many position components as joints: square FL
+        return FeedbackLinearization(
+            r.robot, r.gains, frame=frame, compiled=r.compiled is not False
+        )
+    options: dict[str, Any] = {
+        "frame": frame,
+        "output": r.output or "position",
+        "posture": r.posture,
+        "damping": r.dls_damping,
+    }
+    if r.compiled is False:  # numeric Pinocchio
+        return NumericTaskSpaceControl(r.robot, r.gains, **options)
+    return TaskSpaceControl(r.robot, r.gains, compiled=True, **options)
 
 
 def _nctc(r: LawRequest) -> Controller:
@@ -158,7 +185,8 @@ LAWS: dict[str, Law] = {
         ),
         Law(
             "fl-task",
-            "feedback linearization of a frame's position (task space)",
+            "feedback linearization of a frame's position, orientation or pose (task space; "
+            "operational-space control with a null-space posture task when redundant)",
             _fl_task,
             task_space=True,
             takes_compiled=True,
@@ -234,6 +262,9 @@ def make_controller(
     frame: str | None = None,
     network: str | Path | Network | None = None,
     dt: float = 1e-3,
+    output: str | None = None,
+    posture: ArrayLike | None = None,
+    dls_damping: float | None = None,
 ) -> Controller:
     """Build the registered controller called ``name`` on the model ``robot``.
 
@@ -256,6 +287,16 @@ def make_controller(
         model itself.
     dt : float
         Sample time [s] of the loop (used by laws that learn from their samples).
+    output : {"position", "orientation", "pose"}, optional
+        For ``fl-task``: the frame's position [m], orientation (rotation vector [rad]) or
+        pose. Default: position; on arms of at most 3 joints without ``posture``, the
+        first ``nq`` of its (x, z, y) components (square feedback linearization).
+    posture : array_like, shape (nv,), optional
+        For ``fl-task``: joint posture [rad or m] of the null-space task
+        (:mod:`fbl_pin.controllers.task_space`); none: the null space is only damped.
+    dls_damping : float, optional
+        For ``fl-task``: λ² of damped least squares instead of the exact inverse and its
+        :class:`~fbl_pin.SingularDecoupling` check.
 
     Raises
     ------
@@ -272,13 +313,21 @@ def make_controller(
         raise InvalidArgument(
             f"controller {name!r} controls the joints; frame applies to 'fl-task'"
         )
+    for option, value in (("output", output), ("posture", posture), ("dls_damping", dls_damping)):
+        if value is not None and not law.task_space:
+            raise InvalidArgument(
+                f"controller {name!r} controls the joints; {option} applies to 'fl-task'"
+            )
+    posture_vector = None if posture is None else check_vector("posture", posture)
     model: Network | None = None
     if law.network is None:
         if network is not None:
             raise InvalidArgument(f"controller {name!r} uses no network; drop --network")
     else:
         model = _network(law, robot, network)
-    return law.build(LawRequest(robot, gains, compiled, frame, model, dt))
+    return law.build(
+        LawRequest(robot, gains, compiled, frame, model, dt, output, posture_vector, dls_damping)
+    )
 
 
 def _network(law: Law, robot: Robot, network: str | Path | Network | None) -> Network:

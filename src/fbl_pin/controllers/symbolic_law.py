@@ -89,7 +89,10 @@ class SymbolicLaw(Controller):
         self._law.set_input(6, self.gains.kv)
         self._law.set_input(7, self.params)
         self._output = BufferedFunction(output)
-        self._state = np.zeros(2 * self.nq)
+        self._state = np.zeros(int(law.size1_in(0)) + int(law.size1_in(1)))
+        # A is square, m x m: nq x nq for joint-space and square task-space FL, smaller for
+        # a redundant task (the m x m matrix J M⁻¹ Jᵀ).
+        self._decoupling_size = int(law.size1_out(1)) if self._check else 0
         self._det_sign = 0.0
 
     def reset(self) -> None:
@@ -116,9 +119,9 @@ class SymbolicLaw(Controller):
         inputs[2][:], inputs[3][:], inputs[4][:] = y_desired, dy_desired, ddy_desired
         self._law.trigger()
         if self._check:
-            n = self.nq
+            n, size = q.shape[0], self._decoupling_size
             self._state[:n], self._state[n:] = q, v
-            matrix = self._law.outputs[1].reshape(n, n, order="F")
+            matrix = self._law.outputs[1].reshape(size, size, order="F")
             self._det_sign = check_decoupling(
                 matrix, self._state, self._max_condition, self._det_sign
             )

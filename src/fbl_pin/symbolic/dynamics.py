@@ -118,6 +118,11 @@ class SymbolicDynamics:
     frame_names: tuple[str, ...]
     nq: int
     nv: int
+    #: ``frame_placement(q, dq) -> (R, p)``: world rotations (3 x 3 nframes, frame f in
+    #: columns 3 f .. 3 f + 2) and translations (3 x nframes) [m] of all frames at the
+    #: configuration ``q`` moved by the tangent displacement ``dq`` (Pinocchio's
+    #: ``integrate``); differentiating by ``dq`` at 0 gives Jacobians by the velocities.
+    frame_placements: casadi.Function | None = None
     _per_frame: dict[str, casadi.Function] = field(default_factory=dict, repr=False, compare=False)
 
     def frame_position(self, frame: str) -> casadi.Function:
@@ -215,6 +220,7 @@ def symbolic_dynamics(model: pinocchio.Model) -> SymbolicDynamics:
             frame_names=tuple(frame.name for frame in model.frames),
             nq=model.nq,
             nv=model.nv,
+            frame_placements=functions["frame_placement"],
         )
         dynamics.params.setflags(write=False)
         _cache[digest] = dynamics

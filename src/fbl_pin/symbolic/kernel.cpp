@@ -9,6 +9,7 @@
 //   rnea(q, v, a, params) -> tau       nle(q, v, params) -> h     gravity(q, params) -> g
 //   crba(q, params) -> M               aba(q, v, tau, params) -> a
 //   minv(q, params) -> Minv            frame_position(q) -> p  (3 x nframes)
+//   frame_placement(q, dq) -> (R, p)   at q (+) dq (3 x 3 nframes, 3 x nframes)
 //
 // `params` holds the 10 dynamic parameters of every body (joints 1 .. njoints-1), in
 // Pinocchio's `Inertia::toDynamicParameters` order:
@@ -97,6 +98,7 @@ namespace
     functions.push_back(fbl_kernel::make_aba_function(model, in));
     functions.push_back(fbl_kernel::make_minv_function(model, in));
     functions.push_back(fbl_kernel::make_frame_position_function(model, in));
+    functions.push_back(fbl_kernel::make_frame_placement_function(model, in));
 
     casadi::FileSerializer serializer(output_path);
     serializer.pack(functions);

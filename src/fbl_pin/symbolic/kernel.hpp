@@ -45,6 +45,9 @@ namespace fbl_kernel
   ::casadi::Function make_minv_function(const ModelSX & model, const Inputs & in);
   /// frame_position(q) -> p, 3 x nframes world translations of every frame, model order.
   ::casadi::Function make_frame_position_function(const ModelSX & model, const Inputs & in);
+  /// frame_placement(q, dq) -> (R, p) at q (+) dq (integrate): R is 3 x 3 nframes (frame f's world rotation in columns
+  /// 3 f .. 3 f + 2), p is 3 x nframes (world translations), model order.
+  ::casadi::Function make_frame_placement_function(const ModelSX & model, const Inputs & in);
 
   /// Copy the upper triangle of a square matrix onto its lower triangle.
   inline void symmetrize_from_upper(MatrixSX & m)

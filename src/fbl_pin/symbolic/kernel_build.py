@@ -72,6 +72,7 @@ FUNCTION_NAMES: tuple[str, ...] = (
     "aba",
     "minv",
     "frame_position",
+    "frame_placement",
 )
 
 _HEADER = "kernel.hpp"
