@@ -11,7 +11,7 @@ The must-shows of issue 11 part 2 (numbers printed with ``-s``):
   consistent inverse lets the hand slide along them, 13 cm on a 10 cm-radius circle,
   beyond their 4 cm stroke (the dynamics have no joint stops).
 - UR5 tracks a 6-D pose trajectory within 1e-4 m and 1e-4 rad.
-- Kinova Gen3's tip (continuous joints) tracks a circle within 1e-4 m.
+- Kinova's tip (Jaco2, 6 joints of which 3 continuous) tracks a circle within 1e-4 m.
 - All three in the Python loop and in the compiled engine.
 
 Tolerances: the laws linearize exactly (model = plant), so what is left is the zero-order
@@ -51,8 +51,10 @@ PANDA_READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.02, 0.02]
 ARM_READY = PANDA_READY[:7]
 #: A UR5 posture away from its singularities [rad].
 UR5_START = np.array([0.3, -1.2, 1.5, -1.9, -1.4, 0.2])
-#: Kinova Gen3's home posture, one angle per joint [rad] (joints 1, 3, 5, 7 are continuous).
-KINOVA_HOME = np.array([0.0, 0.26, 3.14, -2.27, 0.0, 0.96, 1.57])
+#: A posture of example-robot-data's kinova (Jaco2 j2s6s200: 6 joints, joints 1, 4 and 6
+#: continuous, so nq = 9, nv = 6), one angle per joint [rad], inside the limits of
+#: joints 2, 3, 5; the tip's position Jacobian has singular values 0.51, 0.37, 0.17 there.
+KINOVA_HOME = np.array([0.0, 2.9, 1.3, -2.07, 1.4, 0.0])
 GAINS_20 = 20.0  # ω_n [rad/s] of the task loop, as the issue's joint-space catalogue check
 ENGINES = ["python", "compiled"]
 
@@ -251,8 +253,9 @@ def test_ur5_tracks_a_pose_trajectory(ur5, ur5_pose, engine):
 
 @pytest.mark.parametrize("engine", ENGINES)
 def test_kinova_tip_tracks_a_circle(engine):
-    """Kinova Gen3 has continuous joints (nq = 11, nv = 7): this passes once they load
-    (issue 11 part 1, branch 'arms'); the angles are given per joint (size nv)."""
+    """Kinova has continuous joints (nq = 9, nv = 6): this passes once they load (issue 11
+    part 1, branch 'arms'); q0 and the posture are given per joint as angles (size nv).
+    The tip (the model's last frame, a finger tip) goes round a 10 cm circle in 2 s."""
     kinova = load_robot("kinova")
     frame = kinova.frame_names()[-1]
     controller = make_controller(
@@ -319,3 +322,44 @@ def test_bad_input_is_refused_with_the_librarys_errors(panda):
     two_link = load_robot("two_link")
     with pytest.raises(InvalidArgument, match="only 2 joints"):
         make_controller("fl-task", two_link, output="pose")
+
+
+def test_the_command_line_runs_a_pose_task(capsys, tmp_path):
+    """``fbl-pin simulate --controller fl-task --output pose --posture ...`` on UR5: a quintic
+    of the pose from its start to +3 cm in x and +0.1 rad about world z; the metrics
+    file has one row per pose component, each within the 1e-4 bound."""
+    import json
+
+    from fbl_pin.cli import main
+
+    model, data = load_robot("ur5").model, None
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, UR5_START)
+    start = data.oMf[model.getFrameId("tool0")]
+    goal = np.concatenate(
+        [
+            start.translation + np.array([0.03, 0.0, 0.0]),
+            pin.log3(pin.exp3(np.array([0.0, 0.0, 0.1])) @ start.rotation),
+        ]
+    )
+    argv = [
+        "simulate",
+        "--robot=ur5",
+        "--controller=fl-task",
+        "--frame=tool0",
+        "--output=pose",
+        "--posture=" + ",".join(map(str, UR5_START)),
+        "--q0=" + ",".join(map(str, UR5_START)),
+        "--goal=" + ",".join(map(str, goal)),
+        "--natural-frequency=20",
+        "--duration=1",
+        f"--out={tmp_path}",
+    ]
+    assert main(argv) == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    errors = metrics["max_abs_error"]
+    assert len(errors) == 6 and max(errors) <= 1e-4
+    assert "tool0 rz [rad]" in capsys.readouterr().out
+    # A posture option with a joint-space law is refused, naming both options.
+    assert main(["simulate", "--controller=ctc", "--posture=0,0"]) == 2
+    assert "--posture cannot be combined with --controller ctc" in capsys.readouterr().err

@@ -18,6 +18,7 @@ from .online_retraining import OnlineNeuralComputedTorque
 from .pd import PD
 from .registry import LAWS, Law, LawRequest, get_law, law_names, make_controller
 from .symbolic_law import LAW_INPUTS, SymbolicLaw, symbolic_form
+from .task_space import NumericTaskSpaceControl, TaskSpaceControl
 
 __all__ = [
     "LAWS",
@@ -30,9 +31,11 @@ __all__ = [
     "LawRequest",
     "NeuralComputedTorque",
     "NeuroFeedbackLinearization",
+    "NumericTaskSpaceControl",
     "OnlineNeuralComputedTorque",
     "SymbolicComputedTorque",
     "SymbolicLaw",
+    "TaskSpaceControl",
     "get_law",
     "law_names",
     "make_controller",

@@ -76,7 +76,9 @@ class FeedbackLinearization(SymbolicLaw):
         if output.shape[0] != robot.nq:
             raise InvalidArgument(
                 f"feedback linearization needs as many outputs as joints: the output has "
-                f"{output.shape[0]} components, {robot.name!r} has {robot.nq} joints"
+                f"{output.shape[0]} components, {robot.name!r} has {robot.nq} joints; for "
+                "fewer outputs than joints (a redundant arm) use the operational-space law, "
+                "make_controller('fl-task', robot, output='position') or TaskSpaceControl"
             )
         self.linearization = OutputLinearization.of(system, output)
         if max(self.linearization.relative_degree) > 2:

@@ -235,6 +235,52 @@ class TaskSpaceControl(SymbolicLaw):
             compiled,
         )
 
+    def compute(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        y_desired: NDArray[np.float64],
+        dy_desired: NDArray[np.float64],
+        ddy_desired: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """Torque [N m]; see :meth:`Controller.compute`.
+
+        The singularity check is :meth:`SymbolicLaw.compute`'s, with a cheap screen first:
+        Λ⁻¹ = J M⁻¹ Jᵀ is symmetric positive semi-definite, so cond₂ Λ⁻¹ ≤ (tr Λ⁻¹)^m / det Λ⁻¹
+        (λ_max ≤ tr, λ_min ≥ det / λ_max^(m−1)), and det > 0 keeps its sign. When that
+        bound is below half ``max_condition`` the state is certainly accepted; otherwise
+        :func:`~fbl_pin.lie.check_decoupling` (numpy's SVD) decides, as everywhere else.
+
+        Raises
+        ------
+        SingularDecoupling
+            Without ``damping``, when cond(J M⁻¹ Jᵀ) exceeds ``max_condition``.
+        """
+        if not self._check:
+            return super().compute(q, v, y_desired, dy_desired, ddy_desired)
+        law = self._law
+        inputs = law.inputs
+        inputs[0][:], inputs[1][:] = q, v
+        inputs[2][:], inputs[3][:], inputs[4][:] = y_desired, dy_desired, ddy_desired
+        law.trigger()
+        m = self.output_dimension
+        matrix = law.outputs[1].reshape(m, m, order="F")
+        if m == 3:  # closed forms on Python floats: a few times cheaper than numpy's calls
+            a, b, c, d, e, f, g, h, i = matrix.ravel().tolist()
+            determinant = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+            trace = a + e + i
+        else:
+            determinant, trace = float(np.linalg.det(matrix)), float(matrix.trace())
+        if determinant > 0.0 and trace**m <= 0.5 * self._max_condition * determinant:
+            self._det_sign = 1.0
+        else:
+            n = q.shape[0]
+            self._state[:n], self._state[n:] = q, v
+            self._det_sign = check_decoupling(
+                matrix, self._state, self._max_condition, self._det_sign
+            )
+        return law.outputs[0].copy()
+
     def _functions(
         self, robot: Robot, frame: str, output: TaskOutput
     ) -> tuple[ca.Function, ca.Function, NDArray[np.float64]]:
