@@ -247,8 +247,9 @@ class TaskSpaceControl(SymbolicLaw):
 
         The singularity check is :meth:`SymbolicLaw.compute`'s, with a cheap screen first:
         Λ⁻¹ = J M⁻¹ Jᵀ is symmetric positive semi-definite, so cond₂ Λ⁻¹ ≤ (tr Λ⁻¹)^m / det Λ⁻¹
-        (λ_max ≤ tr, λ_min ≥ det / λ_max^(m−1)), and det > 0 keeps its sign. When that
-        bound is below half ``max_condition`` the state is certainly accepted; otherwise
+        (λ_max ≤ tr, λ_min ≥ det / λ_max^(m−1)), and det > 0 keeps its sign; for the pose
+        (m = 6) cond₂ = λ_max / λ_min from ``eigvalsh``. When that is below half
+        ``max_condition`` the state is certainly accepted; otherwise
         :func:`~fbl_pin.lie.check_decoupling` (numpy's SVD) decides, as everywhere else.
 
         Raises
@@ -269,9 +270,14 @@ class TaskSpaceControl(SymbolicLaw):
             a, b, c, d, e, f, g, h, i = matrix.ravel().tolist()
             determinant = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
             trace = a + e + i
-        else:
-            determinant, trace = float(np.linalg.det(matrix)), float(matrix.trace())
-        if determinant > 0.0 and trace**m <= 0.5 * self._max_condition * determinant:
+            certain = determinant > 0.0 and trace**m <= 0.5 * self._max_condition * determinant
+        else:  # the pose mixes units, the trace bound is loose: symmetric eigenvalues
+            eigenvalues = np.linalg.eigvalsh(matrix)
+            certain = bool(
+                eigenvalues[0] > 0.0
+                and eigenvalues[-1] <= 0.5 * self._max_condition * eigenvalues[0]
+            )
+        if certain:
             self._det_sign = 1.0
         else:
             n = q.shape[0]
