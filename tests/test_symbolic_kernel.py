@@ -112,7 +112,16 @@ def _check_against_pinocchio(
 def test_kernel_writes_every_function(dynamics: dict[str, SymbolicDynamics]) -> None:
     sym = dynamics["ur5"]
     for function, name in zip(
-        (sym.rnea, sym.nle, sym.gravity, sym.crba, sym.aba, sym.minv, sym.frame_positions),
+        (
+            sym.rnea,
+            sym.nle,
+            sym.gravity,
+            sym.crba,
+            sym.aba,
+            sym.minv,
+            sym.frame_positions,
+            sym.frame_placements,
+        ),
         FUNCTION_NAMES,
         strict=True,
     ):
