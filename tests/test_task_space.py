@@ -363,3 +363,19 @@ def test_the_command_line_runs_a_pose_task(capsys, tmp_path):
     # A posture option with a joint-space law is refused, naming both options.
     assert main(["simulate", "--controller=ctc", "--posture=0,0"]) == 2
     assert "--posture cannot be combined with --controller ctc" in capsys.readouterr().err
+
+
+def test_the_registry_picks_the_task_space_form(panda, two_link):
+    """fl-task: square FL on arms of <= 3 joints (as before), the operational-space law on
+    more joints; --no-compiled gives its numeric-Pinocchio form, with the same CasADi law."""
+    from fbl_pin.controllers import FeedbackLinearization
+
+    assert isinstance(make_controller("fl-task", two_link), FeedbackLinearization)
+    default = make_controller("fl-task", panda)
+    assert isinstance(default, TaskSpaceControl) and default.output_dimension == 3
+    assert default.frame == panda.frame_names()[-1] and default.compiled
+    numeric = make_controller("fl-task", panda, compiled=False, output="pose")
+    assert isinstance(numeric, NumericTaskSpaceControl) and numeric.output_dimension == 6
+    assert numeric.symbolic().output_labels[3:] == tuple(
+        f"{panda.frame_names()[-1]} r{axis} [rad]" for axis in "xyz"
+    )

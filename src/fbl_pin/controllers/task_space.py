@@ -67,8 +67,10 @@ from .base import Controller, check_gains
 from .symbolic_law import LAW_INPUTS, SymbolicLaw
 
 #: Largest cond(J M⁻¹ Jᵀ) the exact law accepts. Λ⁻¹ is J's square weighted by M⁻¹, so this
-#: is about the square of FL's 1e3 on A; on the tests' Panda, UR5 and Kinova motions it
-#: stays below 2e3 (position) and 3e4 (pose, whose rows mix 1/kg and 1/(kg m²)).
+#: is about the square of FL's 1e3 on A (plus the pose's spread of units, 1/kg against
+#: 1/(kg m²)). Measured at 50 random postures within 0.8 rad of Panda's ready posture: at
+#: most 144 (hand position) and 2.8e3 (pose); within 0.3 rad of the tests' UR5 posture:
+#: 623 (pose).
 DEFAULT_MAX_CONDITION = 1e7
 #: Default natural frequency of the posture task [rad/s] (critically damped).
 DEFAULT_POSTURE_FREQUENCY = 5.0
