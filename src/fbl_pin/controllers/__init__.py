@@ -24,6 +24,7 @@ from .registry import LAWS, Law, LawRequest, get_law, law_names, make_controller
 from .robust import RobustComputedTorque
 from .stateful_law import STATEFUL_LAW_INPUTS, StatefulLaw
 from .symbolic_law import LAW_INPUTS, SymbolicLaw, symbolic_form
+from .task_space import NumericTaskSpaceControl, TaskSpaceControl
 
 __all__ = [
     "LAWS",
@@ -39,12 +40,14 @@ __all__ = [
     "NeuralAdaptiveController",
     "NeuralComputedTorque",
     "NeuroFeedbackLinearization",
+    "NumericTaskSpaceControl",
     "OnlineNeuralComputedTorque",
     "ParameterBounds",
     "RobustComputedTorque",
     "StatefulLaw",
     "SymbolicComputedTorque",
     "SymbolicLaw",
+    "TaskSpaceControl",
     "get_law",
     "law_names",
     "make_controller",
