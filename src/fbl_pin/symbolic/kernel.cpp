@@ -17,8 +17,12 @@
 // both in the joint frame. Everything else in the model (kinematic tree, placements,
 // joint types, armature, gravity) is fixed numerically in the Functions.
 //
-// Exit status: 0 on success, 2 if the model is out of scope (nq != nv) or the arguments
-// are wrong, 1 on any other error; the reason goes to stderr.
+// q has the model's nq entries (Pinocchio's configuration: a continuous joint is its
+// (cos, sin)), v, a and tau its nv. Which models are in scope (fixed base, no mimic
+// joints) is checked in Python before the kernel runs.
+//
+// Exit status: 0 on success, 2 if the arguments are wrong, 1 on any other error; the
+// reason goes to stderr.
 #include "kernel.hpp"
 
 #include <pinocchio/serialization.hpp>
@@ -78,15 +82,6 @@ namespace
   {
     pinocchio::Model model_double;
     model_double.loadFromBinary(model_path);
-    if (model_double.nq != model_double.nv)
-    {
-      std::cerr << "model '" << model_double.name << "' has nq = " << model_double.nq
-                << " != nv = " << model_double.nv
-                << "; the kernel supports only models whose configuration is a vector "
-                   "(no free-flyer, spherical or continuous joints)\n";
-      return 2;
-    }
-
     fbl_kernel::ModelSX model = model_double.cast<SX>();
     const fbl_kernel::Inputs in = make_inputs(model);
     for (int j = 1; j < model.njoints; ++j)
