@@ -31,6 +31,7 @@ LAYERS: dict[str, int] = {
     "lie": 3,
     "differences": 3,
     "plotting": 3,
+    "catalogue": 3,
     "neural": 4,
     "controllers": 5,
     "sim": 6,

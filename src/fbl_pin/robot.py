@@ -18,6 +18,11 @@ or, worse, drop the offending element with a note on stderr only. The rules:
   ``<origin>`` must be finite.
 * **Joints.** ``<origin>`` finite; revolute, continuous and prismatic joints need a
   finite, non-zero ``<axis xyz>``. A non-unit axis is accepted: Pinocchio normalises it.
+* **Joint types.** Revolute, prismatic and continuous (unbounded revolute) joints. A
+  floating base (free-flyer or planar root) and spherical joints are refused, saying so.
+  ``<mimic>`` relations are not enforced: Pinocchio's model (built without mimic support)
+  keeps such joints (gripper fingers) independent and actuated, each with its own torque
+  and reference; :attr:`Robot.mimic_joints` names them.
 * **Cross-check.** What Pinocchio built must match the XML: each Pinocchio joint body's
   mass and spatial inertia must equal the sum of those of the URDF links merged into it,
   to :data:`BUILD_TOLERANCE`, so nothing urdfdom dropped goes unnoticed.
@@ -27,6 +32,21 @@ centre of mass; physical rotational inertia) and the joint count before it alloc
 Pinocchio's data, and the inertial edits (:meth:`Robot.with_masses`,
 :meth:`Robot.with_mass_scale`, :meth:`Robot.with_payload`) refuse results that fail the
 same checks with :class:`~fbl_pin.InvalidArgument`.
+
+**Joint angles and Pinocchio's configuration.** Every joint fbl_pin accepts has one degree
+of freedom, and everything the library exchanges (states, references, results, controller
+ports, generated C) is in *joint coordinates* ``q``: one angle [rad] or length [m] per
+joint, ``Robot.nq == model.nv`` of them, with velocities ``v = q̇``. Pinocchio stores a
+continuous joint as the unit complex number (cos θ, sin θ), so its configuration vector
+has ``model.nq`` entries; :meth:`Robot.configuration` maps the angles to it, and
+:meth:`Robot.angles` back. An angle is the configuration lifted to the real line, on which
+Pinocchio's ``integrate`` is plain addition: ``configuration(q + v dt)`` equals
+``pinocchio.integrate(model, configuration(q), v dt)`` to rounding, so the plants integrate
+the angles. Errors are taken on the configuration space, by ``pinocchio.difference``
+(:meth:`Robot.joint_error`): a continuous joint's error is wrapped to (−π, π], so a
+reference that crosses ±π (or differs from the state by whole turns) causes no 2π jump.
+For an arm without continuous joints the configuration *is* the angle vector and the
+error is the plain difference, bit for bit what it was before continuous joints existed.
 """
 
 from __future__ import annotations
@@ -78,6 +98,27 @@ INERTIA_FLOOR = 1e-15
 #: two only differ by the round-off of summing and moving the links' inertias.
 BUILD_TOLERANCE = 1e-9
 
+#: example-robot-data arms whose loader adds a free-flyer root although the arm stands on a
+#: desk (the SO-100 and SO-101 of The Robot Studio / LeRobot): fbl_pin builds them fixed to
+#: the world, as they are mounted.
+DESK_MOUNTED_ARMS: tuple[str, ...] = ("so100", "so101")
+
+#: Pinocchio joint models fbl_pin controls, by :meth:`pinocchio.JointModel.shortname`, and
+#: the URDF type each corresponds to.
+JOINT_TYPES: dict[str, str] = {
+    **{f"JointModelR{axis}": "revolute" for axis in "XYZ"},
+    "JointModelRevoluteUnaligned": "revolute",
+    **{f"JointModelP{axis}": "prismatic" for axis in "XYZ"},
+    "JointModelPrismaticUnaligned": "prismatic",
+    **{f"JointModelRUB{axis}": "continuous" for axis in "XYZ"},
+    "JointModelRevoluteUnboundedUnaligned": "continuous",
+}
+#: Pinocchio joint models of a floating base, by shortname.
+FLOATING_BASE_JOINTS: dict[str, str] = {
+    "JointModelFreeFlyer": "free-flyer",
+    "JointModelPlanar": "planar",
+}
+
 #: URDF joint types that move along or about an ``<axis>``.
 _AXIS_JOINTS = ("revolute", "continuous", "prismatic")
 #: Range of axis lengths Pinocchio (Eigen's ``normalize``) can normalise: the squared
@@ -113,9 +154,9 @@ class Robot:
     InvalidArgument
         If ``max_joints`` is not a positive integer.
     InvalidRobot
-        If the model has more than ``max_joints`` joints, no actuated joint, joints whose
-        configuration space differs from their tangent space (free-flyer, continuous
-        joints; fbl_pin controls fixed-base arms with revolute and prismatic joints), or a
+        If the model has more than ``max_joints`` joints, no actuated joint, a floating
+        base (free-flyer or planar root joint; fbl_pin controls fixed-base arms), a joint
+        other than revolute, continuous or prismatic (spherical, composite), or a
         body whose mass is negative or not finite, whose centre of mass is not finite, or
         whose rotational inertia is not physical (see :data:`INERTIA_TOLERANCE`).
     """
@@ -144,12 +185,156 @@ class Robot:
         self.collision_model = collision_model
         self.urdf = None if urdf is None else Path(urdf)
         self.max_joints = max_joints
+        self._set_joint_layout()
+
+    def _set_joint_layout(self) -> None:
+        """Index arrays between joint coordinates and Pinocchio's configuration."""
+        model = self.model
+        joints = [model.joints[i] for i in range(1, model.njoints)]
+        continuous = [JOINT_TYPES[joint.shortname()] == "continuous" for joint in joints]
+        self._continuous = np.array(continuous, dtype=bool)
+        # Joint coordinates (angles) of the continuous joints and where their cos and sin
+        # sit in the configuration; then the other joints' coordinates and positions.
+        pairs = list(zip(joints, continuous, strict=True))
+        self._continuous_v = np.array([j.idx_v for j, c in pairs if c], dtype=np.intp)
+        self._continuous_q = np.array([j.idx_q for j, c in pairs if c], dtype=np.intp)
+        self._linear_v = np.array([j.idx_v for j, c in pairs if not c], dtype=np.intp)
+        self._linear_q = np.array([j.idx_q for j, c in pairs if not c], dtype=np.intp)
+        self.has_continuous_joints: bool = bool(self._continuous.any())
 
     # -- sizes and names -------------------------------------------------------------
     @property
     def nq(self) -> int:
-        """Number of joint coordinates (equal to the number of joints)."""
+        """Number of joint coordinates ``q`` (one angle or length per joint, = ``nv``).
+
+        Pinocchio's configuration vector has ``model.nq`` entries, more when the arm has
+        continuous joints; see :meth:`configuration`.
+        """
+        return int(self.model.nv)
+
+    @property
+    def nv(self) -> int:
+        """Number of joint velocities (= :attr:`nq`, one per joint)."""
+        return int(self.model.nv)
+
+    @property
+    def configuration_size(self) -> int:
+        """Size of Pinocchio's configuration vector, ``model.nq`` (2 per continuous joint)."""
         return int(self.model.nq)
+
+    @property
+    def joint_types(self) -> list[str]:
+        """URDF type of each joint, in the order of ``q``: revolute, continuous or prismatic."""
+        return [JOINT_TYPES[self.model.joints[i].shortname()] for i in range(1, self.model.njoints)]
+
+    @property
+    def continuous_joints(self) -> NDArray[np.bool_]:
+        """Which joints are continuous (unbounded revolute), in the order of ``q``."""
+        return self._continuous.copy()
+
+    @property
+    def mimic_joints(self) -> list[str]:
+        """Joints with a URDF ``<mimic>`` that the model keeps independent and actuated."""
+        if self.urdf is None or not self.urdf.is_file():
+            return []
+        names = set(self.joint_names)
+        root = _parse_urdf(self.urdf)
+        return [
+            str(joint.get("name"))
+            for joint in root.iter("joint")
+            if joint.find("mimic") is not None and joint.get("name") in names
+        ]
+
+    # -- joint coordinates and Pinocchio's configuration ------------------------------
+    def configuration(self, q: NDArray) -> NDArray[np.float64]:
+        """Pinocchio's configuration vector (size ``model.nq``) of joint coordinates ``q``.
+
+        A continuous joint's angle θ becomes (cos θ, sin θ); other joints are copied. For
+        an arm without continuous joints ``q`` itself is returned (no copy, no check).
+
+        Parameters
+        ----------
+        q : numpy.ndarray, shape (nq,)
+            Joint coordinates [rad or m].
+        """
+        if not self.has_continuous_joints:
+            return q
+        configuration = np.empty(self.model.nq)
+        configuration[self._linear_q] = q[self._linear_v]
+        angles = q[self._continuous_v]
+        configuration[self._continuous_q] = np.cos(angles)
+        configuration[self._continuous_q + 1] = np.sin(angles)
+        return configuration
+
+    def angles(self, configuration: NDArray) -> NDArray[np.float64]:
+        """Joint coordinates of a Pinocchio configuration; the inverse of :meth:`configuration`.
+
+        A continuous joint's angle is ``atan2(sin, cos)``, in (−π, π].
+
+        Raises
+        ------
+        InvalidArgument
+            If ``configuration`` is not a finite vector of ``model.nq`` entries.
+        """
+        configuration = check_vector("configuration", configuration, self.model.nq)
+        if not self.has_continuous_joints:
+            return configuration
+        q = np.empty(self.nv)
+        q[self._linear_v] = configuration[self._linear_q]
+        q[self._continuous_v] = np.arctan2(
+            configuration[self._continuous_q + 1], configuration[self._continuous_q]
+        )
+        return q
+
+    def joint_error(self, q_desired: NDArray, q: NDArray) -> NDArray[np.float64]:
+        """Error ``q_desired ⊖ q`` on the configuration space (``pinocchio.difference``).
+
+        For a continuous joint it is the shortest rotation from ``q`` to ``q_desired``, in
+        (−π, π]: whole turns between the two do not count. For the other joints (and so
+        for every joint of an arm without continuous ones) it is ``q_desired − q``.
+
+        Parameters
+        ----------
+        q_desired, q : numpy.ndarray, shape (nq,) or (N, nq)
+            Joint coordinates [rad or m]; rows are samples.
+        """
+        if not self.has_continuous_joints:
+            return q_desired - q
+        q_desired, q = np.asarray(q_desired, dtype=float), np.asarray(q, dtype=float)
+        if q.ndim == 2 or q_desired.ndim == 2:
+            rows_d, rows = np.broadcast_arrays(np.atleast_2d(q_desired), np.atleast_2d(q))
+            return np.array([self.joint_error(d, r) for d, r in zip(rows_d, rows, strict=True)])
+        return pin.difference(self.model, self.configuration(q), self.configuration(q_desired))
+
+    def on_same_turn(self, q_desired: NDArray, q: NDArray) -> NDArray[np.float64]:
+        """``q_desired`` with each continuous joint's angle moved by whole turns next to ``q``.
+
+        The angle names the same configuration, and ``on_same_turn(q_d, q) − q`` is the
+        wrapped error :meth:`joint_error` (to rounding): the simulators record references
+        this way, so :attr:`fbl_pin.Results.error` has no 2π jump. Arms without continuous
+        joints get ``q_desired`` itself.
+
+        Parameters
+        ----------
+        q_desired, q : numpy.ndarray, shape (nq,) or (N, nq)
+            Joint coordinates [rad or m].
+        """
+        if not self.has_continuous_joints:
+            return q_desired
+        shifted = np.array(q_desired, dtype=float)
+        columns = self._continuous_v
+        offset = shifted[..., columns] - np.asarray(q, dtype=float)[..., columns]
+        shifted[..., columns] -= 2.0 * np.pi * np.round(offset / (2.0 * np.pi))
+        return shifted
+
+    def wrapped(self, q: NDArray) -> NDArray[np.float64]:
+        """``q`` with each continuous joint's angle wrapped to (−π, π]; others unchanged."""
+        if not self.has_continuous_joints:
+            return q
+        wrapped = np.array(q, dtype=float)
+        angles = wrapped[..., self._continuous_v]
+        wrapped[..., self._continuous_v] = np.arctan2(np.sin(angles), np.cos(angles))
+        return wrapped
 
     @property
     def joint_names(self) -> list[str]:
@@ -229,8 +414,14 @@ class Robot:
         return self.data.oMf[frame_id].translation.copy()
 
     def _vectors(self, **vectors: NDArray) -> list[NDArray[np.float64]]:
-        """The named vectors checked to be finite and of size nq (for the methods above)."""
-        return [check_vector(name, value, self.nq) for name, value in vectors.items()]
+        """The named vectors checked to be finite and of size nq (for the methods above).
+
+        ``q`` (always the first) is returned as Pinocchio's configuration.
+        """
+        checked = [check_vector(name, value, self.nq) for name, value in vectors.items()]
+        if "q" in vectors:
+            checked[0] = self.configuration(checked[0])
+        return checked
 
     def frame_id(self, frame: str) -> int:
         """Index of ``frame`` in the model.
@@ -529,7 +720,11 @@ def _load_example_robot(name: str, max_joints: int = MAX_JOINTS) -> Robot:
     if urdf is not None and root is not None:
         _check_joint_count(root, urdf, max_joints)
     try:
-        wrapper = example_robot_data.load(name)
+        if name in DESK_MOUNTED_ARMS:
+            fixed = type(ROBOTS[name].__name__, (ROBOTS[name],), {"free_flyer": False})
+            wrapper = fixed().robot
+        else:
+            wrapper = example_robot_data.load(name)
     except (ImportError, OSError, RuntimeError, ValueError) as error:
         raise InvalidRobot(f"example-robot-data cannot load {name!r}: {error}") from error
     source = f"{EXAMPLE_ROBOT_DATA_PREFIX}{name}"
@@ -548,6 +743,25 @@ def _load_example_robot(name: str, max_joints: int = MAX_JOINTS) -> Robot:
         Path(wrapper.urdf),
         max_joints=max_joints,
     )
+
+
+def _check_example_robot(model: pin.Model, name: str, urdf: Path, max_joints: int) -> None:
+    """The checks of :func:`load_robot` on a model built from an example-robot-data URDF.
+
+    For :mod:`fbl_pin.catalogue`, which builds the model without meshes.
+
+    Raises
+    ------
+    InvalidRobot
+        With the message loading would give.
+    """
+    root = _parse_urdf(urdf)
+    _check_joint_count(root, urdf, max_joints)
+    _check_structure(model, name, f"{EXAMPLE_ROBOT_DATA_PREFIX}{name}", max_joints)
+    _check_built_inertias(model, _read_urdf_physics(root, urdf), urdf, every_link=False)
+    problem = _first_body_problem(model)
+    if problem is not None:
+        raise InvalidRobot(f"robot {name!r} has a bad model: it gives {problem}")
 
 
 def _example_robot_urdf(loader: Any) -> Path | None:
@@ -597,12 +811,31 @@ def _check_structure(model: pin.Model, name: str, source: str, max_joints: int) 
             f"robot {name!r} ({source}) has no actuated joint; "
             "give a URDF with at least one revolute or prismatic joint"
         )
-    if model.nq != model.nv:
-        raise InvalidRobot(
-            f"robot {name!r} ({source}) has nq = {model.nq} != nv = {model.nv}: "
-            "free-flyer or continuous joints are not supported; use revolute or "
-            "prismatic joints with limits"
+    for index in range(1, model.njoints):
+        problem = _joint_problem(model, index)
+        if problem is not None:
+            raise InvalidRobot(f"robot {name!r} ({source}) {problem}")
+
+
+def _joint_problem(model: pin.Model, index: int) -> str | None:
+    """Why joint ``index`` of ``model`` is out of fbl_pin's scope, or ``None``."""
+    joint = model.joints[index]
+    kind = joint.shortname()
+    label = f"joint {str(model.names[index])!r}"
+    if kind in FLOATING_BASE_JOINTS:
+        where = "its root joint" if model.parents[index] == 0 else label
+        return (
+            f"has a floating base ({where} is a {FLOATING_BASE_JOINTS[kind]} joint, "
+            f"{kind}, nq = {joint.nq}, nv = {joint.nv}): fbl_pin controls fixed-base arms "
+            "only; build the model without a root joint (pinocchio.buildModelFromUrdf(path) "
+            "with no root_joint) if the arm is bolted to the world"
         )
+    if kind not in JOINT_TYPES:
+        return (
+            f"has {label} of type {kind} (nq = {joint.nq}, nv = {joint.nv}); fbl_pin "
+            "supports revolute, continuous and prismatic joints only"
+        )
+    return None
 
 
 def _check_max_joints(max_joints: Any) -> int:

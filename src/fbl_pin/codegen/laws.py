@@ -299,6 +299,7 @@ def generate_law(
         + ", ".join(f"'{joint}'" for joint in robot.joint_names)
         + ".",
     ]
+    description.append(_joint_coordinates_note(robot))
     if bake_gains:
         description.append(
             "Gains baked in: kp = "
@@ -317,6 +318,27 @@ def generate_law(
         precision=precision,
     )
     return GeneratedLaw(function, code, controller, law, precision)
+
+
+def _joint_coordinates_note(robot: Robot) -> str:
+    """What q and v hold, for the generated header (continuous joints are angles)."""
+    note = (
+        f"q and v have nv = {robot.nv} entries, one per joint (angles [rad], lengths [m]); "
+        f"Pinocchio's configuration has nq = {robot.configuration_size}."
+    )
+    continuous = [
+        name
+        for name, kind in zip(robot.joint_names, robot.joint_types, strict=True)
+        if kind == "continuous"
+    ]
+    if continuous:
+        note += (
+            " Continuous joints ("
+            + ", ".join(f"'{name}'" for name in continuous)
+            + ") are given as angles: the law maps each to Pinocchio's (cos, sin) and wraps "
+            "its error to (-pi, pi]."
+        )
+    return note
 
 
 def export_law(

@@ -48,8 +48,9 @@ class ComputedTorque(Controller):
         ddy_desired: NDArray[np.float64],
     ) -> NDArray[np.float64]:
         """Computed torque [N m]; see :meth:`Controller.compute`."""
-        u = ddy_desired + self._kv * (dy_desired - v) + self._kp * (y_desired - q)
-        return pin.rnea(self._model, self._data, q, v, u)
+        error = self.robot.joint_error(y_desired, q)  # wraps a continuous joint's angle
+        u = ddy_desired + self._kv * (dy_desired - v) + self._kp * error
+        return pin.rnea(self._model, self._data, self.robot.configuration(q), v, u)
 
     def symbolic(self) -> SymbolicComputedTorque:
         """The same law on CasADi symbols (Pinocchio's RNEA on SX)."""
@@ -90,7 +91,7 @@ class SymbolicComputedTorque(SymbolicLaw):
             ca.SX.sym(port, n) for port in ("q", "v", "y_d", "dy_d", "ddy_d", "kp", "kv")
         )
         params = ca.SX.sym("params", dynamics.params.shape[0])
-        u = kv * (dy_d - v) + kp * (y_d - q)
+        u = kv * (dy_d - v) + kp * dynamics.joint_error(y_d, q)
         if feedforward:
             u = ddy_d + u
         law = ca.Function(

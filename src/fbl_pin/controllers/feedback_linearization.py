@@ -10,6 +10,7 @@ from ..exceptions import InvalidArgument
 from ..gains import Gains
 from ..lie import ControlAffineSystem, OutputLinearization
 from ..robot import Robot
+from ..symbolic.dynamics import symbolic_joint_error
 from .base import check_gains
 from .symbolic_law import LAW_INPUTS, SymbolicLaw
 
@@ -109,7 +110,10 @@ class FeedbackLinearization(SymbolicLaw):
         m = lin.h.shape[0]
         y_d, dy_d, ddy_d = (ca.SX.sym(port, m) for port in ("y_d", "dy_d", "ddy_d"))
         kp, kv = ca.SX.sym("kp", m), ca.SX.sym("kv", m)
-        error = y_d - lin.h
+        if self.joint_space:  # on the configuration space: a continuous joint's angle wraps
+            error = symbolic_joint_error(system.robot.continuous_joints, y_d, lin.h)
+        else:
+            error = y_d - lin.h
         rows = []
         for i, degree in enumerate(lin.relative_degree):
             if degree == 1:  # ẏ = w: a first-order outer loop

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Hashable
+from collections.abc import Hashable, Sequence
 from typing import Any
 
 import casadi as ca
@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from ..exceptions import InvalidArgument, NetworkMismatch
 from ..gains import Gains
 from ..neural import ENVELOPE_MARGIN, EnvelopeMonitor, NeuralModel
+from ..neural.inputs import check_continuous, wrap_positions, wrap_positions_sx
 from .base import Controller, check_gains
 from .symbolic_law import LAW_INPUTS, SymbolicLaw, parameter_free_law
 
@@ -65,6 +66,7 @@ class NeuralComputedTorque(Controller):
         gains: Gains | None = None,
         *,
         envelope_margin: float = ENVELOPE_MARGIN,
+        continuous: Sequence[bool] | NDArray[np.bool_] | None = None,
     ):
         if not isinstance(model, NeuralModel):
             raise InvalidArgument(f"model must be a NeuralModel; got {type(model).__name__}")
@@ -78,6 +80,8 @@ class NeuralComputedTorque(Controller):
             raise InvalidArgument("the network is not trained (its scalers are not fitted)")
         self.model = model
         self.nq = self.output_dimension = n
+        # continuous joints: wrapped angle features and errors (see neural.inputs)
+        self._wrapped = check_continuous(continuous, n)
         self.gains = check_gains(gains, n)
         self._kp, self._kv = self.gains.kp, self.gains.kv
         self._predict = model.predict_one
@@ -96,9 +100,11 @@ class NeuralComputedTorque(Controller):
         """Network torque [N m]; see :meth:`Controller.compute`."""
         n = self.nq
         x = self._slot()
-        x[:n] = q
+        wrapped = self._wrapped
+        x[:n] = wrap_positions(q, wrapped)
         x[n : 2 * n] = v
-        x[2 * n :] = ddy_desired + self._kv * (dy_desired - v) + self._kp * (y_desired - q)
+        error = wrap_positions(y_desired - q, wrapped)
+        x[2 * n :] = ddy_desired + self._kv * (dy_desired - v) + self._kp * error
         return self._predict(x)
 
     def reset(self) -> None:
@@ -128,6 +134,7 @@ class NeuralComputedTorque(Controller):
         """The same law as a CasADi Function (the network's SX export), e.g. for C code."""
         n = self.nq
         q, v, y_d, dy_d, ddy_d, kp, kv = (ca.SX.sym(port, n) for port in LAW_INPUTS[:7])
-        u = ddy_d + kv * (dy_d - v) + kp * (y_d - q)
-        tau = self.model.to_casadi()(ca.vertcat(q, v, u))
+        wrapped = self._wrapped
+        u = ddy_d + kv * (dy_d - v) + kp * wrap_positions_sx(y_d - q, wrapped)
+        tau = self.model.to_casadi()(ca.vertcat(wrap_positions_sx(q, wrapped), v, u))
         return parameter_free_law(self.name, [q, v, y_d, dy_d, ddy_d, kp, kv], tau, self.gains)

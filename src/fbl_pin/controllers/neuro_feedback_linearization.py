@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Hashable
+from collections.abc import Hashable, Sequence
 from typing import Any
 
 import casadi as ca
@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from ..exceptions import InvalidArgument
 from ..gains import Gains
 from ..neural import ENVELOPE_MARGIN, AffineNeuralModel, EnvelopeMonitor
+from ..neural.inputs import check_continuous, wrap_positions, wrap_positions_sx
 from .base import Controller, check_gains
 from .symbolic_law import LAW_INPUTS, SymbolicLaw, parameter_free_law
 
@@ -59,6 +60,7 @@ class NeuroFeedbackLinearization(Controller):
         *,
         feedforward: bool = False,
         envelope_margin: float = ENVELOPE_MARGIN,
+        continuous: Sequence[bool] | NDArray[np.bool_] | None = None,
     ):
         if not isinstance(model, AffineNeuralModel):
             raise InvalidArgument(f"model must be an AffineNeuralModel; got {type(model).__name__}")
@@ -66,6 +68,8 @@ class NeuroFeedbackLinearization(Controller):
             raise InvalidArgument("the network is not trained (its scalers are not fitted)")
         self.model = model
         self.nq = self.output_dimension = model.n_joints
+        # continuous joints: wrapped angle features and errors (see neural.inputs)
+        self._wrapped = check_continuous(continuous, model.n_joints)
         self.gains = check_gains(gains, model.n_joints)
         self.feedforward = bool(feedforward)
         self.name = "nfl-ff" if self.feedforward else "nfl"
@@ -86,14 +90,16 @@ class NeuroFeedbackLinearization(Controller):
         """Network torque [N m]; see :meth:`Controller.compute`."""
         n = self.nq
         x = self._slot()
-        x[:n] = q
+        wrapped = self._wrapped
+        q_feature = wrap_positions(q, wrapped)
+        x[:n] = q_feature
         x[n : 2 * n] = v
         w = x[2 * n :]
         np.multiply(self._kd, dy_desired - v, out=w)
-        w += self._kp * (y_desired - q)
+        w += self._kp * wrap_positions(y_desired - q, wrapped)
         if self.feedforward:
             w += ddy_desired
-        return self._predict(q, v, w)
+        return self._predict(q_feature, v, w)
 
     def reset(self) -> None:
         """Clear the envelope count (the simulator calls this at the start of every run)."""
@@ -116,6 +122,8 @@ class NeuroFeedbackLinearization(Controller):
         """The same law as a CasADi Function (the networks' SX export), e.g. for C code."""
         n = self.nq
         q, v, y_d, dy_d, ddy_d, kp, kv = (ca.SX.sym(port, n) for port in LAW_INPUTS[:7])
-        w = kv * (dy_d - v) + kp * (y_d - q) + (ddy_d if self.feedforward else 0.0)
-        tau = self.model.to_casadi()(q, v, w)
+        wrapped = self._wrapped
+        error = wrap_positions_sx(y_d - q, wrapped)
+        w = kv * (dy_d - v) + kp * error + (ddy_d if self.feedforward else 0.0)
+        tau = self.model.to_casadi()(wrap_positions_sx(q, wrapped), v, w)
         return parameter_free_law(self.name, [q, v, y_d, dy_d, ddy_d, kp, kv], tau, self.gains)

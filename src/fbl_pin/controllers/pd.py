@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 from ..gains import Gains
 from ..robot import Robot
 from ..symbolic import symbolic_dynamics
+from ..symbolic.dynamics import symbolic_joint_error
 from .base import Controller, check_gains
 from .symbolic_law import LAW_INPUTS, SymbolicLaw, parameter_free_law
 
@@ -47,16 +48,18 @@ class PD(Controller):
         ddy_desired: NDArray[np.float64],
     ) -> NDArray[np.float64]:
         """PD torque [N m]; see :meth:`Controller.compute`."""
-        tau = self.gains.kp * (y_desired - q) + self.gains.kv * (dy_desired - v)
+        error = self.robot.joint_error(y_desired, q)  # wraps a continuous joint's angle
+        tau = self.gains.kp * error + self.gains.kv * (dy_desired - v)
         if self.gravity_compensation:
-            tau += pin.computeGeneralizedGravity(self._model, self._data, q)
+            configuration = self.robot.configuration(q)
+            tau += pin.computeGeneralizedGravity(self._model, self._data, configuration)
         return tau
 
     def symbolic(self) -> SymbolicLaw:
         """The same law on CasADi symbols (the gravity torque from Pinocchio on SX)."""
         n = self.nq
         q, v, y_d, dy_d, ddy_d, kp, kv = (ca.SX.sym(port, n) for port in LAW_INPUTS[:7])
-        tau = kp * (y_d - q) + kv * (dy_d - v)
+        tau = kp * symbolic_joint_error(self.robot.continuous_joints, y_d, q) + kv * (dy_d - v)
         ports = [q, v, y_d, dy_d, ddy_d, kp, kv]
         if not self.gravity_compensation:
             return parameter_free_law(self.name, ports, tau, self.gains)

@@ -116,7 +116,7 @@ def _fl_task(r: LawRequest) -> Controller:
 
 def _nctc(r: LawRequest) -> Controller:
     assert isinstance(r.network, NeuralModel)  # checked by make_controller
-    return NeuralComputedTorque(r.network, r.gains)
+    return NeuralComputedTorque(r.network, r.gains, continuous=r.robot.continuous_joints)
 
 
 def _nctc_online(r: LawRequest) -> Controller:
@@ -127,7 +127,9 @@ def _nctc_online(r: LawRequest) -> Controller:
 def _nfl(feedforward: bool) -> Callable[[LawRequest], Controller]:
     def build(r: LawRequest) -> Controller:
         assert isinstance(r.network, AffineNeuralModel)  # checked by make_controller
-        return NeuroFeedbackLinearization(r.network, r.gains, feedforward=feedforward)
+        return NeuroFeedbackLinearization(
+            r.network, r.gains, feedforward=feedforward, continuous=r.robot.continuous_joints
+        )
 
     return build
 

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Literal
+
+import casadi
+import numpy as np
+from numpy.typing import NDArray
 
 from ..exceptions import InvalidArgument
 
@@ -79,4 +84,66 @@ def nctc_input_indices(
     return tuple(
         everything if joint < n - 1 else tuple(i for i in everything if i != last_velocity)
         for joint in range(n)
+    )
+
+
+def check_continuous(
+    continuous: Sequence[bool] | NDArray[np.bool_] | None, n_joints: int
+) -> NDArray[np.intp]:
+    """Indices of the continuous joints' angles in a joint vector (none when ``None``).
+
+    Parameters
+    ----------
+    continuous : sequence of bool, optional
+        Which of the ``n_joints`` joints are continuous
+        (:attr:`fbl_pin.Robot.continuous_joints`).
+    n_joints : int
+        Number of joints the network drives.
+
+    Raises
+    ------
+    InvalidArgument
+        If ``continuous`` does not have one entry per joint.
+
+    **Features of a continuous joint.** Its position feature ``q_i`` is the angle wrapped
+    to (−π, π] (``atan2(sin q_i, cos q_i)``), and its error in the commanded acceleration
+    is the wrapped difference (:meth:`fbl_pin.Robot.joint_error`). Why the wrapped angle
+    rather than (cos, sin): the layouts above (n positions, one per joint, and the per-joint
+    input selection of the thesis) stay as they are, a network trained on an arm with
+    continuous joints has the same number of inputs, and the dynamics are 2π-periodic in the
+    angle, so the wrap loses nothing but the unbounded range the network has not seen. The
+    one discontinuity, at ±π, is where the two sides describe the same pose; a network is
+    smooth there only if its training data covered both sides.
+    """
+    if continuous is None:
+        return np.zeros(0, dtype=np.intp)
+    mask = np.asarray(continuous, dtype=bool)
+    if mask.shape != (_check_joints(n_joints),):
+        raise InvalidArgument(
+            f"continuous must say for each of the {n_joints} joints whether it is continuous "
+            f"(Robot.continuous_joints); got {len(mask.ravel())} entries"
+        )
+    return np.flatnonzero(mask)
+
+
+def wrap_positions(q: NDArray[np.float64], positions: NDArray[np.intp]) -> NDArray[np.float64]:
+    """``q`` with the angles at ``positions`` wrapped to (−π, π] (``q`` itself if none)."""
+    if positions.size == 0:
+        return q
+    wrapped = np.array(q, dtype=float)
+    angles = wrapped[..., positions]
+    wrapped[..., positions] = np.arctan2(np.sin(angles), np.cos(angles))
+    return wrapped
+
+
+def wrap_positions_sx(q: casadi.SX, positions: NDArray[np.intp]) -> casadi.SX:
+    """:func:`wrap_positions` on CasADi symbols."""
+    if positions.size == 0:
+        return q
+    chosen = set(int(i) for i in positions)
+    return casadi.vertcat(
+        *[
+            casadi.atan2(casadi.sin(q[i]), casadi.cos(q[i])) if i in chosen else q[i]
+            for i in range(q.shape[0])
+        ]
     )

@@ -550,6 +550,8 @@ def simulate_compiled(
             )
         params[index] = dynamic_parameters(robot.model)
     histories = _run_segments(loop, bounds, params, reference, setup)
+    if controller.joint_space:  # a continuous joint's reference on the state's turn
+        histories["y_desired"] = engine.robot.on_same_turn(histories["y_desired"], histories["y"])
     info = run_info(
         setup,
         engine,

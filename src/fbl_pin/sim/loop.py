@@ -281,9 +281,12 @@ def _loop(
             q, v = advance(tau + tau_d)
         if not float(q @ q + v @ v) < bound:
             raise diverged(float(time[k + 1]), q, v, "the state is non-finite or out of range")
+    y_desired = ref_q[::stride].copy()
+    if controller.joint_space:  # a continuous joint's reference on the state's turn
+        y_desired = plant.robot.on_same_turn(y_desired, record["y"])
     return {
         **record,
-        "y_desired": ref_q[::stride].copy(),
+        "y_desired": y_desired,
         "dy_desired": ref_v[::stride].copy(),
         "ddy_desired": ref_a[::stride].copy(),
     }

@@ -5,6 +5,15 @@ compiled kernel (:mod:`fbl_pin.symbolic.kernel_run`); nothing here computes dyna
 inertial parameters are an input of every dynamics Function, so one set of Functions
 serves the true plant, the controller's estimate and any payload or mass change: feed it
 :func:`dynamic_parameters` of the model in question.
+
+**Joint coordinates.** The kernel's Functions take Pinocchio's configuration (``model.nq``
+entries, a continuous joint as its (cos θ, sin θ)). The Functions here take *joint
+coordinates* ``q`` instead: one angle or length per joint, ``model.nv`` of them, as every
+other part of fbl_pin does (see :mod:`fbl_pin.robot`). Each is the kernel's Function
+composed with :meth:`SymbolicDynamics.configuration` (θ ↦ (cos θ, sin θ) for a continuous
+joint); for a model without continuous joints it *is* the kernel's Function, unchanged.
+Derivatives with respect to an angle are then derivatives along the joint's motion, as
+Lie derivatives need.
 """
 
 from __future__ import annotations
@@ -12,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import tempfile
 import threading
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,16 +38,64 @@ from .kernel_run import run_kernel
 PARAMETERS_PER_BODY = 10
 
 
+#: Pinocchio joint models of a continuous (unbounded revolute) joint, by shortname.
+CONTINUOUS_JOINTS = frozenset(
+    [f"JointModelRUB{axis}" for axis in "XYZ"] + ["JointModelRevoluteUnboundedUnaligned"]
+)
+
+
 def _check_model(model: object) -> pinocchio.Model:
     if not isinstance(model, pinocchio.Model):
         raise InvalidArgument(f"model must be a pinocchio.Model; got {type(model).__name__}")
-    if model.nq != model.nv:
-        raise InvalidRobot(
-            f"model {model.name!r} has nq = {model.nq} != nv = {model.nv} (free-flyer, "
-            "spherical or continuous joints); the symbolic dynamics support fixed-base arms "
-            "with revolute and prismatic joints only"
-        )
+    for index in range(1, model.njoints):
+        joint = model.joints[index]
+        if joint.nv != 1 or (joint.nq != 1 and joint.shortname() not in CONTINUOUS_JOINTS):
+            raise InvalidRobot(
+                f"model {model.name!r} has joint {str(model.names[index])!r} of type "
+                f"{joint.shortname()} (nq = {joint.nq}, nv = {joint.nv}); the symbolic "
+                "dynamics support fixed-base arms with revolute, continuous and prismatic "
+                "joints only (a free-flyer or planar root is a floating base)"
+            )
     return model
+
+
+def _continuous_mask(model: pinocchio.Model) -> tuple[bool, ...]:
+    """Which joint coordinates of ``model`` (one per joint) belong to continuous joints."""
+    return tuple(
+        model.joints[index].shortname() in CONTINUOUS_JOINTS for index in range(1, model.njoints)
+    )
+
+
+def _configuration_sx(q: casadi.SX, continuous: tuple[bool, ...]) -> casadi.SX:
+    """Pinocchio's configuration of joint coordinates ``q``.
+
+    (cos θ, sin θ) per continuous joint, the coordinate itself for the others (joints in
+    model order).
+    """
+    entries = []
+    for index, is_continuous in enumerate(continuous):
+        if is_continuous:
+            entries += [casadi.cos(q[index]), casadi.sin(q[index])]
+        else:
+            entries.append(q[index])
+    return casadi.vertcat(*entries)
+
+
+def _in_joint_coordinates(
+    function: casadi.Function, continuous: tuple[bool, ...]
+) -> casadi.Function:
+    """``function`` with its ``q`` input (a configuration) replaced by joint coordinates."""
+    if not any(continuous) or "q" not in function.name_in():
+        return function
+    inputs = [casadi.SX.sym(name, function.sparsity_in(name)) for name in function.name_in()]
+    position = function.name_in().index("q")
+    q = casadi.SX.sym("q", len(continuous))
+    inputs[position] = q
+    arguments = list(inputs)
+    arguments[position] = _configuration_sx(q, continuous)
+    return casadi.Function(
+        function.name(), inputs, function.call(arguments), function.name_in(), function.name_out()
+    )
 
 
 def dynamic_parameters(model: pinocchio.Model) -> NDArray[np.float64]:
@@ -99,7 +157,11 @@ class SymbolicDynamics:
     frame_names : tuple of str
         Names of the model's frames, in model order.
     nq, nv : int
-        Sizes of ``q`` and ``v`` (equal).
+        Sizes of Pinocchio's configuration (``model.nq``) and of the velocity
+        (``model.nv``). Every Function's ``q`` input is in joint coordinates, of size
+        ``nv``: one angle or length per joint (see the module's notes).
+    continuous : tuple of bool
+        Which joint coordinates belong to continuous joints.
 
     Notes
     -----
@@ -118,6 +180,7 @@ class SymbolicDynamics:
     frame_names: tuple[str, ...]
     nq: int
     nv: int
+    continuous: tuple[bool, ...] = ()
     _per_frame: dict[str, casadi.Function] = field(default_factory=dict, repr=False, compare=False)
 
     def frame_position(self, frame: str) -> casadi.Function:
@@ -148,7 +211,7 @@ class SymbolicDynamics:
         # Pinocchio allows duplicate names (e.g. a joint and a link); take the first, as
         # pinocchio.Model.getFrameId does.
         index = self.frame_names.index(frame)
-        q = casadi.SX.sym("q", self.nq)
+        q = casadi.SX.sym("q", self.nv)
         position = self.frame_positions(q)[:, index]
         # casadi Function names: letters, digits and single underscores only.
         function = casadi.Function(
@@ -156,6 +219,53 @@ class SymbolicDynamics:
         )
         self._per_frame[frame] = function
         return function
+
+    def configuration(self, q: casadi.SX) -> casadi.SX:
+        """Pinocchio's configuration (``nq`` entries) of joint coordinates ``q`` (``nv``)."""
+        if not any(self.continuous):
+            return q
+        return _configuration_sx(q, self.continuous)
+
+    def joint_error(self, q_desired: casadi.SX, q: casadi.SX) -> casadi.SX:
+        """``q_desired ⊖ q`` on the configuration space, as ``pinocchio.difference`` takes it.
+
+        A continuous joint's error is the shortest rotation, ``atan2(sin d, cos d)`` with
+        d its angle difference, in (−π, π]; the others' is ``q_desired − q`` (and for a
+        model without continuous joints the whole error is that, unchanged).
+        """
+        return symbolic_joint_error(self.continuous, q_desired, q)
+
+
+def symbolic_joint_error(
+    continuous: Sequence[bool] | NDArray[np.bool_], q_desired: casadi.SX, q: casadi.SX
+) -> casadi.SX:
+    """``q_desired ⊖ q`` on CasADi symbols, as ``pinocchio.difference`` takes it.
+
+    Parameters
+    ----------
+    continuous : sequence of bool
+        Which joint coordinates belong to continuous joints
+        (:attr:`fbl_pin.Robot.continuous_joints`).
+    q_desired, q : casadi.SX
+        Joint coordinates [rad or m].
+
+    Returns
+    -------
+    casadi.SX
+        ``atan2(sin d, cos d)`` (d the angle difference, in (−π, π]) for a continuous
+        joint, ``q_desired − q`` for the others; with no continuous joint, exactly
+        ``q_desired − q``.
+    """
+    difference = q_desired - q
+    if not any(continuous):
+        return difference
+    rows = [
+        casadi.atan2(casadi.sin(difference[i]), casadi.cos(difference[i]))
+        if is_continuous
+        else difference[i]
+        for i, is_continuous in enumerate(continuous)
+    ]
+    return casadi.vertcat(*rows)
 
 
 _cache: dict[str, SymbolicDynamics] = {}
@@ -180,7 +290,7 @@ def symbolic_dynamics(model: pinocchio.Model) -> SymbolicDynamics:
     Parameters
     ----------
     model : pinocchio.Model
-        Fixed-base model with revolute and prismatic joints (``nq == nv``).
+        Fixed-base model with revolute, continuous and prismatic joints.
 
     Returns
     -------
@@ -192,7 +302,7 @@ def symbolic_dynamics(model: pinocchio.Model) -> SymbolicDynamics:
     InvalidArgument
         If ``model`` is not a ``pinocchio.Model``.
     InvalidRobot
-        If ``model.nq != model.nv``.
+        If a joint is not revolute, continuous or prismatic (a floating base, say).
     KernelError
         If the kernel cannot be built or run.
     """
@@ -202,7 +312,11 @@ def symbolic_dynamics(model: pinocchio.Model) -> SymbolicDynamics:
         cached = _cache.get(digest)
         if cached is not None:
             return cached
-        functions = run_kernel(model)
+        continuous = _continuous_mask(model)
+        functions = {
+            name: _in_joint_coordinates(function, continuous)
+            for name, function in run_kernel(model).items()
+        }
         dynamics = SymbolicDynamics(
             rnea=functions["rnea"],
             nle=functions["nle"],
@@ -215,6 +329,7 @@ def symbolic_dynamics(model: pinocchio.Model) -> SymbolicDynamics:
             frame_names=tuple(frame.name for frame in model.frames),
             nq=model.nq,
             nv=model.nv,
+            continuous=continuous,
         )
         dynamics.params.setflags(write=False)
         _cache[digest] = dynamics

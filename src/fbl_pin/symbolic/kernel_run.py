@@ -17,7 +17,7 @@ from pathlib import Path
 import casadi
 import pinocchio
 
-from ..exceptions import InvalidRobot, KernelError
+from ..exceptions import KernelError
 from ..toolchain.cache import terminate_cleanly
 from .kernel_build import FUNCTION_NAMES, Toolchain, build_kernel, find_toolchain
 
@@ -70,7 +70,9 @@ def run_kernel(
     Parameters
     ----------
     model : pinocchio.Model
-        A model with ``nq == nv`` (revolute and prismatic joints).
+        A fixed-base model (revolute, continuous and prismatic joints; the caller checks).
+        Each Function's ``q`` is Pinocchio's configuration, of ``model.nq`` entries (a
+        continuous joint as its (cos, sin)); ``v``, ``a`` and ``tau`` have ``model.nv``.
     executable : Path, optional
         Kernel executable; default :func:`build_kernel` (which builds it if needed).
 
@@ -81,16 +83,9 @@ def run_kernel(
 
     Raises
     ------
-    InvalidRobot
-        If ``model.nq != model.nv``.
     KernelError
         If the kernel cannot be built or run, or writes something unexpected.
     """
-    if model.nq != model.nv:
-        raise InvalidRobot(
-            f"model {model.name!r} has nq = {model.nq} != nv = {model.nv}; the symbolic "
-            "kernel supports fixed-base arms with revolute and prismatic joints only"
-        )
     toolchain = find_toolchain()
     if executable is None:
         executable = _default_executable()

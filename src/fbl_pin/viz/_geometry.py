@@ -45,8 +45,8 @@ def add_placements(frame: Any, arm: MeshcatVisualizer, q: NDArray[np.float64]) -
         The frame being keyed.
     arm : pinocchio.visualize.MeshcatVisualizer
         The arm whose visual geometries move.
-    q : numpy.ndarray, shape (nq,)
-        Joint positions of the arm at this frame [rad or m].
+    q : numpy.ndarray, shape (model.nq,)
+        Pinocchio configuration of the arm at this frame (see :func:`configurations`).
     """
     pin.forwardKinematics(arm.model, arm.data, q)
     pin.updateGeometryPlacements(arm.model, arm.data, arm.visual_model, arm.visual_data)
@@ -57,6 +57,17 @@ def add_placements(frame: Any, arm: MeshcatVisualizer, q: NDArray[np.float64]) -
         frame[arm.getViewerNodeName(geometry, _VISUAL)].set_transform(pose)
 
 
+def configurations(robot: Robot, trajectory: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Pinocchio's configuration (``model.nq`` columns) of each row of joint coordinates.
+
+    A continuous joint's angle becomes its (cos, sin); without continuous joints the
+    trajectory itself is returned.
+    """
+    if not robot.has_continuous_joints:
+        return trajectory
+    return np.array([robot.configuration(q) for q in trajectory])
+
+
 def frame_origins(robot: Robot, trajectory: NDArray[np.float64]) -> NDArray[np.float64]:
     """World positions of every frame of the model along ``trajectory`` [m].
 
@@ -64,8 +75,8 @@ def frame_origins(robot: Robot, trajectory: NDArray[np.float64]) -> NDArray[np.f
     ----------
     robot : Robot
         The arm.
-    trajectory : numpy.ndarray, shape (N, robot.nq)
-        Joint positions [rad or m].
+    trajectory : numpy.ndarray, shape (N, model.nq)
+        Pinocchio configurations (:func:`configurations` of the joint coordinates).
 
     Returns
     -------

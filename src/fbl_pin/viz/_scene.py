@@ -6,7 +6,7 @@ import numpy as np
 
 from ..robot import Robot
 from ._camera import place_camera
-from ._geometry import add_placements, frame_origins, ghost_model
+from ._geometry import add_placements, configurations, frame_origins, ghost_model
 from ._meshcat import MeshcatVisualizer, meshcat
 from ._run import Run
 
@@ -42,12 +42,13 @@ def build_scene(robot: Robot, run: Run, viewer: meshcat.Visualizer) -> MeshcatVi
     actual = MeshcatVisualizer(robot.model, None, robot.visual_model)
     actual.initViewer(viewer=viewer)
     actual.loadViewerModel(rootNodeName=f"{ROOT_NODE}/actual")
-    arms = [(actual, run.q)]
+    # Joint angles -> Pinocchio's configurations (a continuous joint as its cos and sin).
+    arms = [(actual, configurations(robot, run.q))]
     if run.q_desired is not None:
         ghost = MeshcatVisualizer(robot.model, None, ghost_model(robot.visual_model))
         ghost.initViewer(viewer=viewer)
         ghost.loadViewerModel(rootNodeName=f"{ROOT_NODE}/desired", visual_color=list(GHOST_RGBA))
-        arms.append((ghost, run.q_desired))
+        arms.append((ghost, configurations(robot, run.q_desired)))
     for arm, trajectory in arms:
         arm.display(trajectory[0])  # also sets each mesh's scale, which the animation keeps
 

@@ -3,6 +3,13 @@
 Classical fixed-step Runge-Kutta (``"rk4"``, ``substeps`` steps per sample), or SciPy's
 adaptive Dormand-Prince (``"rk45"``, like Matlab's ode45, the thesis's solver) restarted at
 every sample. Both can evaluate the torque at every integrator stage.
+
+The state is the joint coordinates (one angle or length per joint, see
+:mod:`fbl_pin.robot`) and their velocities. A continuous joint's angle is the lift of its
+configuration (cos θ, sin θ) to the real line, where Pinocchio's ``integrate`` is plain
+addition, so the Runge-Kutta formulas integrate it as they do any joint, and ABA is called
+on :meth:`Robot.configuration` of each stage's angles. For an arm without continuous
+joints ABA gets the angles themselves: nothing changes.
 """
 
 from __future__ import annotations
@@ -61,6 +68,8 @@ class PinocchioPlant(Plant):
         self.integrator = integrator
         self.rtol, self.atol = check_positive("rtol", rtol), check_positive("atol", atol)
         self._model, self._data = robot.model, robot.data
+        # Joint coordinates -> Pinocchio's configuration (None: they are the same).
+        self._configuration = robot.configuration if robot.has_continuous_joints else None
         self._q = self._v = np.zeros(robot.nq)
 
     @property
@@ -98,7 +107,7 @@ class PinocchioPlant(Plant):
         if self.integrator == "rk45":
             self._rk45(torque, stage_torque)
         elif stage_torque is None:
-            model, data, aba = self._model, self._data, pin.aba
+            model, data, aba = self._model, self._data, self._aba()
             q, v, h = self._q, self._v, self.dt / self.substeps
 
             def acceleration(qs: NDArray, vs: NDArray, _: int) -> NDArray:
@@ -134,7 +143,7 @@ class PinocchioPlant(Plant):
         ``first``, when given, is the torque of the step's first stage (already evaluated by
         the loop at the sample).
         """
-        model, data, aba = self._model, self._data, pin.aba
+        model, data, aba = self._model, self._data, self._aba()
 
         def acceleration(qs: NDArray, vs: NDArray, stage: int) -> NDArray:
             if stage == 0 and first is not None:
@@ -143,14 +152,27 @@ class PinocchioPlant(Plant):
 
         return acceleration
 
+    def _aba(self) -> Callable[..., NDArray[np.float64]]:
+        """``pinocchio.aba``, taking joint coordinates (itself without continuous joints)."""
+        configuration = self._configuration
+        if configuration is None:
+            return pin.aba
+
+        def aba(
+            model: pin.Model, data: pin.Data, qs: NDArray, vs: NDArray, tau: NDArray
+        ) -> NDArray:
+            return pin.aba(model, data, configuration(qs), vs, tau)
+
+        return aba
+
     def _rk45(self, held: NDArray[np.float64], stage_torque: StageTorque | None) -> None:
         """Dormand-Prince from the sample's start to its end (restarted every sample)."""
-        model, data, nq = self._model, self._data, self.nq
+        model, data, nq, aba = self._model, self._data, self.nq, self._aba()
 
         def rhs(t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
             qs, vs = x[:nq], x[nq:]
             applied = held if stage_torque is None else stage_torque(t, qs, vs)
-            return np.concatenate([vs, pin.aba(model, data, qs, vs, applied)])
+            return np.concatenate([vs, aba(model, data, qs, vs, applied)])
 
         start = self.time
         solution = solve_ivp(
