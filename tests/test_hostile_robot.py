@@ -260,13 +260,15 @@ def test_non_finite_joint_origin_is_refused(tmp_path: Path) -> None:
     assert "<origin xyz> [m] must be 3 finite numbers" in message
 
 
-def test_floating_bases_and_continuous_joints_keep_their_message(tmp_path: Path) -> None:
-    for joint_type, sizes in [("continuous", "nq = 2 != nv = 1"), ("floating", "nq = 7 != nv = 6")]:
-        path = write(tmp_path, arm_urdf(joint_type=joint_type), f"{joint_type}.urdf")
-        assert sizes in refusal(path)
-    with pytest.raises(InvalidRobot, match="nq = 4 != nv = 2"):
-        load_robot("double_pendulum_continuous")
-    with pytest.raises(InvalidRobot, match="nq = 15 != nv = 14: free-flyer"):
+def test_floating_bases_are_refused_saying_so_and_continuous_joints_load(tmp_path: Path) -> None:
+    path = write(tmp_path, arm_urdf(joint_type="floating"), "floating.urdf")
+    message = refusal(path)
+    assert "has a floating base" in message and "free-flyer" in message
+    assert "nq = 7, nv = 6" in message and "fixed-base arms only" in message
+    continuous = load_urdf(write(tmp_path, arm_urdf(joint_type="continuous"), "continuous.urdf"))
+    assert (continuous.nq, continuous.configuration_size) == (1, 2)
+    assert load_robot("double_pendulum_continuous").joint_types == ["continuous"] * 2
+    with pytest.raises(InvalidRobot, match="has a floating base .*free-flyer"):
         load_robot("solo8")  # its floating base comes from the loader, not from the URDF
 
 

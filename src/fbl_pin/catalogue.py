@@ -104,7 +104,7 @@ def describe_robot(name: str) -> RobotEntry:
         return _entry(name, BUILTIN, robot.model, None)
     from example_robot_data.robots_loader import ROBOTS
 
-    from .robot import _check_example_robot, _example_robot_urdf
+    from .robot import _check_example_robot, _example_robot_urdf, example_robot_model
 
     if name not in ROBOTS:
         raise RobotNotFound(f"no built-in or example-robot-data robot {name!r}")
@@ -115,16 +115,10 @@ def describe_robot(name: str) -> RobotEntry:
             name, EXAMPLE_ROBOT_DATA, 0, 0, (), False,
             "no URDF file (an SDF model, or its files are missing); fbl_pin loads URDF",
         )  # fmt: skip
-    floating = bool(getattr(loader, "free_flyer", False)) and name not in DESK_MOUNTED_ARMS
     try:
-        if floating:
-            model = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
-        else:
-            model = pin.buildModelFromUrdf(str(urdf))
-    except (RuntimeError, ValueError) as error:
-        return RobotEntry(
-            name, EXAMPLE_ROBOT_DATA, 0, 0, (), False, f"Pinocchio cannot build it: {error}"
-        )
+        model = example_robot_model(name, urdf)
+    except InvalidRobot as error:
+        return RobotEntry(name, EXAMPLE_ROBOT_DATA, 0, 0, (), False, str(error))
     try:
         _check_example_robot(model, name, urdf, MAX_JOINTS)
     except InvalidRobot as error:

@@ -582,7 +582,7 @@ def builtin_urdf(name: str) -> Path:
     return Path(str(importlib.resources.files("fbl_pin") / "urdf" / f"{name}.urdf"))
 
 
-def load_robot(source: str | Path, *, max_joints: int = MAX_JOINTS) -> Robot:
+def load_robot(source: str | Path, *, max_joints: int = MAX_JOINTS, geometry: bool = True) -> Robot:
     """Load a robot by built-in name, URDF path or example-robot-data name.
 
     Parameters
@@ -593,6 +593,11 @@ def load_robot(source: str | Path, *, max_joints: int = MAX_JOINTS) -> Robot:
         (optionally prefixed ``"example-robot-data:"``, as in :attr:`Robot.source`).
     max_joints : int, optional
         Most movable joints the robot may have (:data:`MAX_JOINTS` by default).
+    geometry : bool
+        Also load the visual and collision meshes (for meshcat). ``False`` builds the
+        kinematic and inertial model only, with the same checks: the same dynamics, in a
+        fraction of the time (example-robot-data's loaders spend seconds, up to some 20 s
+        for the SO-101, reading meshes and building collision trees).
 
     Raises
     ------
@@ -607,17 +612,24 @@ def load_robot(source: str | Path, *, max_joints: int = MAX_JOINTS) -> Robot:
     max_joints = _check_max_joints(max_joints)
     text = str(source)
     if text.startswith(EXAMPLE_ROBOT_DATA_PREFIX):
-        return _load_example_robot(text.removeprefix(EXAMPLE_ROBOT_DATA_PREFIX), max_joints)
+        name = text.removeprefix(EXAMPLE_ROBOT_DATA_PREFIX)
+        return _load_example_robot(name, max_joints, geometry=geometry)
     if text in BUILTIN_ROBOTS:
-        robot = load_urdf(builtin_urdf(text), name=text, max_joints=max_joints)
+        robot = load_urdf(builtin_urdf(text), name=text, max_joints=max_joints, geometry=geometry)
         robot.source = text  # portable: results name the built-in, not this install's path
         return robot
     if text.endswith(".urdf") or "/" in text or isinstance(source, Path):
-        return load_urdf(Path(text), max_joints=max_joints)
-    return _load_example_robot(text, max_joints)
+        return load_urdf(Path(text), max_joints=max_joints, geometry=geometry)
+    return _load_example_robot(text, max_joints, geometry=geometry)
 
 
-def load_urdf(path: str | Path, name: str | None = None, *, max_joints: int = MAX_JOINTS) -> Robot:
+def load_urdf(
+    path: str | Path,
+    name: str | None = None,
+    *,
+    max_joints: int = MAX_JOINTS,
+    geometry: bool = True,
+) -> Robot:
     """Load and validate a URDF file.
 
     The XML is checked before Pinocchio builds anything (joint count, masses, inertias,
@@ -633,6 +645,8 @@ def load_urdf(path: str | Path, name: str | None = None, *, max_joints: int = MA
         Most movable (non-fixed) joints the file may have (:data:`MAX_JOINTS` by
         default). Pinocchio's data grows with about the cube of the joint count, so a
         larger file is refused before anything is built.
+    geometry : bool
+        Also load the visual and collision meshes (see :func:`load_robot`).
 
     Raises
     ------
@@ -664,8 +678,8 @@ def load_urdf(path: str | Path, name: str | None = None, *, max_joints: int = MA
     robot_name = name or root.get("name") or path.stem
     _check_structure(model, robot_name, str(path), max_joints)
     _check_built_inertias(model, inertials, path, every_link=True)
-    visual_model = _geometry(model, path, pin.GeometryType.VISUAL)
-    collision_model = _geometry(model, path, pin.GeometryType.COLLISION)
+    visual_model = _geometry(model, path, pin.GeometryType.VISUAL) if geometry else None
+    collision_model = _geometry(model, path, pin.GeometryType.COLLISION) if geometry else None
     return Robot(
         model, robot_name, str(path), visual_model, collision_model, path, max_joints=max_joints
     )
@@ -702,7 +716,7 @@ def _geometry(model: pin.Model, path: Path, kind: pin.GeometryType) -> pin.Geome
         return None  # meshes missing: dynamics still work, only visualisation is lost
 
 
-def _load_example_robot(name: str, max_joints: int = MAX_JOINTS) -> Robot:
+def _load_example_robot(name: str, max_joints: int = MAX_JOINTS, *, geometry: bool = True) -> Robot:
     import example_robot_data
     from example_robot_data.robots_loader import ROBOTS
 
@@ -716,6 +730,11 @@ def _load_example_robot(name: str, max_joints: int = MAX_JOINTS) -> Robot:
     # checked before it runs; the URDF's physics are checked (as by load_urdf) once the
     # model is known to be a controllable arm, so that a floating base is reported as such.
     urdf = _example_robot_urdf(ROBOTS[name])
+    source = f"{EXAMPLE_ROBOT_DATA_PREFIX}{name}"
+    if not geometry and urdf is not None:
+        model = example_robot_model(name, urdf)
+        _check_example_robot(model, name, urdf, max_joints)
+        return Robot(model, name, source, None, None, urdf, max_joints=max_joints)
     root = None if urdf is None else _parse_urdf(urdf)
     if urdf is not None and root is not None:
         _check_joint_count(root, urdf, max_joints)
@@ -727,7 +746,6 @@ def _load_example_robot(name: str, max_joints: int = MAX_JOINTS) -> Robot:
             wrapper = example_robot_data.load(name)
     except (ImportError, OSError, RuntimeError, ValueError) as error:
         raise InvalidRobot(f"example-robot-data cannot load {name!r}: {error}") from error
-    source = f"{EXAMPLE_ROBOT_DATA_PREFIX}{name}"
     _check_structure(wrapper.model, name, source, max_joints)
     if urdf is not None and root is not None:
         # Some loaders build their model from a part of the URDF (talos_legs): links
@@ -743,6 +761,42 @@ def _load_example_robot(name: str, max_joints: int = MAX_JOINTS) -> Robot:
         Path(wrapper.urdf),
         max_joints=max_joints,
     )
+
+
+def example_robot_model(name: str, urdf: Path) -> pin.Model:
+    """The Pinocchio model example-robot-data's loader of ``name`` builds, without meshes.
+
+    The loader's root joint (a free-flyer if it adds one; none for
+    :data:`DESK_MOUNTED_ARMS`) and, when its SRDF states them, its rotor parameters (the
+    armature, rotor inertia times gear ratio squared) are those of the loader.
+
+    Raises
+    ------
+    InvalidRobot
+        If Pinocchio cannot build the model.
+    """
+    from example_robot_data.robots_loader import ROBOTS, getModelPath
+
+    loader = ROBOTS[name]
+    floating = bool(getattr(loader, "free_flyer", False)) and name not in DESK_MOUNTED_ARMS
+    try:
+        if floating:
+            model = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
+        else:
+            model = pin.buildModelFromUrdf(str(urdf))
+        srdf_name = getattr(loader, "srdf_filename", "")
+        if srdf_name and getattr(loader, "has_rotor_parameters", False):
+            srdf_subpath = os.path.join(loader.path, loader.srdf_subpath, srdf_name)
+            srdf = os.path.join(loader.model_path or getModelPath(srdf_subpath), srdf_subpath)
+            pin.loadRotorParameters(model, srdf, False)
+            model.armature = np.multiply(
+                np.ravel(model.rotorInertia), np.square(np.ravel(model.rotorGearRatio))
+            )
+    except (OSError, RuntimeError, ValueError) as error:
+        raise InvalidRobot(
+            f"Pinocchio cannot build {name!r} from {str(urdf)!r}: {error}"
+        ) from error
+    return model
 
 
 def _check_example_robot(model: pin.Model, name: str, urdf: Path, max_joints: int) -> None:

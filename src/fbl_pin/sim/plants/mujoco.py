@@ -24,6 +24,11 @@ that, with the URDF's own parameters, it is the same physics as
   when it states nothing), or the values given to the constructor. Pinocchio's ABA models
   none of them, so they are the "unmodelled dynamics" of a more realistic plant.
 
+A URDF ``continuous`` joint is a MuJoCo hinge without limits, whose ``qpos`` is the angle
+itself: exactly fbl_pin's joint coordinate (see :mod:`fbl_pin.robot`), so the plant's state
+needs no mapping; Pinocchio's (cos, sin) configuration is formed only where Pinocchio is
+called (:meth:`fbl_pin.Robot.configuration`).
+
 Parameter changes (masses, a payload, any inertial edit of the same arm) are written into
 the ``MjModel`` the same way, followed by ``mj_setConst``.
 """
