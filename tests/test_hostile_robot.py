@@ -268,7 +268,7 @@ def test_floating_bases_are_refused_saying_so_and_continuous_joints_load(tmp_pat
     continuous = load_urdf(write(tmp_path, arm_urdf(joint_type="continuous"), "continuous.urdf"))
     assert (continuous.nq, continuous.configuration_size) == (1, 2)
     assert load_robot("double_pendulum_continuous").joint_types == ["continuous"] * 2
-    with pytest.raises(InvalidRobot, match="has a floating base .*free-flyer"):
+    with pytest.raises(InvalidRobot, match=r"has a floating base .*free-flyer"):
         load_robot("solo8")  # its floating base comes from the loader, not from the URDF
 
 

@@ -223,7 +223,7 @@ def test_desk_mounted_so100_is_built_fixed_to_the_world():
 
 
 def test_floating_base_and_spherical_joints_are_refused_saying_so():
-    with pytest.raises(InvalidRobot, match="floating base .* free-flyer .* fixed-base arms only"):
+    with pytest.raises(InvalidRobot, match=r"floating base .* free-flyer .* fixed-base arms only"):
         load_robot("talos", geometry=False)
     model = pin.Model()
     model.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "shoulder")

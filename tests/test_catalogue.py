@@ -1,0 +1,242 @@
+"""Every fixed-base arm of example-robot-data: it loads, CTC and FL track it, its C compiles.
+
+The 24 arms of issue 11, continuous joints (kinova, bravo7, double_pendulum_continuous) and
+the desk-mounted SO-100/101 included. On each, computed torque (numeric Pinocchio) and
+feedback linearization (Lie derivatives of the symbolic kernel, CasADi's virtual machine)
+track a 1-s quintic of +0.3 per joint (rad; m for the prismatic fingers of panda and
+baxter, whose joint limits the simulation does not model) from the neutral configuration,
+with ω_n = 20 rad/s (K_p = 400, K_v = 40).
+
+Then the continuous-joint wrap on kinova, the floating-base refusal, and ``fbl-pin robots``.
+
+Budget: the robots are loaded without their meshes (``geometry=False``: the same model,
+see tests/test_robot.py; example-robot-data's loaders spend up to ~20 s per arm on
+meshes), and the 24 generated C files are compiled into two shared libraries at once, on
+two threads, at -O1 (the strict flags -Werror -pedantic are always on).
+"""
+
+from __future__ import annotations
+
+import json
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import fbl_pin as fp
+from fbl_pin.catalogue import robot_catalogue
+from fbl_pin.cli import main
+from fbl_pin.codegen import generate_law
+from fbl_pin.controllers import FeedbackLinearization
+from fbl_pin.symbolic import dynamic_parameters, symbolic_dynamics
+from fbl_pin.toolchain.build import compile_c
+
+#: The fixed-base arms of example-robot-data (issue 11).
+CATALOGUE = (
+    "asr_twodof", "baxter", "bravo7_gripper", "bravo7_no_ee", "finger_edu", "kinova",
+    "panda", "panda_collision", "double_pendulum", "double_pendulum_continuous",
+    "double_pendulum_simple", "so100", "so101", "talos_arm", "ur3", "ur3_gripper",
+    "ur3_limited", "ur5", "ur5_gripper", "ur5_limited", "ur10", "ur10_limited", "xarm7", "z1",
+)  # fmt: skip
+CONTINUOUS = ("bravo7_gripper", "bravo7_no_ee", "kinova", "double_pendulum_continuous")
+STEP, DURATION, OMEGA = 0.3, 1.0, 20.0
+#: Exact model, torque re-evaluated at every RK4 stage: what is left is RK4's error on a
+#: smooth closed loop (measured 1e-11 on kinova), far below the issue's 1e-6.
+CONTINUOUS_BOUND = 1e-6
+#: Sampled at 1 ms, zero-order hold: the held torque's error, of order (dt/2)·|q⃛|·… and
+#: measured 1e-5 … 1.7e-4 rad on the arms that loaded before; the issue's bar.
+SAMPLED_BOUND = 3e-4
+
+
+@pytest.fixture(scope="module")
+def arms() -> dict[str, fp.Robot]:
+    return {name: fp.load_robot(name, geometry=False) for name in CATALOGUE}
+
+
+def track(robot: fp.Robot, controller: fp.Controller, evaluation: str) -> float:
+    trajectory = fp.Quintic(np.zeros(robot.nq), np.full(robot.nq, STEP), DURATION)
+    results = fp.simulate(robot, controller, trajectory, evaluation=evaluation)  # type: ignore[arg-type]
+    return float(np.max(results.metrics.max_abs_error))
+
+
+@pytest.mark.parametrize("name", CATALOGUE)
+def test_ctc_and_fl_track_every_arm(arms, name):
+    robot = arms[name]
+    assert robot.nq == robot.nv >= 2
+    assert robot.has_continuous_joints == (name in CONTINUOUS)
+    gains = fp.Gains.from_natural_frequency(robot.nq, OMEGA)
+    for controller in (
+        fp.ComputedTorque(robot, gains),
+        FeedbackLinearization(robot, gains, compiled=False),
+    ):
+        assert track(robot, controller, "continuous") <= CONTINUOUS_BOUND, controller.name
+        assert track(robot, controller, "sampled") <= SAMPLED_BOUND, controller.name
+
+
+def random_columns(function: ca.Function, params: np.ndarray, count: int, seed: int) -> list:
+    """Random values per input port, one column per state (for Function.map)."""
+    rng = np.random.default_rng(seed)
+    ranges = {"q": 4.0, "v": 2.0, "y_d": 4.0, "dy_d": 2.0, "ddy_d": 5.0}
+    columns = []
+    for i, port in enumerate(function.name_in()):
+        n = function.nnz_in(i)
+        if port in ranges:
+            columns.append(rng.uniform(-ranges[port], ranges[port], (n, count)))
+        elif port == "kp":
+            columns.append(rng.uniform(1.0, 400.0, (n, count)))
+        elif port == "kv":
+            columns.append(rng.uniform(1.0, 40.0, (n, count)))
+        else:  # params: each body's inertia scaled by 0.5 .. 1.5
+            columns.append(
+                params[:, None] * np.repeat(rng.uniform(0.5, 1.5, (n // 10, count)), 10, 0)
+            )
+    return columns
+
+
+def test_generated_fl_of_every_arm_compiles_strictly_and_matches_python(arms, tmp_path: Path):
+    generated = {name: generate_law(arms[name], "fl", name=f"{name}_fl") for name in CATALOGUE}
+    sources = [generated[name].code.write(tmp_path)[0] for name in CATALOGUE]
+    halves = [sources[0::2], sources[1::2]]
+    libraries = [tmp_path / "catalogue_a.so", tmp_path / "catalogue_b.so"]
+    # compile_c always adds -std=c99 -Wall -Wextra -Werror -pedantic: a warning fails it
+    with ThreadPoolExecutor(2) as pool:
+        jobs = [
+            pool.submit(compile_c, half, library, flags=("-O1",))
+            for half, library in zip(halves, libraries, strict=True)
+        ]
+        for job in jobs:
+            job.result()
+    for index, name in enumerate(CATALOGUE):
+        law = generated[name].function
+        compiled = ca.external(f"{name}_fl", str(libraries[index % 2]))
+        columns = random_columns(law, dynamic_parameters(arms[name].model), 200, seed=index)
+        expected = np.array(law.map(200)(*columns))
+        got = np.array(compiled.map(200)(*columns))
+        # The same expression compiled without -ffast-math or FMA contraction: the same
+        # operations in the same order, so equal to rounding; 1e-12 is the issue's bar.
+        assert np.max(np.abs(got - expected)) <= 1e-12, name
+    header = generated["kinova"].code.header
+    assert "nv = 6 entries, one per joint" in header and "configuration has nq = 9" in header
+    assert "Continuous joints ('joint_1', 'joint_4', 'joint_6')" in header
+
+
+def test_symbolic_dynamics_of_a_continuous_arm_equal_pinocchio(arms):
+    # The kernel's Functions take Pinocchio's configuration (nq = 9 on kinova); the ones
+    # fbl_pin uses take the 6 angles, through (cos, sin). Against numeric Pinocchio at the
+    # same configuration: same algorithm, different operation order (measured 1e-14).
+    robot = arms["kinova"]
+    dynamics = symbolic_dynamics(robot.model)
+    assert (dynamics.nq, dynamics.nv, dynamics.rnea.size1_in(0)) == (9, 6, 6)
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        q, v, a = rng.uniform(-6.0, 6.0, (3, 6))
+        tau = np.array(dynamics.rnea(q, v, a, dynamics.params)).ravel()
+        expected = robot.inverse_dynamics(q, v, a)
+        assert np.max(np.abs(tau - expected)) <= 1e-11 * max(1.0, np.max(np.abs(expected)))
+
+
+# -- the continuous-joint wrap on kinova --------------------------------------------------------
+class WrappedReference(fp.Trajectory):
+    """A reference whose continuous joints' angles are given wrapped to (−π, π]."""
+
+    def __init__(self, robot: fp.Robot, inner: fp.Trajectory):
+        self.robot, self.inner = robot, inner
+        self.dimension, self.duration = inner.dimension, inner.duration
+
+    def _evaluate(self, t):  # type: ignore[no-untyped-def]
+        reference = self.inner._evaluate(t)
+        return reference._replace(position=self.robot.wrapped(reference.position))
+
+
+def test_a_reference_crossing_pi_gives_no_jump_in_error_or_torque(arms):
+    robot = arms["kinova"]
+    start = np.array([3.0, 0.5, 0.5, -3.0, 0.5, 3.0])
+    goal = start + np.array([0.3, 0.3, 0.3, -0.3, 0.3, 0.3])  # joints 1, 4, 6 cross ±π
+    smooth = fp.Quintic(start, goal, DURATION)
+    wrapped = WrappedReference(robot, smooth)
+    gains = fp.Gains.from_natural_frequency(6, OMEGA)
+    time = np.arange(1001) * 1e-3
+    raw = wrapped.sample(time).position
+    jumps = np.abs(np.diff(raw, axis=0))
+    assert np.all(jumps.max(axis=0)[[0, 3, 5]] > 6.0)  # the given reference jumps by 2π
+
+    for controller in (
+        fp.ComputedTorque(robot, gains),
+        fp.PD(robot, gains, gravity_compensation=True),
+        FeedbackLinearization(robot, gains, compiled=False),
+    ):
+        run = fp.simulate(robot, controller, wrapped, q0=start)
+        reference = fp.simulate(robot, controller, smooth, q0=start)
+        # the error the controller acts on: pinocchio.difference, no 2π anywhere
+        error = robot.joint_error(raw, run.q)
+        assert np.max(np.abs(np.diff(error, axis=0))) <= 1e-2, controller.name
+        # and the results' error (references stored on the state's turn)
+        np.testing.assert_allclose(run.error, error, atol=1e-12)
+        # the wrapped reference drives the arm as the unwrapped one does, to rounding
+        np.testing.assert_allclose(run.q, reference.q, atol=1e-9)
+        # torque: the largest step across a wrap sample is no larger than away from it
+        # (a naive y_d − q would add K_p · 2π = 2513 rad/s² of commanded acceleration)
+        steps = np.abs(np.diff(run.tau, axis=0)).max(axis=1)
+        across = np.zeros(steps.size, dtype=bool)
+        for joint in (0, 3, 5):
+            k = int(np.argmax(jumps[:, joint]))
+            across[max(k - 2, 0) : k + 3] = True
+        assert steps[across].max() <= 1.5 * steps[~across].max(), controller.name
+
+
+def test_mujoco_plant_follows_a_continuous_joint_through_pi(arms):
+    # MuJoCo's hinge qpos is the angle itself; the same CTC through ±π on both engines.
+    robot = fp.load_robot("kinova")  # MuJoCo compiles the URDF
+    start = np.array([3.0, 0.5, 0.5, -3.0, 0.5, 3.0])
+    smooth = fp.Quintic(start, start + 0.3, DURATION)
+    controller = fp.ComputedTorque(robot, fp.Gains.from_natural_frequency(6, OMEGA))
+    plant = fp.MuJoCoPlant(
+        robot, damping=np.zeros(6), frictionloss=np.zeros(6), armature=np.zeros(6)
+    )
+    mujoco = fp.simulate(plant, controller, WrappedReference(robot, smooth), q0=start)
+    pinocchio = fp.simulate(robot, controller, WrappedReference(robot, smooth), q0=start)
+    # the same physics (RK4 on both, dt = 1 ms): the runs agree far inside the error itself
+    assert np.max(np.abs(mujoco.q - pinocchio.q)) <= 1e-6
+    assert np.max(np.abs(mujoco.error)) <= SAMPLED_BOUND
+
+
+# -- bad input and the catalogue listing --------------------------------------------------------
+def test_floating_base_robot_is_refused_saying_so():
+    for name in ("talos", "solo12"):
+        with pytest.raises(fp.InvalidRobot, match="has a floating base"):
+            fp.load_robot(name, geometry=False)
+    # a UR5 given a free-flyer root: the robot and the symbolic dynamics refuse it
+    urdf = fp.load_robot("ur5", geometry=False).urdf
+    floating = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
+    with pytest.raises(fp.InvalidRobot, match=r"floating base .*its root joint is a free-flyer"):
+        fp.Robot(floating, "ur5_flying", "test")
+    with pytest.raises(fp.InvalidRobot, match=r"JointModelFreeFlyer .*floating base"):
+        symbolic_dynamics(floating)
+
+
+def test_fbl_pin_robots_lists_the_catalogue(capsys):
+    assert main(["robots", "--json"]) == 0
+    entries = {e["name"]: e for e in map(json.loads, capsys.readouterr().out.splitlines())}
+    assert entries["two_link"]["origin"] == "built-in" and entries["two_link"]["supported"]
+    for name in CATALOGUE:
+        assert entries[name]["supported"], (name, entries[name]["reason"])
+    kinova = entries["kinova"]
+    assert (kinova["nq"], kinova["nv"]) == (9, 6)
+    assert kinova["joint_types"] == {"continuous": 3, "revolute": 3}
+    talos = entries["talos"]
+    assert not talos["supported"] and "floating base" in talos["reason"]
+    assert "free-flyer" in talos["joint_types"]
+    assert not entries["allegro_left_hand"]["supported"]  # its fingertips' inertias
+    assert "triangle inequality" in entries["allegro_left_hand"]["reason"]
+    assert not entries["cassie"]["supported"] and "URDF" in entries["cassie"]["reason"]
+    # the table: one line per robot and the count
+    assert main(["robots", "--origin", "example-robot-data", "--supported"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    supported = [entry for entry in robot_catalogue("example-robot-data") if entry.supported]
+    assert lines[-1] == f"{len(supported)} of {len(supported)} robots supported"
+    kinova_line = next(line for line in lines if line.startswith("kinova "))
+    assert "3 continuous, 3 revolute" in kinova_line and " 9 " in kinova_line
+    assert not any(line.startswith("talos ") for line in lines)
