@@ -24,6 +24,7 @@ from .robot import (
     JOINT_TYPES,
     MAX_JOINTS,
     load_robot,
+    massless_joints,
 )
 
 #: Where a catalogue entry comes from.
@@ -138,6 +139,9 @@ def _entry(
         mimics = text.count("<mimic")
         if mimics:
             notes.append(f"{mimics} <mimic> joint(s) kept independent and actuated")
+        locked = massless_joints(model)
+        if locked:
+            notes.append(f"{len(locked)} joint(s) that move no mass locked")
     return RobotEntry(
         name=name,
         origin=origin,

@@ -23,6 +23,11 @@ or, worse, drop the offending element with a note on stderr only. The rules:
   ``<mimic>`` relations are not enforced: Pinocchio's model (built without mimic support)
   keeps such joints (gripper fingers) independent and actuated, each with its own torque
   and reference; :attr:`Robot.mimic_joints` names them.
+* **Joints that move no mass.** A joint whose whole subtree is massless (the bravo7's
+  gripper fingers) has no dynamics: the mass matrix is singular and its acceleration
+  undefined. The loaders lock such joints at their neutral position
+  (``pinocchio.buildReducedModel``; their frames stay) and name them in
+  :attr:`Robot.locked_joints`.
 * **Cross-check.** What Pinocchio built must match the XML: each Pinocchio joint body's
   mass and spatial inertia must equal the sum of those of the URDF links merged into it,
   to :data:`BUILD_TOLERANCE`, so nothing urdfdom dropped goes unnoticed.
@@ -171,6 +176,7 @@ class Robot:
         urdf: Path | None = None,
         *,
         max_joints: int = MAX_JOINTS,
+        locked_joints: Sequence[str] = (),
     ):
         max_joints = _check_max_joints(max_joints)
         _check_structure(model, name, source, max_joints)
@@ -185,6 +191,8 @@ class Robot:
         self.collision_model = collision_model
         self.urdf = None if urdf is None else Path(urdf)
         self.max_joints = max_joints
+        #: Joints of the URDF that move no mass, locked at their neutral position.
+        self.locked_joints: tuple[str, ...] = tuple(locked_joints)
         self._set_joint_layout()
 
     def _set_joint_layout(self) -> None:
@@ -448,6 +456,7 @@ class Robot:
             copy.deepcopy(self.collision_model),
             self.urdf,
             max_joints=self.max_joints,
+            locked_joints=self.locked_joints,
         )
 
     def with_masses(self, masses: Sequence[float] | NDArray) -> Robot:
@@ -680,8 +689,8 @@ def load_urdf(
     _check_built_inertias(model, inertials, path, every_link=True)
     visual_model = _geometry(model, path, pin.GeometryType.VISUAL) if geometry else None
     collision_model = _geometry(model, path, pin.GeometryType.COLLISION) if geometry else None
-    return Robot(
-        model, robot_name, str(path), visual_model, collision_model, path, max_joints=max_joints
+    return _built_robot(
+        model, robot_name, str(path), visual_model, collision_model, path, max_joints
     )
 
 
@@ -734,7 +743,7 @@ def _load_example_robot(name: str, max_joints: int = MAX_JOINTS, *, geometry: bo
     if not geometry and urdf is not None:
         model = example_robot_model(name, urdf)
         _check_example_robot(model, name, urdf, max_joints)
-        return Robot(model, name, source, None, None, urdf, max_joints=max_joints)
+        return _built_robot(model, name, source, None, None, urdf, max_joints)
     root = None if urdf is None else _parse_urdf(urdf)
     if urdf is not None and root is not None:
         _check_joint_count(root, urdf, max_joints)
@@ -752,15 +761,62 @@ def _load_example_robot(name: str, max_joints: int = MAX_JOINTS, *, geometry: bo
         # without a body in the model are not compared.
         inertials = _read_urdf_physics(root, urdf)
         _check_built_inertias(wrapper.model, inertials, urdf, every_link=False)
-    return Robot(
+    return _built_robot(
         wrapper.model,
         name,
         source,
         wrapper.visual_model,
         wrapper.collision_model,
         Path(wrapper.urdf),
-        max_joints=max_joints,
+        max_joints,
     )
+
+
+def _built_robot(
+    model: pin.Model,
+    name: str,
+    source: str,
+    visual_model: pin.GeometryModel | None,
+    collision_model: pin.GeometryModel | None,
+    urdf: Path,
+    max_joints: int,
+) -> Robot:
+    """The loaded robot, its joints that move no mass locked (see the module's rules)."""
+    massless = massless_joints(model)
+    locked = [str(model.names[joint]) for joint in massless]
+    if massless and len(massless) < model.njoints - 1:
+        neutral = pin.neutral(model)
+        geometries = [g for g in (visual_model, collision_model) if g is not None]
+        if geometries:
+            model, reduced = pin.buildReducedModel(model, geometries, massless, neutral)
+            reduced = list(reduced)
+            visual_model = reduced.pop(0) if visual_model is not None else None
+            collision_model = reduced.pop(0) if collision_model is not None else None
+        else:
+            model = pin.buildReducedModel(model, massless, neutral)
+    else:
+        locked = []
+    return Robot(
+        model,
+        name,
+        source,
+        visual_model,
+        collision_model,
+        urdf,
+        max_joints=max_joints,
+        locked_joints=locked,
+    )
+
+
+def massless_joints(model: pin.Model) -> list[int]:
+    """Indices of the joints of ``model`` whose whole subtree has no mass.
+
+    Such a joint moves nothing: its row of the mass matrix is zero. (A massless body has
+    a zero inertia too: the loaders refuse any other.)
+    """
+    data = model.createData()
+    pin.computeSubtreeMasses(model, data)
+    return [joint for joint in range(1, model.njoints) if data.mass[joint] == 0.0]
 
 
 def example_robot_model(name: str, urdf: Path) -> pin.Model:
