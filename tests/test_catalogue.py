@@ -136,7 +136,9 @@ def test_generated_fl_of_every_arm_compiles_strictly_and_matches_python(arms, tm
         assert np.max(np.abs(got - expected)) <= 1e-12, name
     header = generated["kinova"].code.header
     assert "nv = 6 entries, one per joint" in header and "configuration has nq = 9" in header
-    assert "Continuous joints ('j2s6s200_joint_1', 'j2s6s200_joint_4', 'j2s6s200_joint_6')" in header
+    assert (
+        "Continuous joints ('j2s6s200_joint_1', 'j2s6s200_joint_4', 'j2s6s200_joint_6')" in header
+    )
 
 
 def test_symbolic_dynamics_of_a_continuous_arm_equal_pinocchio(arms):
@@ -181,7 +183,6 @@ def test_a_reference_crossing_pi_gives_no_jump_in_error_or_torque(arms):
 
     for controller in (
         fp.ComputedTorque(robot, gains),
-        fp.PD(robot, gains, gravity_compensation=True),
         FeedbackLinearization(robot, gains, compiled=False),
     ):
         run = fp.simulate(robot, controller, wrapped, q0=start)
@@ -201,6 +202,29 @@ def test_a_reference_crossing_pi_gives_no_jump_in_error_or_torque(arms):
             k = int(np.argmax(jumps[:, joint]))
             across[max(k - 2, 0) : k + 3] = True
         assert steps[across].max() <= 1.5 * steps[~across].max(), controller.name
+
+
+def test_every_joint_law_sees_a_whole_turn_as_no_error(arms):
+    # One sample, 0.01 rad short of π on joint 1, the reference 0.01 rad past it and
+    # given as −π + 0.01: the torque is that of the unwrapped reference (to rounding).
+    robot = arms["kinova"]
+    gains = fp.Gains.from_natural_frequency(6, OMEGA)
+    q = np.array([np.pi - 0.01, 0.5, 0.5, -np.pi + 0.01, 0.5, np.pi - 0.01])
+    v, dy_d, ddy_d = np.full(6, 0.1), np.full(6, 0.2), np.full(6, 0.3)
+    y_d = q + np.array([0.02, 0.01, 0.01, -0.02, 0.01, 0.02])
+    given = robot.wrapped(y_d)
+    assert np.abs(given - y_d).max() > 6.0  # three joints given a whole turn away
+    laws = [
+        fp.PD(robot, gains, gravity_compensation=True),
+        fp.ComputedTorque(robot, gains),
+        FeedbackLinearization(robot, gains, compiled=False),
+    ]
+    laws += [law.symbolic() for law in laws[:2]]  # the CasADi forms of PD and CTC
+    for law in laws:
+        expected = law.compute(q, v, y_d, dy_d, ddy_d)
+        # the wrapped error differs from y_d − q by rounding of atan2(sin, cos): 1e-15 rad
+        # times K_p = 400 and M (below 2 kg m²)
+        np.testing.assert_allclose(law.compute(q, v, given, dy_d, ddy_d), expected, atol=1e-10)
 
 
 def test_mujoco_plant_follows_a_continuous_joint_through_pi(arms):
@@ -256,3 +280,35 @@ def test_fbl_pin_robots_lists_the_catalogue(capsys):
     kinova_line = next(line for line in lines if line.startswith("kinova "))
     assert "3 continuous, 3 revolute" in kinova_line and " 9 " in kinova_line
     assert not any(line.startswith("talos ") for line in lines)
+
+
+def test_compiled_loop_and_animation_of_a_continuous_arm(tmp_path: Path):
+    # The compiled engine (generated C of the plant's RK4 step and of the law) on kinova,
+    # through ±π, against the Python loop: the same expressions, so rounding only
+    # (measured 1e-16 rad on q, 3e-14 N m on tau).
+    from fbl_pin.sim import simulate_compiled
+    from fbl_pin.viz import export_html
+    from fbl_pin.viz._geometry import configurations, frame_origins
+
+    robot = fp.load_robot("kinova")  # with its meshes, for the animation
+    start = np.array([3.0, 0.5, 0.5, -3.0, 0.5, 3.0])
+    wrapped = WrappedReference(robot, fp.Quintic(start, start + 0.3, DURATION))
+    gains = fp.Gains.from_natural_frequency(6, OMEGA)
+    compiled = simulate_compiled(robot, FeedbackLinearization(robot, gains), wrapped, q0=start)
+    python = fp.simulate(
+        robot, FeedbackLinearization(robot, gains, compiled=False), wrapped, q0=start
+    )
+    assert np.max(np.abs(compiled.q - python.q)) <= 1e-12
+    np.testing.assert_allclose(compiled.error, python.error, atol=1e-12)
+    assert np.max(np.abs(compiled.error)) <= SAMPLED_BOUND
+    # the animation poses the arm at Pinocchio's configuration of the angles
+    origins = frame_origins(robot, configurations(robot, compiled.q[::100]))
+    tip = robot.frame_names()[-1]
+    for row, q in zip(origins, compiled.q[::100], strict=True):
+        np.testing.assert_allclose(
+            row[robot.frame_id(tip)], robot.frame_position(q, tip), atol=1e-15
+        )
+    page = export_html(
+        robot, compiled.time, compiled.q, tmp_path / "kinova.html", compiled.y_desired
+    )
+    assert page.stat().st_size > 100_000  # meshcat's script and kinova's meshes, inlined

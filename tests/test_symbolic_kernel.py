@@ -269,7 +269,7 @@ def test_unknown_frame_lists_valid_names(dynamics: dict[str, SymbolicDynamics]) 
 
 def test_free_flyer_model_is_rejected() -> None:
     model = pin.buildModelFromUrdf(str(TWO_LINK_URDF), pin.JointModelFreeFlyer())
-    with pytest.raises(InvalidRobot, match="nq = 9 != nv = 8"):
+    with pytest.raises(InvalidRobot, match=r"JointModelFreeFlyer \(nq = 7, nv = 6\)"):
         symbolic_dynamics(model)
 
 
