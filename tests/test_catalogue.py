@@ -312,3 +312,24 @@ def test_compiled_loop_and_animation_of_a_continuous_arm(tmp_path: Path):
         robot, compiled.time, compiled.q, tmp_path / "kinova.html", compiled.y_desired
     )
     assert page.stat().st_size > 100_000  # meshcat's script and kinova's meshes, inlined
+
+
+def test_neural_laws_see_a_continuous_joint_by_its_wrapped_angle():
+    # NCTC and NFL on the continuous double pendulum: the network's position features of a
+    # continuous joint are its angle wrapped to (−π, π] (fbl_pin.neural.inputs), its error
+    # the wrapped difference, so a whole turn of the state or of the reference changes
+    # nothing. Tiny networks (500 samples, 5 LM iterations): only the wiring is tested.
+    robot = fp.load_robot("double_pendulum_continuous", geometry=False)
+    nctc = fp.train_nctc(robot, seed=0, samples=500, iterations=5)[0]
+    nfl = fp.train_nfl(robot, seed=0, samples=500, iterations=5)[0]
+    q, v, y_d = np.array([3.0, -3.0]), np.array([0.1, 0.2]), np.array([3.1, -3.1])
+    turn = 2 * np.pi
+    for law, network in (("nctc", nctc), ("nfl", nfl)):
+        controller = fp.make_controller(law, robot, network=network)
+        for form in (controller, controller.symbolic()):
+            tau = form.compute(q, v, y_d, v, v)
+            # atan2(sin, cos) of a turned angle: rounding of 1e-15 rad through the network
+            np.testing.assert_allclose(form.compute(q + turn, v, y_d, v, v), tau, atol=1e-12)
+            np.testing.assert_allclose(form.compute(q, v, y_d - turn, v, v), tau, atol=1e-12)
+    with pytest.raises(fp.InvalidArgument, match="continuous must say for each of the 2 joints"):
+        fp.NeuralComputedTorque(nctc, continuous=[True])

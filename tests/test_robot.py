@@ -245,3 +245,10 @@ def test_geometry_free_loading_gives_the_loaders_model():
                 full.model.inertias[i].toDynamicParameters(),
             )
     assert np.max(load_robot("talos_arm", geometry=False).model.armature) > 0.0
+
+
+def test_mimic_joints_are_named_and_kept_independent(panda):
+    # panda_finger_joint2 mimics finger 1 in the URDF; Pinocchio's model (no mimic support)
+    # keeps it as its own actuated joint, and the robot says so.
+    assert panda.mimic_joints == ["panda_finger_joint2"]
+    assert "panda_finger_joint2" in panda.joint_names and panda.nq == 9
