@@ -333,3 +333,5 @@ def test_neural_laws_see_a_continuous_joint_by_its_wrapped_angle():
             np.testing.assert_allclose(form.compute(q, v, y_d - turn, v, v), tau, atol=1e-12)
     with pytest.raises(fp.InvalidArgument, match="continuous must say for each of the 2 joints"):
         fp.NeuralComputedTorque(nctc, continuous=[True])
+    with pytest.raises(fp.InvalidArgument, match="'nctc-online' does not support continuous"):
+        fp.make_controller("nctc-online", robot, network=nctc)

@@ -121,6 +121,12 @@ def _nctc(r: LawRequest) -> Controller:
 
 def _nctc_online(r: LawRequest) -> Controller:
     assert isinstance(r.network, NeuralModel)  # checked by make_controller
+    if r.robot.has_continuous_joints:
+        raise InvalidArgument(
+            f"controller 'nctc-online' does not support continuous joints yet ({r.robot.name!r} "
+            "has some): it differentiates measured positions, which would jump by 2π at ±π; "
+            "use 'nctc'"
+        )
     return OnlineNeuralComputedTorque(r.network, r.gains, dt=r.dt)
 
 
