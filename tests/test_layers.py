@@ -32,6 +32,7 @@ LAYERS: dict[str, int] = {
     "formulas": 3,
     "differences": 3,
     "plotting": 3,
+    "catalogue": 3,
     "neural": 4,
     "controllers": 5,
     "sim": 6,

@@ -18,6 +18,16 @@ or, worse, drop the offending element with a note on stderr only. The rules:
   ``<origin>`` must be finite.
 * **Joints.** ``<origin>`` finite; revolute, continuous and prismatic joints need a
   finite, non-zero ``<axis xyz>``. A non-unit axis is accepted: Pinocchio normalises it.
+* **Joint types.** Revolute, prismatic and continuous (unbounded revolute) joints. A
+  floating base (free-flyer or planar root) and spherical joints are refused, saying so.
+  ``<mimic>`` relations are not enforced: Pinocchio's model (built without mimic support)
+  keeps such joints (gripper fingers) independent and actuated, each with its own torque
+  and reference; :attr:`Robot.mimic_joints` names them.
+* **Joints that move no mass.** A joint whose whole subtree is massless (the bravo7's
+  gripper fingers) has no dynamics: the mass matrix is singular and its acceleration
+  undefined. The loaders lock such joints at their neutral position
+  (``pinocchio.buildReducedModel``; their frames stay) and name them in
+  :attr:`Robot.locked_joints`.
 * **Cross-check.** What Pinocchio built must match the XML: each Pinocchio joint body's
   mass and spatial inertia must equal the sum of those of the URDF links merged into it,
   to :data:`BUILD_TOLERANCE`, so nothing urdfdom dropped goes unnoticed.
@@ -27,6 +37,21 @@ centre of mass; physical rotational inertia) and the joint count before it alloc
 Pinocchio's data, and the inertial edits (:meth:`Robot.with_masses`,
 :meth:`Robot.with_mass_scale`, :meth:`Robot.with_payload`) refuse results that fail the
 same checks with :class:`~fbl_pin.InvalidArgument`.
+
+**Joint angles and Pinocchio's configuration.** Every joint fbl_pin accepts has one degree
+of freedom, and everything the library exchanges (states, references, results, controller
+ports, generated C) is in *joint coordinates* ``q``: one angle [rad] or length [m] per
+joint, ``Robot.nq == model.nv`` of them, with velocities ``v = q̇``. Pinocchio stores a
+continuous joint as the unit complex number (cos θ, sin θ), so its configuration vector
+has ``model.nq`` entries; :meth:`Robot.configuration` maps the angles to it, and
+:meth:`Robot.angles` back. An angle is the configuration lifted to the real line, on which
+Pinocchio's ``integrate`` is plain addition: ``configuration(q + v dt)`` equals
+``pinocchio.integrate(model, configuration(q), v dt)`` to rounding, so the plants integrate
+the angles. Errors are taken on the configuration space, by ``pinocchio.difference``
+(:meth:`Robot.joint_error`): a continuous joint's error is wrapped to (−π, π], so a
+reference that crosses ±π (or differs from the state by whole turns) causes no 2π jump.
+For an arm without continuous joints the configuration *is* the angle vector and the
+error is the plain difference, bit for bit what it was before continuous joints existed.
 """
 
 from __future__ import annotations
@@ -78,6 +103,27 @@ INERTIA_FLOOR = 1e-15
 #: two only differ by the round-off of summing and moving the links' inertias.
 BUILD_TOLERANCE = 1e-9
 
+#: example-robot-data arms whose loader adds a free-flyer root although the arm stands on a
+#: desk (the SO-100 and SO-101 of The Robot Studio / LeRobot): fbl_pin builds them fixed to
+#: the world, as they are mounted.
+DESK_MOUNTED_ARMS: tuple[str, ...] = ("so100", "so101")
+
+#: Pinocchio joint models fbl_pin controls, by :meth:`pinocchio.JointModel.shortname`, and
+#: the URDF type each corresponds to.
+JOINT_TYPES: dict[str, str] = {
+    **{f"JointModelR{axis}": "revolute" for axis in "XYZ"},
+    "JointModelRevoluteUnaligned": "revolute",
+    **{f"JointModelP{axis}": "prismatic" for axis in "XYZ"},
+    "JointModelPrismaticUnaligned": "prismatic",
+    **{f"JointModelRUB{axis}": "continuous" for axis in "XYZ"},
+    "JointModelRevoluteUnboundedUnaligned": "continuous",
+}
+#: Pinocchio joint models of a floating base, by shortname.
+FLOATING_BASE_JOINTS: dict[str, str] = {
+    "JointModelFreeFlyer": "free-flyer",
+    "JointModelPlanar": "planar",
+}
+
 #: URDF joint types that move along or about an ``<axis>``.
 _AXIS_JOINTS = ("revolute", "continuous", "prismatic")
 #: Range of axis lengths Pinocchio (Eigen's ``normalize``) can normalise: the squared
@@ -113,9 +159,9 @@ class Robot:
     InvalidArgument
         If ``max_joints`` is not a positive integer.
     InvalidRobot
-        If the model has more than ``max_joints`` joints, no actuated joint, joints whose
-        configuration space differs from their tangent space (free-flyer, continuous
-        joints; fbl_pin controls fixed-base arms with revolute and prismatic joints), or a
+        If the model has more than ``max_joints`` joints, no actuated joint, a floating
+        base (free-flyer or planar root joint; fbl_pin controls fixed-base arms), a joint
+        other than revolute, continuous or prismatic (spherical, composite), or a
         body whose mass is negative or not finite, whose centre of mass is not finite, or
         whose rotational inertia is not physical (see :data:`INERTIA_TOLERANCE`).
     """
@@ -130,6 +176,7 @@ class Robot:
         urdf: Path | None = None,
         *,
         max_joints: int = MAX_JOINTS,
+        locked_joints: Sequence[str] = (),
     ):
         max_joints = _check_max_joints(max_joints)
         _check_structure(model, name, source, max_joints)
@@ -144,12 +191,158 @@ class Robot:
         self.collision_model = collision_model
         self.urdf = None if urdf is None else Path(urdf)
         self.max_joints = max_joints
+        #: Joints of the URDF that move no mass, locked at their neutral position.
+        self.locked_joints: tuple[str, ...] = tuple(locked_joints)
+        self._set_joint_layout()
+
+    def _set_joint_layout(self) -> None:
+        """Index arrays between joint coordinates and Pinocchio's configuration."""
+        model = self.model
+        joints = [model.joints[i] for i in range(1, model.njoints)]
+        continuous = [JOINT_TYPES[joint.shortname()] == "continuous" for joint in joints]
+        self._continuous = np.array(continuous, dtype=bool)
+        # Joint coordinates (angles) of the continuous joints and where their cos and sin
+        # sit in the configuration; then the other joints' coordinates and positions.
+        pairs = list(zip(joints, continuous, strict=True))
+        self._continuous_v = np.array([j.idx_v for j, c in pairs if c], dtype=np.intp)
+        self._continuous_q = np.array([j.idx_q for j, c in pairs if c], dtype=np.intp)
+        self._linear_v = np.array([j.idx_v for j, c in pairs if not c], dtype=np.intp)
+        self._linear_q = np.array([j.idx_q for j, c in pairs if not c], dtype=np.intp)
+        self.has_continuous_joints: bool = bool(self._continuous.any())
 
     # -- sizes and names -------------------------------------------------------------
     @property
     def nq(self) -> int:
-        """Number of joint coordinates (equal to the number of joints)."""
+        """Number of joint coordinates ``q`` (one angle or length per joint, = ``nv``).
+
+        Pinocchio's configuration vector has ``model.nq`` entries, more when the arm has
+        continuous joints; see :meth:`configuration`.
+        """
+        return int(self.model.nv)
+
+    @property
+    def nv(self) -> int:
+        """Number of joint velocities (= :attr:`nq`, one per joint)."""
+        return int(self.model.nv)
+
+    @property
+    def configuration_size(self) -> int:
+        """Size of Pinocchio's configuration vector, ``model.nq`` (2 per continuous joint)."""
         return int(self.model.nq)
+
+    @property
+    def joint_types(self) -> list[str]:
+        """URDF type of each joint, in the order of ``q``: revolute, continuous or prismatic."""
+        return [JOINT_TYPES[self.model.joints[i].shortname()] for i in range(1, self.model.njoints)]
+
+    @property
+    def continuous_joints(self) -> NDArray[np.bool_]:
+        """Which joints are continuous (unbounded revolute), in the order of ``q``."""
+        return self._continuous.copy()
+
+    @property
+    def mimic_joints(self) -> list[str]:
+        """Joints with a URDF ``<mimic>`` that the model keeps independent and actuated."""
+        if self.urdf is None or not self.urdf.is_file():
+            return []
+        names = set(self.joint_names)
+        root = _parse_urdf(self.urdf)
+        return [
+            str(joint.get("name"))
+            for joint in root.iter("joint")
+            if joint.find("mimic") is not None and joint.get("name") in names
+        ]
+
+    # -- joint coordinates and Pinocchio's configuration ------------------------------
+    def configuration(self, q: NDArray) -> NDArray[np.float64]:
+        """Pinocchio's configuration vector (size ``model.nq``) of joint coordinates ``q``.
+
+        A continuous joint's angle θ becomes (cos θ, sin θ); other joints are copied. For
+        an arm without continuous joints ``q`` itself is returned (no copy, no check).
+
+        Parameters
+        ----------
+        q : numpy.ndarray, shape (nq,)
+            Joint coordinates [rad or m].
+        """
+        if not self.has_continuous_joints:
+            return q
+        configuration = np.empty(self.model.nq)
+        configuration[self._linear_q] = q[self._linear_v]
+        angles = q[self._continuous_v]
+        configuration[self._continuous_q] = np.cos(angles)
+        configuration[self._continuous_q + 1] = np.sin(angles)
+        return configuration
+
+    def angles(self, configuration: NDArray) -> NDArray[np.float64]:
+        """Joint coordinates of a Pinocchio configuration; the inverse of :meth:`configuration`.
+
+        A continuous joint's angle is ``atan2(sin, cos)``, in (−π, π].
+
+        Raises
+        ------
+        InvalidArgument
+            If ``configuration`` is not a finite vector of ``model.nq`` entries.
+        """
+        configuration = check_vector("configuration", configuration, self.model.nq)
+        if not self.has_continuous_joints:
+            return configuration
+        q = np.empty(self.nv)
+        q[self._linear_v] = configuration[self._linear_q]
+        q[self._continuous_v] = np.arctan2(
+            configuration[self._continuous_q + 1], configuration[self._continuous_q]
+        )
+        return q
+
+    def joint_error(self, q_desired: NDArray, q: NDArray) -> NDArray[np.float64]:
+        """Error ``q_desired ⊖ q`` on the configuration space (``pinocchio.difference``).
+
+        For a continuous joint it is the shortest rotation from ``q`` to ``q_desired``, in
+        (−π, π]: whole turns between the two do not count. For the other joints (and so
+        for every joint of an arm without continuous ones) it is ``q_desired − q``.
+
+        Parameters
+        ----------
+        q_desired, q : numpy.ndarray, shape (nq,) or (N, nq)
+            Joint coordinates [rad or m]; rows are samples.
+        """
+        if not self.has_continuous_joints:
+            return q_desired - q
+        q_desired, q = np.asarray(q_desired, dtype=float), np.asarray(q, dtype=float)
+        if q.ndim == 2 or q_desired.ndim == 2:
+            rows_d, rows = np.broadcast_arrays(np.atleast_2d(q_desired), np.atleast_2d(q))
+            return np.array([self.joint_error(d, r) for d, r in zip(rows_d, rows, strict=True)])
+        return pin.difference(self.model, self.configuration(q), self.configuration(q_desired))
+
+    def on_same_turn(self, q_desired: NDArray, q: NDArray) -> NDArray[np.float64]:
+        """``q_desired`` with each continuous joint's angle moved by whole turns next to ``q``.
+
+        The angle names the same configuration, and ``on_same_turn(q_d, q) − q`` is the
+        wrapped error :meth:`joint_error` (to rounding): the simulators record references
+        this way, so :attr:`fbl_pin.Results.error` has no 2π jump. Arms without continuous
+        joints get ``q_desired`` itself.
+
+        Parameters
+        ----------
+        q_desired, q : numpy.ndarray, shape (nq,) or (N, nq)
+            Joint coordinates [rad or m].
+        """
+        if not self.has_continuous_joints:
+            return q_desired
+        shifted = np.array(q_desired, dtype=float)
+        columns = self._continuous_v
+        offset = shifted[..., columns] - np.asarray(q, dtype=float)[..., columns]
+        shifted[..., columns] -= 2.0 * np.pi * np.round(offset / (2.0 * np.pi))
+        return shifted
+
+    def wrapped(self, q: NDArray) -> NDArray[np.float64]:
+        """``q`` with each continuous joint's angle wrapped to (−π, π]; others unchanged."""
+        if not self.has_continuous_joints:
+            return q
+        wrapped = np.array(q, dtype=float)
+        angles = wrapped[..., self._continuous_v]
+        wrapped[..., self._continuous_v] = np.arctan2(np.sin(angles), np.cos(angles))
+        return wrapped
 
     @property
     def joint_names(self) -> list[str]:
@@ -229,8 +422,14 @@ class Robot:
         return self.data.oMf[frame_id].translation.copy()
 
     def _vectors(self, **vectors: NDArray) -> list[NDArray[np.float64]]:
-        """The named vectors checked to be finite and of size nq (for the methods above)."""
-        return [check_vector(name, value, self.nq) for name, value in vectors.items()]
+        """The named vectors checked to be finite and of size nq (for the methods above).
+
+        ``q`` (always the first) is returned as Pinocchio's configuration.
+        """
+        checked = [check_vector(name, value, self.nq) for name, value in vectors.items()]
+        if "q" in vectors:
+            checked[0] = self.configuration(checked[0])
+        return checked
 
     def frame_id(self, frame: str) -> int:
         """Index of ``frame`` in the model.
@@ -257,6 +456,7 @@ class Robot:
             copy.deepcopy(self.collision_model),
             self.urdf,
             max_joints=self.max_joints,
+            locked_joints=self.locked_joints,
         )
 
     def with_masses(self, masses: Sequence[float] | NDArray) -> Robot:
@@ -391,7 +591,7 @@ def builtin_urdf(name: str) -> Path:
     return Path(str(importlib.resources.files("fbl_pin") / "urdf" / f"{name}.urdf"))
 
 
-def load_robot(source: str | Path, *, max_joints: int = MAX_JOINTS) -> Robot:
+def load_robot(source: str | Path, *, max_joints: int = MAX_JOINTS, geometry: bool = True) -> Robot:
     """Load a robot by built-in name, URDF path or example-robot-data name.
 
     Parameters
@@ -402,6 +602,11 @@ def load_robot(source: str | Path, *, max_joints: int = MAX_JOINTS) -> Robot:
         (optionally prefixed ``"example-robot-data:"``, as in :attr:`Robot.source`).
     max_joints : int, optional
         Most movable joints the robot may have (:data:`MAX_JOINTS` by default).
+    geometry : bool
+        Also load the visual and collision meshes (for meshcat). ``False`` builds the
+        kinematic and inertial model only, with the same checks: the same dynamics, in a
+        fraction of the time (example-robot-data's loaders spend seconds, up to some 20 s
+        for the SO-101, reading meshes and building collision trees).
 
     Raises
     ------
@@ -416,17 +621,24 @@ def load_robot(source: str | Path, *, max_joints: int = MAX_JOINTS) -> Robot:
     max_joints = _check_max_joints(max_joints)
     text = str(source)
     if text.startswith(EXAMPLE_ROBOT_DATA_PREFIX):
-        return _load_example_robot(text.removeprefix(EXAMPLE_ROBOT_DATA_PREFIX), max_joints)
+        name = text.removeprefix(EXAMPLE_ROBOT_DATA_PREFIX)
+        return _load_example_robot(name, max_joints, geometry=geometry)
     if text in BUILTIN_ROBOTS:
-        robot = load_urdf(builtin_urdf(text), name=text, max_joints=max_joints)
+        robot = load_urdf(builtin_urdf(text), name=text, max_joints=max_joints, geometry=geometry)
         robot.source = text  # portable: results name the built-in, not this install's path
         return robot
     if text.endswith(".urdf") or "/" in text or isinstance(source, Path):
-        return load_urdf(Path(text), max_joints=max_joints)
-    return _load_example_robot(text, max_joints)
+        return load_urdf(Path(text), max_joints=max_joints, geometry=geometry)
+    return _load_example_robot(text, max_joints, geometry=geometry)
 
 
-def load_urdf(path: str | Path, name: str | None = None, *, max_joints: int = MAX_JOINTS) -> Robot:
+def load_urdf(
+    path: str | Path,
+    name: str | None = None,
+    *,
+    max_joints: int = MAX_JOINTS,
+    geometry: bool = True,
+) -> Robot:
     """Load and validate a URDF file.
 
     The XML is checked before Pinocchio builds anything (joint count, masses, inertias,
@@ -442,6 +654,8 @@ def load_urdf(path: str | Path, name: str | None = None, *, max_joints: int = MA
         Most movable (non-fixed) joints the file may have (:data:`MAX_JOINTS` by
         default). Pinocchio's data grows with about the cube of the joint count, so a
         larger file is refused before anything is built.
+    geometry : bool
+        Also load the visual and collision meshes (see :func:`load_robot`).
 
     Raises
     ------
@@ -473,10 +687,10 @@ def load_urdf(path: str | Path, name: str | None = None, *, max_joints: int = MA
     robot_name = name or root.get("name") or path.stem
     _check_structure(model, robot_name, str(path), max_joints)
     _check_built_inertias(model, inertials, path, every_link=True)
-    visual_model = _geometry(model, path, pin.GeometryType.VISUAL)
-    collision_model = _geometry(model, path, pin.GeometryType.COLLISION)
-    return Robot(
-        model, robot_name, str(path), visual_model, collision_model, path, max_joints=max_joints
+    visual_model = _geometry(model, path, pin.GeometryType.VISUAL) if geometry else None
+    collision_model = _geometry(model, path, pin.GeometryType.COLLISION) if geometry else None
+    return _built_robot(
+        model, robot_name, str(path), visual_model, collision_model, path, max_joints
     )
 
 
@@ -511,7 +725,7 @@ def _geometry(model: pin.Model, path: Path, kind: pin.GeometryType) -> pin.Geome
         return None  # meshes missing: dynamics still work, only visualisation is lost
 
 
-def _load_example_robot(name: str, max_joints: int = MAX_JOINTS) -> Robot:
+def _load_example_robot(name: str, max_joints: int = MAX_JOINTS, *, geometry: bool = True) -> Robot:
     import example_robot_data
     from example_robot_data.robots_loader import ROBOTS
 
@@ -525,29 +739,139 @@ def _load_example_robot(name: str, max_joints: int = MAX_JOINTS) -> Robot:
     # checked before it runs; the URDF's physics are checked (as by load_urdf) once the
     # model is known to be a controllable arm, so that a floating base is reported as such.
     urdf = _example_robot_urdf(ROBOTS[name])
+    source = f"{EXAMPLE_ROBOT_DATA_PREFIX}{name}"
+    if not geometry and urdf is not None:
+        model = example_robot_model(name, urdf)
+        _check_example_robot(model, name, urdf, max_joints)
+        return _built_robot(model, name, source, None, None, urdf, max_joints)
     root = None if urdf is None else _parse_urdf(urdf)
     if urdf is not None and root is not None:
         _check_joint_count(root, urdf, max_joints)
     try:
-        wrapper = example_robot_data.load(name)
+        if name in DESK_MOUNTED_ARMS:
+            fixed = type(ROBOTS[name].__name__, (ROBOTS[name],), {"free_flyer": False})
+            wrapper = fixed().robot
+        else:
+            wrapper = example_robot_data.load(name)
     except (ImportError, OSError, RuntimeError, ValueError) as error:
         raise InvalidRobot(f"example-robot-data cannot load {name!r}: {error}") from error
-    source = f"{EXAMPLE_ROBOT_DATA_PREFIX}{name}"
     _check_structure(wrapper.model, name, source, max_joints)
     if urdf is not None and root is not None:
         # Some loaders build their model from a part of the URDF (talos_legs): links
         # without a body in the model are not compared.
         inertials = _read_urdf_physics(root, urdf)
         _check_built_inertias(wrapper.model, inertials, urdf, every_link=False)
-    return Robot(
+    return _built_robot(
         wrapper.model,
         name,
         source,
         wrapper.visual_model,
         wrapper.collision_model,
         Path(wrapper.urdf),
-        max_joints=max_joints,
+        max_joints,
     )
+
+
+def _built_robot(
+    model: pin.Model,
+    name: str,
+    source: str,
+    visual_model: pin.GeometryModel | None,
+    collision_model: pin.GeometryModel | None,
+    urdf: Path,
+    max_joints: int,
+) -> Robot:
+    """The loaded robot, its joints that move no mass locked (see the module's rules)."""
+    massless = massless_joints(model)
+    locked = [str(model.names[joint]) for joint in massless]
+    if massless and len(massless) < model.njoints - 1:
+        neutral = pin.neutral(model)
+        geometries = [g for g in (visual_model, collision_model) if g is not None]
+        if geometries:
+            model, reduced = pin.buildReducedModel(model, geometries, massless, neutral)
+            reduced = list(reduced)
+            visual_model = reduced.pop(0) if visual_model is not None else None
+            collision_model = reduced.pop(0) if collision_model is not None else None
+        else:
+            model = pin.buildReducedModel(model, massless, neutral)
+    else:
+        locked = []
+    return Robot(
+        model,
+        name,
+        source,
+        visual_model,
+        collision_model,
+        urdf,
+        max_joints=max_joints,
+        locked_joints=locked,
+    )
+
+
+def massless_joints(model: pin.Model) -> list[int]:
+    """Indices of the joints of ``model`` whose whole subtree has no mass.
+
+    Such a joint moves nothing: its row of the mass matrix is zero. (A massless body has
+    a zero inertia too: the loaders refuse any other.)
+    """
+    data = model.createData()
+    pin.computeSubtreeMasses(model, data)
+    return [joint for joint in range(1, model.njoints) if data.mass[joint] == 0.0]
+
+
+def example_robot_model(name: str, urdf: Path) -> pin.Model:
+    """The Pinocchio model example-robot-data's loader of ``name`` builds, without meshes.
+
+    The loader's root joint (a free-flyer if it adds one; none for
+    :data:`DESK_MOUNTED_ARMS`) and, when its SRDF states them, its rotor parameters (the
+    armature, rotor inertia times gear ratio squared) are those of the loader.
+
+    Raises
+    ------
+    InvalidRobot
+        If Pinocchio cannot build the model.
+    """
+    from example_robot_data.robots_loader import ROBOTS, getModelPath
+
+    loader = ROBOTS[name]
+    floating = bool(getattr(loader, "free_flyer", False)) and name not in DESK_MOUNTED_ARMS
+    try:
+        if floating:
+            model = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
+        else:
+            model = pin.buildModelFromUrdf(str(urdf))
+        srdf_name = getattr(loader, "srdf_filename", "")
+        if srdf_name and getattr(loader, "has_rotor_parameters", False):
+            srdf_subpath = os.path.join(loader.path, loader.srdf_subpath, srdf_name)
+            srdf = os.path.join(loader.model_path or getModelPath(srdf_subpath), srdf_subpath)
+            pin.loadRotorParameters(model, srdf, False)
+            model.armature = np.multiply(
+                np.ravel(model.rotorInertia), np.square(np.ravel(model.rotorGearRatio))
+            )
+    except (OSError, RuntimeError, ValueError) as error:
+        raise InvalidRobot(
+            f"Pinocchio cannot build {name!r} from {str(urdf)!r}: {error}"
+        ) from error
+    return model
+
+
+def _check_example_robot(model: pin.Model, name: str, urdf: Path, max_joints: int) -> None:
+    """The checks of :func:`load_robot` on a model built from an example-robot-data URDF.
+
+    For :mod:`fbl_pin.catalogue`, which builds the model without meshes.
+
+    Raises
+    ------
+    InvalidRobot
+        With the message loading would give.
+    """
+    root = _parse_urdf(urdf)
+    _check_joint_count(root, urdf, max_joints)
+    _check_structure(model, name, f"{EXAMPLE_ROBOT_DATA_PREFIX}{name}", max_joints)
+    _check_built_inertias(model, _read_urdf_physics(root, urdf), urdf, every_link=False)
+    problem = _first_body_problem(model)
+    if problem is not None:
+        raise InvalidRobot(f"robot {name!r} has a bad model: it gives {problem}")
 
 
 def _example_robot_urdf(loader: Any) -> Path | None:
@@ -597,12 +921,31 @@ def _check_structure(model: pin.Model, name: str, source: str, max_joints: int) 
             f"robot {name!r} ({source}) has no actuated joint; "
             "give a URDF with at least one revolute or prismatic joint"
         )
-    if model.nq != model.nv:
-        raise InvalidRobot(
-            f"robot {name!r} ({source}) has nq = {model.nq} != nv = {model.nv}: "
-            "free-flyer or continuous joints are not supported; use revolute or "
-            "prismatic joints with limits"
+    for index in range(1, model.njoints):
+        problem = _joint_problem(model, index)
+        if problem is not None:
+            raise InvalidRobot(f"robot {name!r} ({source}) {problem}")
+
+
+def _joint_problem(model: pin.Model, index: int) -> str | None:
+    """Why joint ``index`` of ``model`` is out of fbl_pin's scope, or ``None``."""
+    joint = model.joints[index]
+    kind = joint.shortname()
+    label = f"joint {str(model.names[index])!r}"
+    if kind in FLOATING_BASE_JOINTS:
+        where = "its root joint" if model.parents[index] == 0 else label
+        return (
+            f"has a floating base ({where} is a {FLOATING_BASE_JOINTS[kind]} joint, "
+            f"{kind}, nq = {joint.nq}, nv = {joint.nv}): fbl_pin controls fixed-base arms "
+            "only; build the model without a root joint (pinocchio.buildModelFromUrdf(path) "
+            "with no root_joint) if the arm is bolted to the world"
         )
+    if kind not in JOINT_TYPES:
+        return (
+            f"has {label} of type {kind} (nq = {joint.nq}, nv = {joint.nv}); fbl_pin "
+            "supports revolute, continuous and prismatic joints only"
+        )
+    return None
 
 
 def _check_max_joints(max_joints: Any) -> int:

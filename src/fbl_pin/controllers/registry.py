@@ -147,18 +147,26 @@ def _fl_task(r: LawRequest) -> Controller:
 
 def _nctc(r: LawRequest) -> Controller:
     assert isinstance(r.network, NeuralModel)  # checked by make_controller
-    return NeuralComputedTorque(r.network, r.gains)
+    return NeuralComputedTorque(r.network, r.gains, continuous=r.robot.continuous_joints)
 
 
 def _nctc_online(r: LawRequest) -> Controller:
     assert isinstance(r.network, NeuralModel)  # checked by make_controller
+    if r.robot.has_continuous_joints:
+        raise InvalidArgument(
+            f"controller 'nctc-online' does not support continuous joints yet ({r.robot.name!r} "
+            "has some): it differentiates measured positions, which would jump by 2π at ±π; "
+            "use 'nctc'"
+        )
     return OnlineNeuralComputedTorque(r.network, r.gains, dt=r.dt)
 
 
 def _nfl(feedforward: bool) -> Callable[[LawRequest], Controller]:
     def build(r: LawRequest) -> Controller:
         assert isinstance(r.network, AffineNeuralModel)  # checked by make_controller
-        return NeuroFeedbackLinearization(r.network, r.gains, feedforward=feedforward)
+        return NeuroFeedbackLinearization(
+            r.network, r.gains, feedforward=feedforward, continuous=r.robot.continuous_joints
+        )
 
     return build
 

@@ -605,6 +605,8 @@ def simulate_compiled(
     state = histories.pop("state", None)
     if state is not None and isinstance(controller, StateHistory):
         controller.restore_state_history(state)  # its run_report describes this run
+    if controller.joint_space:  # a continuous joint's reference on the state's turn
+        histories["y_desired"] = engine.robot.on_same_turn(histories["y_desired"], histories["y"])
     info = run_info(
         setup,
         engine,
