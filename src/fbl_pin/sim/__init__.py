@@ -12,7 +12,18 @@ from .divergence import DEFAULT_DIVERGENCE_LIMIT
 from .events import Event, MassChange, PlantChange, TorqueDisturbance
 from .loop import as_plant, simulate
 from .plant import Plant, StageTorque
-from .plants import PLANTS, MuJoCoPlant, PinocchioPlant, make_plant
+from .plants import (
+    PLANTS,
+    SMALL_ARM_DRIVE,
+    ComputationDelay,
+    GearedDrive,
+    MuJoCoPlant,
+    PinocchioPlant,
+    PlantWrapper,
+    QuantisedEncoder,
+    make_plant,
+    unmodelled_plant,
+)
 from .setup import MAX_HISTORY_BYTES, MAX_SAMPLES, MAX_SUBSTEPS, check_run_size
 
 __all__ = [
@@ -21,13 +32,18 @@ __all__ = [
     "MAX_SAMPLES",
     "MAX_SUBSTEPS",
     "PLANTS",
+    "SMALL_ARM_DRIVE",
     "CompiledClosedLoop",
+    "ComputationDelay",
     "Event",
+    "GearedDrive",
     "MassChange",
     "MuJoCoPlant",
     "PinocchioPlant",
     "Plant",
     "PlantChange",
+    "PlantWrapper",
+    "QuantisedEncoder",
     "StageTorque",
     "TorqueDisturbance",
     "as_plant",
@@ -36,4 +52,5 @@ __all__ = [
     "make_plant",
     "simulate",
     "simulate_compiled",
+    "unmodelled_plant",
 ]

@@ -1,7 +1,9 @@
 """The engines a run can drive, one file each, and the registry that names them.
 
 A new plant is one file here implementing :class:`~fbl_pin.sim.plant.Plant`, plus one
-entry in :data:`PLANTS`.
+entry in :data:`PLANTS`. Wrappers (:class:`PlantWrapper`: :class:`QuantisedEncoder`,
+:class:`ComputationDelay`) stand between any plant and the controller; :mod:`.drives`
+holds the geared-drive dynamics a URDF does not state.
 """
 
 from __future__ import annotations
@@ -11,8 +13,12 @@ from collections.abc import Callable
 from ...exceptions import InvalidArgument
 from ...robot import Robot
 from ..plant import Plant
+from .delay import ComputationDelay
+from .drives import SMALL_ARM_DRIVE, GearedDrive, unmodelled_plant
+from .encoder import QuantisedEncoder
 from .mujoco import MuJoCoPlant
 from .pinocchio import PinocchioPlant
+from .wrapper import PlantWrapper
 
 #: Plant builders by name (``--plant`` on the command line): ``builder(robot, dt=, substeps=)``.
 PLANTS: dict[str, Callable[..., Plant]] = {
@@ -34,4 +40,15 @@ def make_plant(name: str, robot: Robot, *, dt: float = 1e-3, substeps: int = 1) 
     return PLANTS[name](robot, dt=dt, substeps=substeps)
 
 
-__all__ = ["PLANTS", "MuJoCoPlant", "PinocchioPlant", "make_plant"]
+__all__ = [
+    "PLANTS",
+    "SMALL_ARM_DRIVE",
+    "ComputationDelay",
+    "GearedDrive",
+    "MuJoCoPlant",
+    "PinocchioPlant",
+    "PlantWrapper",
+    "QuantisedEncoder",
+    "make_plant",
+    "unmodelled_plant",
+]

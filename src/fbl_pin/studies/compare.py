@@ -1,0 +1,703 @@
+"""Every controller of the registry on the same arms, changes and unmodelled dynamics.
+
+:func:`compare` runs a list of controllers, given by their registry names
+(:data:`~fbl_pin.controllers.LAWS`), through a list of scenarios (:data:`SCENARIOS`), on
+the Pinocchio plant and on the MuJoCo plant, and tabulates for each run:
+
+- the maximum tracking error over the run [rad] (worst joint);
+- the maximum error over the run's last 0.5 s [rad] (worst joint): convergence;
+- the peak torque [N m] (largest |τ| of any joint);
+- the compute time of the controller per sample [µs], measured around each
+  ``Controller.compute`` call (wall time on the machine of the run; indicative only).
+
+Controllers
+-----------
+Model-based laws (``pd``, ``pd-gravity``, ``ctc``, ``fl``, ``fl-thesis``, and any later
+law of the registry without a network) are built on the *nominal* URDF model. A law with
+a network, say ``nctc``, comes in two entries:
+
+- ``nctc``: its network trained on measured data of the *nominal* plant (Pinocchio's, the
+  URDF's own parameters);
+- ``nctc-retrained``: its network trained on measured data of the scenario's *true*
+  plant: the changed masses or the payload, or, in the drive scenarios, the MuJoCo plant
+  with its unmodelled drive dynamics itself. In the mass-change and payload scenarios the
+  data are measured on the Pinocchio plant of the changed arm and the same network drives
+  both plants.
+
+The networks come from the training recipes of :mod:`fbl_pin.learning`
+(:func:`~fbl_pin.learning.train_nctc`, :func:`~fbl_pin.learning.train_nfl`), with
+``samples`` measured samples and ``iterations`` Levenberg-Marquardt iterations.
+
+Scenarios
+---------
+See :data:`SCENARIOS`: the thesis mass change at t = 0 and at t = 1 s; a 1 kg payload
+picked up by the UR5 at 1 s; an 8-s back-and-forth move under the mass change; and the
+geared-drive dynamics a URDF does not state (:mod:`fbl_pin.sim.plants.drives`), on the
+MuJoCo plant, with friction and armature only or also with encoder quantisation and a
+one-sample computation delay. Through an encoder the controller measures quantised
+positions; the table's errors are those of the *true* positions
+(:meth:`~fbl_pin.sim.PlantWrapper.true_states`).
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
+from tqdm import tqdm
+
+from .._files import json_text, output_folder
+from ..controllers import LAWS, Controller, get_law, make_controller
+from ..exceptions import InvalidArgument, SimulationDiverged
+from ..learning import (
+    DEFAULT_NFL_ITERATIONS,
+    DEFAULT_SAMPLES,
+    back_and_forth,
+    train_nctc,
+    train_nfl,
+)
+from ..neural import AffineNeuralModel, NeuralModel
+from ..results import Results
+from ..robot import Robot, load_robot
+from ..sim import (
+    SMALL_ARM_DRIVE,
+    Event,
+    GearedDrive,
+    MassChange,
+    MuJoCoPlant,
+    PinocchioPlant,
+    Plant,
+    PlantChange,
+    PlantWrapper,
+    simulate,
+    unmodelled_plant,
+)
+from ..trajectory import Quintic, Trajectory
+from .thesis import THESIS_CHANGED_MASSES
+
+#: Window at the end of each run over which convergence is measured [s].
+FINAL_WINDOW = 0.5
+#: Suffix of a network law's entry whose network is trained on the scenario's true plant.
+RETRAINED = "-retrained"
+#: The plants a scenario can run on.
+PLANT_NAMES = ("pinocchio", "mujoco")
+#: Laws written on another branch: in the default list once registered.
+_LATER_LAWS = ("adaptive", "robust", "nn-adaptive")
+_SAFE_NAME = re.compile(r"^[a-z0-9][a-z0-9-]*$")
+
+Network = NeuralModel | AffineNeuralModel
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One test case of the comparison: an arm, a reference, what changes, which plants.
+
+    Attributes
+    ----------
+    name : str
+        Identifier (lower case, digits and ``-``: also the figure's file name).
+    description : str
+        One line for the table and the figures.
+    robot : str
+        The arm (:func:`~fbl_pin.load_robot`).
+    trajectory : callable
+        ``trajectory(robot) -> Trajectory``: the reference.
+    events : callable
+        ``events(robot) -> tuple of Event``: the changes of the plant during the run.
+    true_robot : callable
+        ``true_robot(robot) -> Robot``: the arm after the change (the retraining target).
+    drive : tuple of str
+        Drive effects of the MuJoCo plant (``"friction"``, ``"armature"``, ``"encoder"``,
+        ``"delay"``; see :func:`~fbl_pin.sim.unmodelled_plant`); empty for none.
+    plants : tuple of str
+        The plants the scenario runs on (among :data:`PLANT_NAMES`).
+    """
+
+    name: str
+    description: str
+    robot: str
+    trajectory: Callable[[Robot], Trajectory]
+    events: Callable[[Robot], tuple[Event, ...]] = lambda robot: ()
+    true_robot: Callable[[Robot], Robot] = lambda robot: robot
+    drive: tuple[str, ...] = ()
+    plants: tuple[str, ...] = PLANT_NAMES
+
+
+def _thesis_move(robot: Robot) -> Trajectory:
+    return Quintic(np.zeros(robot.nq), np.ones(robot.nq), 2.0)
+
+
+def _thesis_change(at: float) -> Callable[[Robot], tuple[Event, ...]]:
+    return lambda robot: (MassChange(at, THESIS_CHANGED_MASSES),)
+
+
+def _thesis_changed(robot: Robot) -> Robot:
+    return robot.with_masses(THESIS_CHANGED_MASSES)
+
+
+def _back_and_forth(robot: Robot) -> Trajectory:
+    # the thesis move there and back, twice: 4 moves of 2 s
+    return back_and_forth(np.zeros(robot.nq), np.ones(robot.nq), 2.0, 4)
+
+
+#: Payload the UR5 picks up [kg], and when [s].
+PAYLOAD_MASS, PAYLOAD_TIME = 1.0, 1.0
+
+
+def _payload(robot: Robot) -> Robot:
+    return robot.with_payload(PAYLOAD_MASS, robot.frame_names()[-1])
+
+
+def _payload_event(robot: Robot) -> tuple[Event, ...]:
+    return (PlantChange(PAYLOAD_TIME, _payload(robot)),)
+
+
+#: The scenarios, by name, in the order of the table.
+SCENARIOS: dict[str, Scenario] = {
+    scenario.name: scenario
+    for scenario in (
+        Scenario(
+            "mass-change-0",
+            "two-link, thesis quintic, masses 2/3 -> 2.5/1 kg from t = 0",
+            "two_link",
+            _thesis_move,
+            _thesis_change(0.0),
+            _thesis_changed,
+        ),
+        Scenario(
+            "mass-change-1s",
+            "two-link, thesis quintic, masses 2/3 -> 2.5/1 kg at t = 1 s",
+            "two_link",
+            _thesis_move,
+            _thesis_change(1.0),
+            _thesis_changed,
+        ),
+        Scenario(
+            "payload-ur5",
+            f"UR5, quintic 0 -> 1 rad in 2 s, {PAYLOAD_MASS:g} kg payload at the tool "
+            f"from t = {PAYLOAD_TIME:g} s",
+            "ur5",
+            _thesis_move,
+            _payload_event,
+            _payload,
+        ),
+        Scenario(
+            "back-and-forth",
+            "two-link, 8 s: the thesis move there and back twice, masses 2.5/1 kg from t = 0",
+            "two_link",
+            _back_and_forth,
+            _thesis_change(0.0),
+            _thesis_changed,
+        ),
+        Scenario(
+            "drive-friction",
+            "two-link, thesis quintic, MuJoCo with geared drives: viscous + Coulomb "
+            "friction, rotor inertia",
+            "two_link",
+            _thesis_move,
+            drive=("friction", "armature"),
+            plants=("mujoco",),
+        ),
+        Scenario(
+            "drive-full",
+            "two-link, thesis quintic, MuJoCo with geared drives: friction, rotor inertia, "
+            "encoder quantisation, one-sample delay",
+            "two_link",
+            _thesis_move,
+            drive=("friction", "armature", "encoder", "delay"),
+            plants=("mujoco",),
+        ),
+    )
+}
+
+
+def default_controllers() -> list[str]:
+    """The comparison's default entries: the thesis's laws, then the later ones if registered.
+
+    ``pd, pd-gravity, ctc, fl-thesis, nctc, nctc-retrained, nctc-online, nfl,
+    nfl-retrained``, followed by ``adaptive``, ``robust`` and ``nn-adaptive`` when the
+    registry has them.
+    """
+    names = [
+        "pd",
+        "pd-gravity",
+        "ctc",
+        "fl-thesis",
+        "nctc",
+        "nctc-retrained",
+        "nctc-online",
+        "nfl",
+        "nfl-retrained",
+    ]
+    return names + [name for name in _LATER_LAWS if name in LAWS]
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One controller of the comparison: a registry law, and where its network is trained.
+
+    Attributes
+    ----------
+    name : str
+        As given: a law name, or a network law's name with ``-retrained``.
+    law : str
+        The registry name.
+    retrained : bool
+        The network is trained on the scenario's true plant (not the nominal one).
+    """
+
+    name: str
+    law: str
+    retrained: bool
+
+    @classmethod
+    def parse(cls, name: str) -> Entry:
+        """The entry called ``name``.
+
+        Raises
+        ------
+        InvalidArgument
+            If ``name`` is no registered law (or network law plus ``-retrained``), or
+            names a task-space law.
+        """
+        if not isinstance(name, str):
+            raise InvalidArgument(f"controller names must be strings; got {name!r}")
+        retrained = name.endswith(RETRAINED) and name not in LAWS
+        law_name = name[: -len(RETRAINED)] if retrained else name
+        if law_name not in LAWS:
+            raise InvalidArgument(
+                f"unknown controller {name!r}: choose registered laws {list(LAWS)}, or a "
+                f"network law with {RETRAINED!r} (e.g. 'nctc{RETRAINED}')"
+            )
+        law = get_law(law_name)
+        if retrained and law.network is None:
+            raise InvalidArgument(
+                f"controller {name!r}: {law_name!r} has no network to retrain; drop {RETRAINED!r}"
+            )
+        if law.task_space:
+            raise InvalidArgument(
+                f"controller {name!r} controls a frame; the comparison tracks joint references"
+            )
+        return cls(name, law_name, retrained)
+
+
+@dataclass(frozen=True)
+class Row:
+    """One run of the comparison table.
+
+    Attributes
+    ----------
+    scenario, plant, controller : str
+        What ran where.
+    max_error : list of float or None
+        Maximum |e| over the run, per joint [rad]; ``None`` if the run diverged.
+    final_error : list of float or None
+        Maximum |e| over the last :data:`FINAL_WINDOW` seconds, per joint [rad].
+    peak_torque : list of float or None
+        Maximum |τ| commanded, per joint [N m].
+    compute_time : float or None
+        Mean wall time of one ``compute`` call [s] (measured, machine-dependent).
+    diverged : str or None
+        Why and when the run stopped, if it diverged.
+    """
+
+    scenario: str
+    plant: str
+    controller: str
+    max_error: list[float] | None
+    final_error: list[float] | None
+    peak_torque: list[float] | None
+    compute_time: float | None
+    diverged: str | None = None
+
+    @property
+    def worst_error(self) -> float:
+        """Largest max error of any joint [rad]; infinity if the run diverged."""
+        return float("inf") if self.max_error is None else max(self.max_error)
+
+    @property
+    def worst_final_error(self) -> float:
+        """Largest error of any joint over the last 0.5 s [rad]; infinity if diverged."""
+        return float("inf") if self.final_error is None else max(self.final_error)
+
+
+@dataclass
+class Comparison:
+    """What :func:`compare` made: the table, the runs, the figures and how.
+
+    Attributes
+    ----------
+    rows : list of Row
+        One per scenario, plant and controller.
+    runs : dict
+        ``(scenario, plant, controller) -> Results`` (true states through wrappers).
+    figures : dict of str to Path
+        Figure files by scenario (when written to a folder).
+    settings : dict
+        Seed, training sizes, drive values: how the numbers were made.
+    """
+
+    rows: list[Row]
+    runs: dict[tuple[str, str, str], Results]
+    figures: dict[str, Path] = field(default_factory=dict)
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    def row(self, scenario: str, plant: str, controller: str) -> Row:
+        """The row of one run.
+
+        Raises
+        ------
+        InvalidArgument
+            If the comparison has no such run.
+        """
+        for candidate in self.rows:
+            if (candidate.scenario, candidate.plant, candidate.controller) == (
+                scenario,
+                plant,
+                controller,
+            ):
+                return candidate
+        raise InvalidArgument(f"no run of {controller!r} on the {plant} plant in {scenario!r}")
+
+    def markdown(self) -> str:
+        """The table as GitHub markdown, one section per scenario."""
+        lines: list[str] = []
+        for name in dict.fromkeys(row.scenario for row in self.rows):
+            lines += [
+                f"### {name}: {SCENARIOS[name].description}",
+                "",
+                "| plant | controller | max error [rad] | max error, last 0.5 s [rad] | "
+                "peak torque [N m] | compute per sample [µs] |",
+                "|---|---|---:|---:|---:|---:|",
+            ]
+            for row in self.rows:
+                if row.scenario != name:
+                    continue
+                if row.diverged is not None:
+                    lines.append(
+                        f"| {row.plant} | {row.controller} | diverged: {row.diverged} ||||"
+                    )
+                    continue
+                assert row.peak_torque is not None and row.compute_time is not None
+                lines.append(
+                    f"| {row.plant} | {row.controller} | {row.worst_error:.3g} | "
+                    f"{row.worst_final_error:.3g} | {max(row.peak_torque):.3g} | "
+                    f"{row.compute_time * 1e6:.3g} |"
+                )
+            lines.append("")
+        return "\n".join(lines).rstrip() + "\n"
+
+    def to_json(self) -> str:
+        """Settings and rows as JSON text (the per-joint values included)."""
+        return json_text(
+            {"settings": self.settings, "rows": [asdict(r) for r in self.rows]}, indent=2
+        )
+
+    def save(self, folder: str | Path) -> Path:
+        """Write ``table.md``, ``table.json`` and ``figures/<scenario>.png`` into ``folder``."""
+        folder = output_folder(folder)
+        figures = output_folder(folder / "figures")
+        for name in dict.fromkeys(row.scenario for row in self.rows):
+            path = figures / f"{_safe(name)}.png"
+            self.figure(name).savefig(path, dpi=110)
+            self.figures[name] = path
+        (folder / "table.md").write_text(self.markdown())
+        (folder / "table.json").write_text(self.to_json() + "\n")
+        return folder
+
+    def figure(self, scenario: str) -> Figure:
+        """Worst-joint |e(t)| of every controller, one panel per plant (log scale)."""
+        plants = [p for p in PLANT_NAMES if any(k[:2] == (scenario, p) for k in self.runs)]
+        if not plants:
+            raise InvalidArgument(f"the comparison has no run of the scenario {scenario!r}")
+        figure = Figure(figsize=(5.2 * len(plants), 3.6), layout="constrained")
+        axes = figure.subplots(1, len(plants), squeeze=False)[0]
+        for axis, plant in zip(axes, plants, strict=True):
+            for (name, on, controller), run in self.runs.items():
+                if (name, on) == (scenario, plant):
+                    worst = np.max(np.abs(run.error), axis=1)
+                    axis.semilogy(run.time, np.maximum(worst, 1e-9), label=controller, lw=1.1)
+            axis.set_title(f"{plant} plant")
+            axis.set_xlabel("time [s]")
+            axis.set_ylabel("max over joints |e| [rad]")
+            axis.grid(True, which="both", alpha=0.3)
+        axes[-1].legend(fontsize=7, loc="best")
+        figure.suptitle(f"{scenario}: {SCENARIOS[scenario].description}", fontsize=9)
+        return figure
+
+
+class _Timed(Controller):
+    """A controller whose ``compute`` calls are timed (the study's compute-time column)."""
+
+    def __init__(self, controller: Controller):
+        self.inner = controller
+        self.name = controller.name
+        self.nq = controller.nq
+        self.output_dimension = controller.output_dimension
+        self.joint_space = controller.joint_space
+        self.sample_time = controller.sample_time
+        self.calls = 0
+        self.seconds = 0.0
+
+    def compute(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        y_desired: NDArray[np.float64],
+        dy_desired: NDArray[np.float64],
+        ddy_desired: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        start = time.perf_counter()
+        tau = self.inner.compute(q, v, y_desired, dy_desired, ddy_desired)
+        self.seconds += time.perf_counter() - start
+        self.calls += 1
+        return tau
+
+    def output(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        return self.inner.output(q)
+
+    def run_report(self) -> dict[str, Any]:
+        return self.inner.run_report()
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self.calls, self.seconds = 0, 0.0
+
+
+def _safe(name: str) -> str:
+    if not _SAFE_NAME.match(name):
+        raise InvalidArgument(f"{name!r} is not a safe file name (a-z, 0-9 and '-')")
+    return name
+
+
+def _choose(
+    names: Sequence[str] | None, known: Sequence[str], what: str, default: Sequence[str]
+) -> list[str]:
+    if names is None:
+        return list(default)
+    if isinstance(names, str):
+        names = [names]
+    chosen = list(names)
+    unknown = [name for name in chosen if name not in known]
+    if unknown or not chosen:
+        raise InvalidArgument(
+            f"{what}: unknown {unknown or 'none given'}; choose from {list(known)}"
+        )
+    return list(dict.fromkeys(chosen))
+
+
+def compare(
+    scenarios: Sequence[str] | None = None,
+    controllers: Sequence[str] | None = None,
+    *,
+    plants: Sequence[str] = PLANT_NAMES,
+    out: str | Path | None = None,
+    seed: int = 0,
+    samples: int = DEFAULT_SAMPLES,
+    iterations: int | None = None,
+    drive: GearedDrive = SMALL_ARM_DRIVE,
+    progress: bool = True,
+) -> Comparison:
+    """Run every controller through every scenario, on each plant, and tabulate.
+
+    Parameters
+    ----------
+    scenarios : sequence of str, optional
+        Names from :data:`SCENARIOS`; all by default.
+    controllers : sequence of str, optional
+        Registry names, or network laws with ``-retrained`` (module notes);
+        :func:`default_controllers` by default.
+    plants : sequence of str
+        ``"pinocchio"`` and/or ``"mujoco"``; a scenario runs on those it supports.
+    out : str or Path, optional
+        Folder for ``table.md``, ``table.json`` and ``figures/``; nothing is written
+        without it.
+    seed : int
+        Seed of every excitation, initial weights and validation split.
+    samples : int
+        Measured training samples per network (the thesis: 10,000).
+    iterations : int, optional
+        Levenberg-Marquardt iterations of every network; the recipes' defaults if
+        ``None``.
+    drive : GearedDrive
+        The drive of every joint in the drive scenarios.
+    progress : bool
+        Show a progress bar over the runs.
+
+    Returns
+    -------
+    Comparison
+
+    Raises
+    ------
+    InvalidArgument
+        For an unknown scenario, controller or plant, or a bad training size.
+    """
+    chosen = _choose(scenarios, list(SCENARIOS), "scenarios", list(SCENARIOS))
+    entries = [
+        Entry.parse(name)
+        for name in _choose(controllers, _entry_names(), "controllers", default_controllers())
+    ]
+    on = _choose(plants, PLANT_NAMES, "plants", PLANT_NAMES)
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise InvalidArgument(f"seed must be an integer; got {seed!r}")
+    if iterations is not None and (
+        isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1
+    ):
+        raise InvalidArgument(f"iterations must be a positive integer or None; got {iterations!r}")
+    if not isinstance(drive, GearedDrive):
+        raise InvalidArgument(f"drive must be a GearedDrive; got {type(drive).__name__}")
+    robots: dict[str, Robot] = {}
+    networks = _Networks(seed, samples, iterations)
+    runs_todo = [
+        (SCENARIOS[name], plant, entry)
+        for name in chosen
+        for plant in on
+        if plant in SCENARIOS[name].plants
+        for entry in entries
+    ]
+    if not runs_todo:
+        raise InvalidArgument(
+            f"no scenario of {chosen} runs on the plants {on}: the drive scenarios run on "
+            "'mujoco' only"
+        )
+    rows: list[Row] = []
+    runs: dict[tuple[str, str, str], Results] = {}
+    bar = tqdm(runs_todo, desc="compare", unit="run", disable=not progress)
+    for scenario, plant_name, entry in bar:
+        bar.set_postfix_str(f"{scenario.name} {plant_name} {entry.name}")
+        if scenario.robot not in robots:
+            robots[scenario.robot] = load_robot(scenario.robot)
+        robot = robots[scenario.robot]
+        plant = _plant(scenario, plant_name, robot, drive)
+        controller = _Timed(_controller(entry, scenario, robot, plant, drive, networks))
+        row, results = _run(scenario, plant_name, entry.name, plant, controller, robot)
+        rows.append(row)
+        if results is not None:
+            runs[(scenario.name, plant_name, entry.name)] = results
+    comparison = Comparison(
+        rows,
+        runs,
+        settings={
+            "seed": seed,
+            "training_samples": samples,
+            "training_iterations": iterations,
+            "drive": drive.joint_values(),
+            "final_window_s": FINAL_WINDOW,
+            "networks": networks.described,
+        },
+    )
+    if out is not None:
+        comparison.save(out)
+    return comparison
+
+
+def _entry_names() -> list[str]:
+    names = [name for name, law in LAWS.items() if not law.task_space]
+    return names + [name + RETRAINED for name in names if LAWS[name].network is not None]
+
+
+def _plant(scenario: Scenario, name: str, robot: Robot, drive: GearedDrive) -> Plant:
+    if name == "pinocchio":
+        return PinocchioPlant(robot)
+    if not scenario.drive:
+        return MuJoCoPlant(robot)
+    return unmodelled_plant(
+        robot,
+        drive,
+        friction="friction" in scenario.drive,
+        armature="armature" in scenario.drive,
+        encoder="encoder" in scenario.drive,
+        delay="delay" in scenario.drive,
+    )
+
+
+class _Networks:
+    """The networks of a comparison, trained once per role and training plant."""
+
+    def __init__(self, seed: int, samples: int, iterations: int | None):
+        self.seed, self.samples, self.iterations = seed, samples, iterations
+        self._trained: dict[tuple[str, str], Network] = {}
+        self.described: dict[str, Any] = {}
+
+    def get(self, role: str, key: str, plant: Robot | Plant) -> Network:
+        """The ``role`` network trained on ``plant`` (``key`` names the plant)."""
+        if (role, key) not in self._trained:
+            start = time.perf_counter()
+            network: Network
+            if role == "nctc":
+                network, report = train_nctc(
+                    plant, seed=self.seed, samples=self.samples, iterations=self.iterations
+                )
+            else:
+                network, report = train_nfl(
+                    plant,
+                    seed=self.seed + 2,
+                    samples=self.samples,
+                    iterations=self.iterations or DEFAULT_NFL_ITERATIONS,
+                )
+            self._trained[(role, key)] = network
+            self.described[f"{role} on {key}"] = {
+                "seconds": time.perf_counter() - start,
+                "iterations": report.iterations,
+                "samples": self.samples,
+            }
+        return self._trained[(role, key)]
+
+
+def _controller(
+    entry: Entry,
+    scenario: Scenario,
+    robot: Robot,
+    plant: Plant,
+    drive: GearedDrive,
+    networks: _Networks,
+) -> Controller:
+    law = get_law(entry.law)
+    network: Network | None = None
+    if law.network is not None:
+        if not entry.retrained:
+            network = networks.get(law.network, f"{robot.name} (nominal, Pinocchio)", robot)
+        elif scenario.drive:
+            key = f"{robot.name} ({scenario.name}, MuJoCo with drives)"
+            network = networks.get(law.network, key, _plant(scenario, "mujoco", robot, drive))
+        else:
+            key = f"{robot.name} ({scenario.name}, changed, Pinocchio)"
+            network = networks.get(law.network, key, scenario.true_robot(robot))
+    return make_controller(entry.law, robot, network=network, dt=plant.dt)
+
+
+def _run(
+    scenario: Scenario,
+    plant_name: str,
+    name: str,
+    plant: Plant,
+    controller: _Timed,
+    robot: Robot,
+) -> tuple[Row, Results | None]:
+    trajectory = scenario.trajectory(robot)
+    try:
+        results = simulate(plant, controller, trajectory, events=scenario.events(robot))
+    except SimulationDiverged as error:
+        return Row(scenario.name, plant_name, name, None, None, None, None, str(error)), None
+    if isinstance(plant, PlantWrapper):
+        true_q, true_v = plant.true_states()
+        results = replace(results, q=true_q, v=true_v, y=true_q.copy())
+    window = results.metrics_between(float(results.time[-1]) - FINAL_WINDOW)
+    row = Row(
+        scenario.name,
+        plant_name,
+        name,
+        max_error=results.metrics.max_abs_error,
+        final_error=window.max_abs_error,
+        peak_torque=np.max(np.abs(results.tau), axis=0).tolist(),
+        compute_time=controller.seconds / max(controller.calls, 1),
+    )
+    return row, results
