@@ -7,7 +7,9 @@ bottom: ``toolchain`` → ``symbolic`` → ``robot``, ``trajectory`` → ``neura
 ``controllers`` → ``sim`` → ``learning`` → ``codegen`` → ``studies`` → ``cli``.
 """
 
+from importlib import import_module
 from importlib.metadata import PackageNotFoundError, version
+from typing import Any
 
 from .controllers import (
     LAWS,
@@ -53,17 +55,34 @@ from .results import Metrics, Results
 from .robot import MAX_JOINTS, Robot, load_robot, load_urdf
 from .sim import (
     PLANTS,
+    ComputationDelay,
+    GearedDrive,
     MassChange,
     MuJoCoPlant,
     PinocchioPlant,
     Plant,
     PlantChange,
+    PlantWrapper,
+    QuantisedEncoder,
     TorqueDisturbance,
     make_plant,
     simulate,
     simulate_compiled,
+    unmodelled_plant,
 )
 from .trajectory import Circle, Cubic, Quintic, Reference, Sinusoid, Trajectory
+
+#: Public names imported on first use: the studies layer (with its report, viz and storage
+#: dependencies) costs ~3 s to import, which ``import fbl_pin`` should not pay.
+_LAZY = {"Comparison": "fbl_pin.studies.compare", "compare": "fbl_pin.studies.compare"}
+
+
+def __getattr__(name: str) -> Any:
+    """The public names of :data:`_LAZY`, imported when first asked for."""
+    if name in _LAZY:
+        return getattr(import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'fbl_pin' has no attribute {name!r}")
+
 
 try:
     __version__ = version("fbl_pin")
@@ -77,7 +96,9 @@ __all__ = [
     "PLANTS",
     "AffineNeuralModel",
     "Circle",
+    "Comparison",
     "CompilationError",
+    "ComputationDelay",
     "ComputedTorque",
     "ControlAffineSystem",
     "Controller",
@@ -85,6 +106,7 @@ __all__ = [
     "FblError",
     "FeedbackLinearization",
     "Gains",
+    "GearedDrive",
     "InvalidArgument",
     "InvalidRobot",
     "KernelError",
@@ -103,6 +125,8 @@ __all__ = [
     "Plant",
     "PlantChange",
     "PlantData",
+    "PlantWrapper",
+    "QuantisedEncoder",
     "Quintic",
     "Reference",
     "Results",
@@ -119,6 +143,7 @@ __all__ = [
     "__version__",
     "back_and_forth",
     "collect_plant_data",
+    "compare",
     "load_network",
     "load_robot",
     "load_urdf",
@@ -132,4 +157,5 @@ __all__ = [
     "simulate_compiled",
     "train_nctc",
     "train_nfl",
+    "unmodelled_plant",
 ]

@@ -7,11 +7,11 @@ import sys
 from collections.abc import Sequence
 
 from ..exceptions import FblError
-from . import animate, build_kernel, codegen, reproduce, robustness, simulate, sweep, train
+from . import animate, build_kernel, codegen, compare, reproduce, robustness, simulate, sweep, train
 from .arguments import join_negative_values, value_options
 
 #: The sub-commands, in the order ``fbl-pin --help`` lists them.
-COMMANDS = (simulate, train, animate, codegen, reproduce, robustness, sweep, build_kernel)
+COMMANDS = (simulate, train, animate, codegen, reproduce, robustness, sweep, build_kernel, compare)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -42,6 +42,7 @@ positions; the table's errors are those of the *true* positions
 from __future__ import annotations
 
 import re
+import textwrap
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
@@ -423,13 +424,15 @@ class Comparison:
             for (name, on, controller), run in self.runs.items():
                 if (name, on) == (scenario, plant):
                     worst = np.max(np.abs(run.error), axis=1)
-                    axis.semilogy(run.time, np.maximum(worst, 1e-9), label=controller, lw=1.1)
+                    axis.semilogy(run.time, np.maximum(worst, 1e-7), label=controller, lw=1.1)
             axis.set_title(f"{plant} plant")
             axis.set_xlabel("time [s]")
             axis.set_ylabel("max over joints |e| [rad]")
+            axis.set_ylim(bottom=1e-6)
             axis.grid(True, which="both", alpha=0.3)
         axes[-1].legend(fontsize=7, loc="best")
-        figure.suptitle(f"{scenario}: {SCENARIOS[scenario].description}", fontsize=9)
+        title = textwrap.fill(f"{scenario}: {SCENARIOS[scenario].description}", 70 * len(plants))
+        figure.suptitle(title, fontsize=9)
         return figure
 
 

@@ -157,7 +157,7 @@ class PlantWrapper(Plant):
     def _start(self) -> None:
         """Start the wrapper's own state after the inner plant was reset."""
 
-    def _measure(self) -> None:  # noqa: B027 (wrappers that measure nothing keep it empty)
+    def _measure(self) -> None:
         """Update the measurement after the inner plant advanced one period."""
 
     def __repr__(self) -> str:
