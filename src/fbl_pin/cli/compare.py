@@ -10,7 +10,7 @@ from ..studies.compare import PLANT_NAMES, SCENARIOS, compare, default_controlle
 from .arguments import check_output_folder, integer
 
 #: What ``--out`` holds after the study (besides ``figures/<scenario>.png``).
-OUTPUT_FILES = ("table.md", "table.json", "figures")
+OUTPUT_FILES = ("table.md", "table.json")
 
 
 def _names(text: str) -> list[str]:

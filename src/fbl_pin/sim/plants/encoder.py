@@ -58,8 +58,9 @@ class QuantisedEncoder(PlantWrapper):
         velocity: VelocitySource = "difference",
     ):
         super().__init__(plant)
-        value = np.broadcast_to(np.asarray(resolution, dtype=float), (plant.nq,)).copy()
-        self.resolution = check_vector("resolution", value, plant.nq)
+        if np.ndim(resolution) == 0:
+            resolution = np.full(plant.nq, resolution, dtype=float)
+        self.resolution = check_vector("resolution", resolution, plant.nq)
         if not np.all(self.resolution > 0.0):
             raise InvalidArgument(
                 f"resolution must be positive [rad per count]; got {self.resolution.tolist()}"
