@@ -368,8 +368,18 @@ class Comparison:
         raise InvalidArgument(f"no run of {controller!r} on the {plant} plant in {scenario!r}")
 
     def markdown(self) -> str:
-        """The table as GitHub markdown, one section per scenario."""
-        lines: list[str] = []
+        """The table as GitHub markdown, one section per scenario, after how it was made."""
+        settings = self.settings
+        lines: list[str] = [
+            "Errors: worst joint, true positions (not the encoder's). Model-based laws use "
+            "the nominal URDF model; `<law>` networks are trained on the nominal Pinocchio "
+            "plant, `<law>-retrained` on the scenario's true plant (the drive scenarios: "
+            f"the MuJoCo plant with drives itself); {settings.get('training_samples')} "
+            f"measured samples, LM iterations {settings.get('training_iterations') or 'default'}"
+            f", seed {settings.get('seed')}. Compute time: mean wall time of one "
+            "`compute` call on the machine of the run.",
+            "",
+        ]
         for name in dict.fromkeys(row.scenario for row in self.rows):
             lines += [
                 f"### {name}: {SCENARIOS[name].description}",
