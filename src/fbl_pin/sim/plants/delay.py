@@ -65,7 +65,8 @@ class ComputationDelay(PlantWrapper):
 
     def _applied(self, torque: NDArray[np.float64]) -> NDArray[np.float64]:
         queue = self._queue
+        command = torque.copy()  # the controller may reuse its output buffer
         if not queue:  # the run's first command also held the arm before the run
-            queue.extend(np.array(torque, dtype=float) for _ in range(self.delay))
-        queue.append(np.array(torque, dtype=float))
+            queue.extend(command for _ in range(self.delay))
+        queue.append(command)
         return queue.popleft()

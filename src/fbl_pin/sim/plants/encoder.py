@@ -65,6 +65,7 @@ class QuantisedEncoder(PlantWrapper):
             raise InvalidArgument(
                 f"resolution must be positive [rad per count]; got {self.resolution.tolist()}"
             )
+        self._counts_per_unit = 1.0 / self.resolution
         if velocity not in ("difference", "plant"):
             raise InvalidArgument(f"velocity must be 'difference' or 'plant'; got {velocity!r}")
         self.velocity_source: VelocitySource = velocity
@@ -82,8 +83,9 @@ class QuantisedEncoder(PlantWrapper):
 
     def quantise(self, q: ArrayLike) -> NDArray[np.float64]:
         """Positions ``q`` [rad] as the encoders read them: rounded to whole counts."""
-        resolution = self.resolution
-        return np.round(np.asarray(q, dtype=float) / resolution) * resolution
+        counts: NDArray[np.float64] = np.round(np.multiply(q, self._counts_per_unit))
+        counts *= self.resolution
+        return counts
 
     def _start(self) -> None:
         self._q = self.quantise(self.inner.q)
@@ -93,6 +95,8 @@ class QuantisedEncoder(PlantWrapper):
         previous = self._q
         self._q = self.quantise(self.inner.q)
         if self.velocity_source == "difference":
-            self._v = (self._q - previous) / self.dt
+            velocity = self._q - previous
+            velocity /= self.dt
+            self._v = velocity
         else:
             self._v = np.array(self.inner.v, dtype=float)

@@ -61,6 +61,8 @@ class PlantWrapper(Plant):
         self.integrator = plant.integrator
         # Plant.engine is a class constant; a wrapper's depends on the plant it wraps.
         vars(self)["engine"] = f"{plant.engine}+{self.suffix}"
+        # the innermost wrapper records the true states; the outer ones ask it
+        self._records = not isinstance(plant, PlantWrapper)
         self._true_q: list[NDArray[np.float64]] = []
         self._true_v: list[NDArray[np.float64]] = []
 
@@ -89,6 +91,8 @@ class PlantWrapper(Plant):
         InvalidArgument
             If the plant has not been run (reset) yet.
         """
+        if isinstance(self.inner, PlantWrapper):
+            return self.inner.true_states()
         if not self._true_q:
             raise InvalidArgument(
                 f"the {self.engine} plant has not run yet: simulate with it first"
@@ -100,7 +104,8 @@ class PlantWrapper(Plant):
         self._samples = 0
         self.inner.reset(q, v)
         self._start()
-        self._true_q, self._true_v = [self.true_q], [self.true_v]
+        if self._records:
+            self._true_q, self._true_v = [self.inner.q.copy()], [self.inner.v.copy()]
 
     def _set_state(self, q: NDArray[np.float64], v: NDArray[np.float64]) -> None:
         self.inner._set_state(q, v)  # only reached through Plant.reset, which is overridden
@@ -145,8 +150,9 @@ class PlantWrapper(Plant):
         self.inner.advance(self._applied(torque))
         self._samples += 1
         self._measure()
-        self._true_q.append(self.true_q)
-        self._true_v.append(self.true_v)
+        if self._records:
+            self._true_q.append(self.inner.q.copy())
+            self._true_v.append(self.inner.v.copy())
         return self.q, self.v
 
     def _applied(self, torque: NDArray[np.float64]) -> NDArray[np.float64]:
