@@ -83,7 +83,8 @@ class QuantisedEncoder(PlantWrapper):
 
     def quantise(self, q: ArrayLike) -> NDArray[np.float64]:
         """Positions ``q`` [rad] as the encoders read them: rounded to whole counts."""
-        counts: NDArray[np.float64] = np.round(np.multiply(q, self._counts_per_unit))
+        counts = np.multiply(q, self._counts_per_unit, dtype=np.float64)
+        np.round(counts, out=counts)
         counts *= self.resolution
         return counts
 
