@@ -243,6 +243,10 @@ def test_cli_writes_the_table_and_figures(tmp_path, capsys):
     (tmp_path / "file").write_text("")
     assert main(["compare", "--out", str(tmp_path / "file")]) == 2
     assert "is an existing file" in capsys.readouterr().err
+    (tmp_path / "taken").mkdir()
+    (tmp_path / "taken" / "figures").write_text("mine")
+    assert main(["compare", "--out", str(tmp_path / "taken")]) == 2
+    assert "is an existing file" in capsys.readouterr().err
     assert main(["compare", "--controllers", "nope", "--out", str(out)]) == 2
     assert "unknown ['nope']" in capsys.readouterr().err
 

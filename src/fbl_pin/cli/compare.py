@@ -67,6 +67,7 @@ def add_command(commands: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Body of ``fbl-pin compare``; returns 0."""
     check_output_folder("--out", args.out, OUTPUT_FILES)
+    check_output_folder("--out", args.out / "figures")  # refused now, not after the runs
     start = time.perf_counter()
     comparison = compare(
         args.scenarios,
