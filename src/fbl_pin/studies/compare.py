@@ -290,7 +290,7 @@ class Entry:
 
 
 @dataclass(frozen=True)
-class Row:
+class ComparisonRow:
     """One run of the comparison table.
 
     Attributes
@@ -335,7 +335,7 @@ class Comparison:
 
     Attributes
     ----------
-    rows : list of Row
+    rows : list of ComparisonRow
         One per scenario, plant and controller.
     runs : dict
         ``(scenario, plant, controller) -> Results`` (true states through wrappers).
@@ -345,12 +345,12 @@ class Comparison:
         Seed, training sizes, drive values: how the numbers were made.
     """
 
-    rows: list[Row]
+    rows: list[ComparisonRow]
     runs: dict[tuple[str, str, str], Results]
     figures: dict[str, Path] = field(default_factory=dict)
     settings: dict[str, Any] = field(default_factory=dict)
 
-    def row(self, scenario: str, plant: str, controller: str) -> Row:
+    def row(self, scenario: str, plant: str, controller: str) -> ComparisonRow:
         """The row of one run.
 
         Raises
@@ -581,7 +581,7 @@ def compare(
             f"no scenario of {chosen} runs on the plants {on}: the drive scenarios run on "
             "'mujoco' only"
         )
-    rows: list[Row] = []
+    rows: list[ComparisonRow] = []
     runs: dict[tuple[str, str, str], Results] = {}
     bar = tqdm(runs_todo, desc="compare", unit="run", disable=not progress)
     for scenario, plant_name, entry in bar:
@@ -694,17 +694,19 @@ def _run(
     plant: Plant,
     controller: _Timed,
     robot: Robot,
-) -> tuple[Row, Results | None]:
+) -> tuple[ComparisonRow, Results | None]:
     trajectory = scenario.trajectory(robot)
     try:
         results = simulate(plant, controller, trajectory, events=scenario.events(robot))
     except SimulationDiverged as error:
-        return Row(scenario.name, plant_name, name, None, None, None, None, str(error)), None
+        return ComparisonRow(
+            scenario.name, plant_name, name, None, None, None, None, str(error)
+        ), None
     if isinstance(plant, PlantWrapper):
         true_q, true_v = plant.true_states()
         results = replace(results, q=true_q, v=true_v, y=true_q.copy())
     window = results.metrics_between(float(results.time[-1]) - FINAL_WINDOW)
-    row = Row(
+    row = ComparisonRow(
         scenario.name,
         plant_name,
         name,
