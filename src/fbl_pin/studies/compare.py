@@ -114,6 +114,9 @@ class Scenario:
         ``events(robot) -> tuple of Event``: the changes of the plant during the run.
     true_robot : callable
         ``true_robot(robot) -> Robot``: the arm after the change (the retraining target).
+    change : str
+        What ``true_robot`` changes (``"masses 2.5/1 kg"``): scenarios with the same
+        change share their retrained networks.
     drive : tuple of str
         Drive effects of the MuJoCo plant (``"friction"``, ``"armature"``, ``"encoder"``,
         ``"delay"``; see :func:`~fbl_pin.sim.unmodelled_plant`); empty for none.
@@ -127,6 +130,7 @@ class Scenario:
     trajectory: Callable[[Robot], Trajectory]
     events: Callable[[Robot], tuple[Event, ...]] = lambda robot: ()
     true_robot: Callable[[Robot], Robot] = lambda robot: robot
+    change: str = "none"
     drive: tuple[str, ...] = ()
     plants: tuple[str, ...] = PLANT_NAMES
 
@@ -171,6 +175,7 @@ SCENARIOS: dict[str, Scenario] = {
             _thesis_move,
             _thesis_change(0.0),
             _thesis_changed,
+            "masses 2.5/1 kg",
         ),
         Scenario(
             "mass-change-1s",
@@ -179,6 +184,7 @@ SCENARIOS: dict[str, Scenario] = {
             _thesis_move,
             _thesis_change(1.0),
             _thesis_changed,
+            "masses 2.5/1 kg",
         ),
         Scenario(
             "payload-ur5",
@@ -188,6 +194,7 @@ SCENARIOS: dict[str, Scenario] = {
             _thesis_move,
             _payload_event,
             _payload,
+            f"{PAYLOAD_MASS:g} kg payload at the tool",
         ),
         Scenario(
             "back-and-forth",
@@ -196,6 +203,7 @@ SCENARIOS: dict[str, Scenario] = {
             _back_and_forth,
             _thesis_change(0.0),
             _thesis_changed,
+            "masses 2.5/1 kg",
         ),
         Scenario(
             "drive-friction",
@@ -682,7 +690,7 @@ def _controller(
             key = f"{robot.name} ({scenario.name}, MuJoCo with drives)"
             network = networks.get(law.network, key, _plant(scenario, "mujoco", robot, drive))
         else:
-            key = f"{robot.name} ({scenario.name}, changed, Pinocchio)"
+            key = f"{robot.name} ({scenario.change}, Pinocchio)"
             network = networks.get(law.network, key, scenario.true_robot(robot))
     return make_controller(entry.law, robot, network=network, dt=plant.dt)
 
