@@ -260,6 +260,9 @@ def test_measured_data_controllers_beat_the_nominal_model_on_unmodelled_drives()
     (1 N m s/rad viscous and 0.5 N m Coulomb friction, 1 kg m² of rotor inertia per
     joint). CTC and FL use the nominal URDF model; NCTC and NFL are trained on data
     measured on that very plant (5000 samples, 200 LM iterations to keep the test short).
+    With the recipes' defaults (10,000 samples, 500 NCTC iterations) NCTC gains only 1.9x
+    while NFL with feed-forward still gains 9.7x: see the notes of
+    :mod:`fbl_pin.studies.compare` for why; this test holds the claim at its stated budget.
     """
     comparison = fp.compare(
         ["drive-friction"],

@@ -37,6 +37,43 @@ MuJoCo plant, with friction and armature only or also with encoder quantisation 
 one-sample computation delay. Through an encoder the controller measures quantised
 positions; the table's errors are those of the *true* positions
 (:meth:`~fbl_pin.sim.PlantWrapper.true_states`).
+
+What it shows on the drive scenarios (measured 2026-12-15)
+-----------------------------------------------------------
+``drive-friction`` (:data:`~fbl_pin.sim.SMALL_ARM_DRIVE`: 1 N m s/rad viscous and
+0.5 N m Coulomb friction, 1 kg m² rotor inertia per joint; MuJoCo plant), max error:
+CTC and FL with the URDF model 1.69e-2 rad. Trained on that plant's measured data:
+
+- NFL with feed-forward (``nfl-ff-retrained``): 1.27e-3 rad (13x better) with 5000
+  samples and 200 LM iterations, 1.75e-3 rad (9.7x) with the recipe's defaults
+  (10,000 samples, 300 iterations);
+- NCTC (``nctc-retrained``): 2.97e-3 rad (5.7x) with 5000 samples and 200 iterations,
+  but 9.1e-3 rad (1.9x) with the recipe's defaults (10,000 samples, 500 iterations).
+  The likely cause: the excitation's moves rest between goals, and at rest Coulomb
+  friction makes the torque any value within ±0.5 N m of the gravity torque, so the data
+  are no function of ``(q, q̇, q̈)`` there; longer training fits those rows, and the
+  network is wrong near the rest states the thesis move starts and ends in. At 1 N m of
+  Coulomb friction NCTC gains only 3.4x even at 200 iterations (NFL, whose noisy-sine
+  excitation never rests, 9.6x);
+- ``nfl-retrained`` (the thesis's outer loop without feed-forward, eq. 4.42) 1.5e-2 rad:
+  that law lags the reference by itself (fl-thesis with the exact model on the ideal
+  plant: 1.3e-2 rad), so it cannot gain 5x on anything; it halves fl-thesis's 3.0e-2 rad;
+- networks trained on the *nominal* plant (``nctc``, ``nfl-ff``) carry CTC's model error
+  (1.7e-2 rad); ``nctc-online`` (nominal network, online correction) 1.7e-2 rad, and
+  ``nctc-online-retrained`` 4.8e-3 rad.
+
+``drive-full`` adds the encoder (1.53e-5 rad per count, velocity from the counts'
+differences) and the one-sample delay. Model-based laws hardly notice (CTC 1.68e-2 rad),
+but networks trained on *that* plant's measured data fail (NCTC 3.1 rad, NFL 0.59 rad,
+``nctc-online-retrained`` diverges): the training accelerations are second differences of
+quantised positions, noisy by ``resolution / dt²`` ≈ 15 rad/s² at 1 ms, larger than the
+excitation's accelerations. Measured-data controllers need the positions filtered before
+differencing; :mod:`fbl_pin.learning`'s experiment has no such option yet.
+``nctc-online`` from the nominal network gains 2.5x there (6.8e-3 rad).
+
+Commands: ``fbl-pin compare --scenarios drive-friction,drive-full --plants mujoco`` (the
+defaults); ``fp.compare(["drive-friction"], [...], samples=5000, iterations=200)`` (the
+test, ``tests/test_compare.py``).
 """
 
 from __future__ import annotations
