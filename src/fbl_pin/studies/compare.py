@@ -49,12 +49,16 @@ CTC and FL with the URDF model 1.69e-2 rad. Trained on that plant's measured dat
   (10,000 samples, 300 iterations);
 - NCTC (``nctc-retrained``): 2.97e-3 rad (5.7x) with 5000 samples and 200 iterations,
   but 9.1e-3 rad (1.9x) with the recipe's defaults (10,000 samples, 500 iterations).
-  The likely cause: the excitation's moves rest between goals, and at rest Coulomb
-  friction makes the torque any value within ±0.5 N m of the gravity torque, so the data
-  are no function of ``(q, q̇, q̈)`` there; longer training fits those rows, and the
-  network is wrong near the rest states the thesis move starts and ends in. At 1 N m of
-  Coulomb friction NCTC gains only 3.4x even at 200 iterations (NFL, whose noisy-sine
-  excitation never rests, 9.6x);
+  Why is not established. Two explanations were tested and ruled out: the rows the
+  excitation records at rest, where Coulomb friction makes the torque set-valued
+  (the recipe's defaults without the rows where a joint moves slower than 0.02 rad/s:
+  1.09e-2 rad),
+  and the thesis's input selection, which hides q̇_2 from joint 2's network (all inputs:
+  no change, at 1 N m of Coulomb friction and 200 iterations). An untested candidate:
+  the (10, 5) tanh networks fitting the step of Coulomb friction at q̇ = 0, which the
+  thesis move crosses at its start and end. At 1 N m of Coulomb friction NCTC gains only 3.4x
+  even at 200 iterations (NFL with feed-forward, whose structure α(x) + β(x) v keeps the
+  friction in α, 9.6x);
 - ``nfl-retrained`` (the thesis's outer loop without feed-forward, eq. 4.42) 1.5e-2 rad:
   that law lags the reference by itself (fl-thesis with the exact model on the ideal
   plant: 1.3e-2 rad), so it cannot gain 5x on anything; it halves fl-thesis's 3.0e-2 rad;
