@@ -9,6 +9,7 @@ from ..exceptions import InvalidArgument
 from ..learning import DEFAULT_NFL_ITERATIONS, DEFAULT_SAMPLES, train_nctc, train_nfl
 from ..learning.envelope import OperatingEnvelope
 from ..learning.experiment import MAX_TRAINING_SAMPLES
+from ..learning.recipes import DEFAULT_NCTC_ITERATIONS, RECIPES, train_literal_nfl
 from ..neural import save_affine_model, save_model
 from ..robot import load_robot
 from ..sim import make_plant
@@ -40,7 +41,21 @@ def add_command(commands: argparse._SubParsersAction) -> None:
         "nctc|nfl --network PATH`.",
     )
     parser.add_argument("--robot", default="two_link", help="robot name or URDF (default two_link)")
-    parser.add_argument("--role", default="nctc", choices=["nctc", "nfl"])
+    parser.add_argument(
+        "--role",
+        default="nctc",
+        choices=["nctc", "nfl", "nfl-literal"],
+        help="nctc (default), nfl (structured α + β v) or nfl-literal (the thesis's "
+        "black-box (q, q̇, v) -> τ with v the PD output)",
+    )
+    parser.add_argument(
+        "--recipe",
+        default="default",
+        choices=list(RECIPES),
+        help="NCTC training: default (Levenberg-Marquardt, linear output, biases) or thesis "
+        "(10-5-1 bipolar sub-networks, no biases, pattern back-propagation, backward "
+        "differences; see fbl_pin.learning.recipes.ThesisRecipe)",
+    )
     parser.add_argument(
         "--method",
         default=None,
@@ -100,8 +115,20 @@ def run(args: argparse.Namespace) -> int:
             "--role nfl",
             "the NFL network is trained by Levenberg-Marquardt only",
         )
+    if args.recipe == "thesis" and args.role != "nctc":
+        refuse_together(
+            "--recipe thesis", f"--role {args.role}", "the thesis recipe trains the NCTC network"
+        )
+    if args.recipe == "thesis" and args.method not in (None, "lm"):
+        refuse_together(
+            f"--method {args.method}", "--recipe thesis", "the thesis recipe fixes the training"
+        )
     envelope_options = given(args, *ENVELOPE_OPTIONS)
-    if envelope_options and args.role == "nfl":
+    if envelope_options and args.recipe == "thesis":
+        refuse_together(
+            envelope_options[0], "--recipe thesis", "the thesis recipe fixes the excitation"
+        )
+    if envelope_options and args.role != "nctc":
         refuse_together(
             envelope_options[0], "--role nfl", "the NFL recipe trains on its own excitation"
         )
@@ -127,6 +154,18 @@ def run(args: argparse.Namespace) -> int:
         )
         args.out.parent.mkdir(parents=True, exist_ok=True)
         written = save_affine_model(affine, args.out, robot=robot.name)
+    elif args.role == "nfl-literal":
+        literal, report = train_literal_nfl(
+            plant,
+            seed=args.seed,
+            samples=args.samples,
+            iterations=DEFAULT_NCTC_ITERATIONS if args.iterations is None else args.iterations,
+            progress=args.progress,
+        )
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        written = save_model(
+            literal, args.out, robot=robot.name, n_joints=robot.nq, role="nfl-literal"
+        )
     else:
         model, report = train_nctc(
             plant,
@@ -136,12 +175,14 @@ def run(args: argparse.Namespace) -> int:
             iterations=args.iterations,
             progress=args.progress,
             envelope=envelope_from_arguments(args, robot.nq) if envelope_options else None,
+            recipe=args.recipe,
         )
         args.out.parent.mkdir(parents=True, exist_ok=True)
         written = save_model(model, args.out, robot=robot.name, n_joints=robot.nq, role="nctc")
     rms = ", ".join(f"{value:.3g}" for value in report.train_rms)
     print(
-        f"{args.role} on {robot.name}, {plant.engine} plant ({report.method}, seed "
+        f"{args.role} on {robot.name}, {plant.engine} plant ({args.recipe} recipe, "
+        f"{report.method}, seed "
         f"{args.seed}): train loss {report.train_loss:.3g}, torque RMS [{rms}] N m, "
         f"{report.train_time:.1f} s; wrote {written}"
     )

@@ -19,6 +19,7 @@ from ..robot import Robot
 from .base import Controller
 from .computed_torque import ComputedTorque, SymbolicComputedTorque
 from .feedback_linearization import FeedbackLinearization
+from .literal_nfl import LiteralNeuroFeedbackLinearization
 from .neural_computed_torque import NeuralComputedTorque
 from .neuro_feedback_linearization import NeuroFeedbackLinearization
 from .online_retraining import OnlineNeuralComputedTorque
@@ -26,7 +27,7 @@ from .pd import PD
 
 #: What a law's network is: a NeuralModel (NCTC role) or an AffineNeuralModel (NFL role).
 Network = NeuralModel | AffineNeuralModel
-NetworkRole = Literal["nctc", "nfl"]
+NetworkRole = Literal["nctc", "nfl", "nfl-literal"]
 
 
 @dataclass(frozen=True)
@@ -132,6 +133,11 @@ def _nfl(feedforward: bool) -> Callable[[LawRequest], Controller]:
     return build
 
 
+def _nfl_literal(r: LawRequest) -> Controller:
+    assert isinstance(r.network, NeuralModel)  # checked by make_controller
+    return LiteralNeuroFeedbackLinearization(r.network, r.gains)
+
+
 #: Every law, by name, in the order the command line lists them.
 LAWS: dict[str, Law] = {
     law.name: law
@@ -188,6 +194,12 @@ LAWS: dict[str, Law] = {
             "neuro feedback linearization with feedforward ÿ_d + K_D ė + K_p e",
             _nfl(True),
             network="nfl",
+        ),
+        Law(
+            "nfl-literal",
+            "the thesis's NFL read literally: a black-box network (q, q̇, v) → τ, K_D ė + K_p e",
+            _nfl_literal,
+            network="nfl-literal",
         ),
     )
 }
@@ -292,7 +304,7 @@ def _network(law: Law, robot: Robot, network: str | Path | Network | None) -> Ne
         )
     if isinstance(network, str | Path):
         return load_network(Path(network), robot=robot.name, n_joints=robot.nq, role=role)
-    expected = NeuralModel if role == "nctc" else AffineNeuralModel
+    expected = AffineNeuralModel if role == "nfl" else NeuralModel
     if not isinstance(network, expected):
         raise NetworkMismatch(
             f"controller {law.name!r} needs a {expected.__name__} ({role} network); got "

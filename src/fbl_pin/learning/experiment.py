@@ -33,6 +33,22 @@ estimates are second-order accurate at ``t_{k+½}``). The records are time-stamp
 as model-based computed torque does. The data are processed after the experiment, so
 using ``q_{k+2}`` costs nothing.
 
+Is it causal? Every quantity above is a combination of *backward* differences
+(``∇q_{k+1}``, ``∇²q_{k+1}``, ``∇²q_{k+2}``), all known at ``t_{k+2}``: the record of
+``τ_k`` is a causal estimate delayed by two samples, not a look into the future. What it
+is not is the thesis's literal pairing, which labels ``τ_k`` with the backward differences
+*at* ``t_k`` (§3.5: "τ_k and q_k ... measured at each sampling instant", "q̇_k and q̈_k are
+estimated from values of q_k using the backward difference")::
+
+    q_k,  q̇_k = ∇q_k / dt,  q̈_k = ∇²q_k / dt² = (q_k − 2 q_{k−1} + q_{k−2}) / dt²,  τ_k
+
+That estimate is causal with no delay, but ``∇²q_k / dt²`` is the mean acceleration over
+``[t_{k−2}, t_k]``, produced by ``τ_{k−2}`` and ``τ_{k−1}``, not by ``τ_k``: the
+label lags the torque by 1.5 samples. ``differences="backward"`` gives this pairing (the
+thesis recipe, :mod:`fbl_pin.learning.recipes`, uses it); ``"interval"`` (the default) the
+delayed one above. The library default stays ``"interval"`` because it is what the
+network must learn to be exact at the instant the controller evaluates it.
+
 Measurement noise on ``q`` (``position_noise``) is amplified by about ``1 / dt²`` in
 ``q̈`` (1e6 at 1 ms): 1e-6 rad of encoder noise already gives ~1 rad/s² of acceleration
 noise.
@@ -69,7 +85,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -85,6 +101,10 @@ from ..sim import Event, Plant, simulate
 from ..sim.setup import MAX_SAMPLES
 from ..trajectory import Trajectory
 from .excitation import QuinticMoves, noisy_sine
+
+#: How a torque is paired with the motion estimated from positions (module docstring).
+Differences = Literal["interval", "backward"]
+_DIFFERENCES: tuple[str, ...] = ("interval", "backward")
 
 #: Samples the thesis records for training (§4.5: "ten thousand data points").
 DEFAULT_SAMPLES = 10_000
@@ -295,6 +315,35 @@ def differentiate(
     return q_mid, dq, ddq
 
 
+def backward_differences(
+    q: ArrayLike, dt: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The thesis's causal estimates at each sampling instant (§3.5, module docstring).
+
+    Parameters
+    ----------
+    q : array_like, shape (L + 1, n)
+        Positions q_0, ..., q_L [rad] at spacing ``dt``, L >= 2.
+    dt : float
+        Sampling period [s].
+
+    Returns
+    -------
+    q, dq, ddq : numpy.ndarray, shape (L − 1, n)
+        For the instants ``k = 2 .. L``: ``q_k`` [rad], ``(q_k − q_{k−1}) / dt`` [rad/s] and
+        ``(q_k − 2 q_{k−1} + q_{k−2}) / dt²`` [rad/s²]; row ``i`` belongs to ``τ_{i+2}``.
+    """
+    positions = np.asarray(q, dtype=float)
+    if positions.ndim != 2 or positions.shape[0] < 3:
+        raise InvalidArgument(f"q must have shape (L + 1, n) with L >= 2; got {positions.shape}")
+    if not np.all(np.isfinite(positions)):
+        raise InvalidArgument("q must be finite")
+    dt = check_positive("dt", dt)
+    first = np.diff(positions, axis=0)
+    second = np.diff(first, axis=0)
+    return positions[2:].copy(), first[1:] / dt, second / (dt * dt)
+
+
 def collect_plant_data(
     plant: Robot | Plant,
     reference: Trajectory,
@@ -307,6 +356,7 @@ def collect_plant_data(
     seed: int | None = None,
     discard: int = 0,
     stride: int = 1,
+    differences: Differences = "interval",
 ) -> PlantData:
     """Run ``reference`` through a model-free PD loop on ``plant`` and record τ_k, q_k.
 
@@ -341,6 +391,11 @@ def collect_plant_data(
         Consecutive 1 ms samples are nearly identical, so for a fixed training-set size a
         longer, decimated experiment covers far more of the state space (the differences
         are still taken at the sampling period ``dt``).
+    differences : {"interval", "backward"}
+        How ``τ_k`` is paired with the motion (module docstring): ``"interval"`` (default)
+        the motion of its own hold interval, at ``t_k + dt/2``, from samples up to
+        ``q_{k+2}``; ``"backward"`` the thesis's backward differences at ``t_k`` from
+        ``q_{k−2} .. q_k`` (causal, no delay; ``PlantData.time`` is then ``t_k``).
 
     Returns
     -------
@@ -354,6 +409,8 @@ def collect_plant_data(
         If the PD loop cannot hold the arm (lower the excitation or raise the gains).
     """
     total = check_experiment_size(samples, stride, discard)  # q_0 .. q_total: total - 2 intervals
+    if differences not in _DIFFERENCES:
+        raise InvalidArgument(f"differences must be one of {_DIFFERENCES}; got {differences!r}")
     noise = check_positive("position_noise", position_noise, allow_zero=True)
     if noise > 0.0 and seed is None:
         raise InvalidArgument(
@@ -367,10 +424,15 @@ def collect_plant_data(
     measured = results.q
     if noise > 0.0:
         measured = measured + np.random.default_rng(seed).normal(0.0, noise, measured.shape)
-    q_mid, dq, ddq = differentiate(measured, dt)
     keep = slice(discard, discard + samples * stride, stride)
-    rows = slice(1 + discard, 1 + discard + samples * stride, stride)  # their torques τ_k
-    time = results.time[rows] + 0.5 * dt
+    if differences == "interval":
+        q_mid, dq, ddq = differentiate(measured, dt)
+        rows = slice(1 + discard, 1 + discard + samples * stride, stride)  # their torques τ_k
+        time = results.time[rows] + 0.5 * dt
+    else:
+        q_mid, dq, ddq = backward_differences(measured, dt)
+        rows = slice(2 + discard, 2 + discard + samples * stride, stride)  # τ_k at t_k
+        time = results.time[rows]
     tau = results.tau[rows]
     info = {
         "reference": type(reference).__name__,
@@ -380,6 +442,7 @@ def collect_plant_data(
         "kp": gains.kp.tolist(),
         "kv": gains.kv.tolist(),
         "position_noise": noise,
+        "differences": differences,
         "seed": seed,
         "masses": robot.masses.tolist(),
         "plant": results.info["plant"],
@@ -418,13 +481,15 @@ def nctc_data(
     max_acceleration: float = 8.0,
     events: Sequence[Event] = (),
     stride: int = 10,
+    differences: Differences = "interval",
 ) -> PlantData:
     """NCTC training data (thesis Fig. 3.5): seeded random moves through a PD loop.
 
     The excitation is :meth:`QuinticMoves.random` over ``[low, high]`` [rad] per joint with
     peaks ``max_velocity`` [rad/s] and ``max_acceleration`` [rad/s²]; the defaults cover
     and exceed the thesis's evaluation move (0 → 1 rad, ≤ 0.94 rad/s, ≤ 1.44 rad/s²) on
-    every joint without containing it. See :func:`collect_plant_data` for the rest.
+    every joint without containing it. See :func:`collect_plant_data` for the rest
+    (``differences`` among them).
     """
     seed = _check_seed(seed)
     check_experiment_size(samples, stride)  # before the excitation is drawn
@@ -447,6 +512,7 @@ def nctc_data(
         position_noise=position_noise,
         seed=None if position_noise == 0.0 else seed + 1,
         stride=stride,
+        differences=differences,
     )
     data.info.update(role="nctc", excitation="random-moves", excitation_seed=seed)
     return data
@@ -467,6 +533,7 @@ def nfl_data(
     stride: int = 10,
     discard: int = 1000,
     events: Sequence[Event] = (),
+    differences: Differences = "interval",
 ) -> PlantData:
     """NFL training data (thesis §4.5): a sine plus seeded noise through a PD loop.
 
@@ -476,7 +543,8 @@ def nfl_data(
     positions sweep a Lissajous figure that fills the square instead of one curve. The first
     ``discard`` intervals (the transient from rest onto the moving sine) are dropped, and
     every ``stride``-th interval is kept (see :func:`collect_plant_data`). See
-    :func:`noisy_sine` for the reference.
+    :func:`noisy_sine` for the reference and :func:`collect_plant_data` for
+    ``differences``.
     """
     seed = _check_seed(seed)
     check_experiment_size(samples, stride, discard)  # before the excitation is drawn
@@ -502,6 +570,7 @@ def nfl_data(
         seed=None if position_noise == 0.0 else seed + 1,
         discard=discard,
         stride=stride,
+        differences=differences,
     )
     data.info.update(role="nfl", excitation="noisy-sine", excitation_seed=seed)
     return data

@@ -5,12 +5,20 @@
 :mod:`fbl_pin.learning.experiment`, then training. Their defaults reach, on the thesis's
 two-link arm with the thesis's quintic, a maximum tracking error of about 3e-4 rad (NCTC)
 and 3e-4 / 6e-4 rad (NFL with feed-forward).
+
+Two recipes: ``recipe="default"`` (the library's: Levenberg–Marquardt, linear output layer,
+biases, interval-centred differences) and ``recipe="thesis"`` (:data:`THESIS_RECIPE`, the
+thesis's own training as far as the thesis states it; :class:`ThesisRecipe` names every
+choice it leaves open and where each was inferred from).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Literal
+from dataclasses import asdict, dataclass
+from typing import Any, Literal
+
+import numpy as np
 
 from ..exceptions import InvalidArgument
 from ..gains import Gains
@@ -24,12 +32,149 @@ from ..neural import (
     train_backprop,
     train_levenberg_marquardt,
 )
+from ..neural.pattern_training import train_pattern_backprop
 from ..robot import Robot
 from ..sim import Plant
 from .envelope import EnvelopeSpec, as_envelope, envelope_data
-from .experiment import DEFAULT_SAMPLES, PlantData, nctc_data, nfl_data
+from .experiment import DEFAULT_SAMPLES, Differences, PlantData, nctc_data, nfl_data
 
 Method = Literal["lm", "backprop"]
+#: The training recipes: the library's default and the thesis's.
+Recipe = Literal["default", "thesis"]
+RECIPES: tuple[str, ...] = ("default", "thesis")
+
+
+@dataclass(frozen=True)
+class ThesisRecipe:
+    """The thesis's NCTC training (§3.3, §3.5, §4.5), each open choice named.
+
+    Stated by the thesis:
+
+    - two sub-networks, one per joint torque, each 10-5-1 (§3.3.1), with the inputs of
+      eq. 3.21-3.22 (:func:`~fbl_pin.neural.nctc_input_indices`, §3.5);
+    - the bipolar sigmoid Γ in every layer, the output layer included (eq. 3.6-3.7, 3.9);
+      since Γ only reaches ±1 asymptotically, the torques are scaled to ±0.9, inside
+      (−1, 1) (§3.5 says only "the approximate range of ±1");
+    - pattern-by-pattern back-propagation, eq. 3.8-3.12, with a fixed learning rate until
+      the error reaches "some specified value" (§3.3;
+      :func:`~fbl_pin.neural.pattern_training.train_pattern_backprop`);
+    - velocities and accelerations from backward differences at each sampling instant
+      (§3.5: ``differences="backward"`` of :func:`~fbl_pin.learning.collect_plant_data`);
+    - 10,000 training samples (§4.5, "ten thousand data points", read as the size of every
+      training set).
+
+    Left open, chosen here:
+
+    ``biases``
+        Eq. 3.6-3.7 have none, so none by default (False; §3.3). Without them the
+        network cannot reach the thesis's accuracy (every layer is odd, so the network
+        gives the middle of the torque range at the middle of the input box):
+        :data:`THESIS_RECIPE_WITH_BIASES` is the smallest change that does.
+    ``learning_rate``, ``error_goal``, ``max_epochs``
+        The thesis gives no values (§3.3): η = 0.05, an MSE goal of 5e-5 in scaled units,
+        at most 100 epochs (the goal is not reached in 100 epochs on the two-link data, so
+        the epoch budget is what ends training).
+    ``shuffle``
+        Pattern order: "repeated with a different set of training pair" (§3.3) is read
+        as a seeded random order each epoch.
+    excitation
+        "An excitation function generator generates a trajectory" (§3.5, Fig. 3.5): the
+        library's random quintic moves through the PD loop (:func:`nctc_data`).
+    initial weights
+        Not stated: the library's seeded Glorot-uniform draw.
+    """
+
+    hidden: tuple[int, ...] = (10, 5)
+    learning_rate: float = 0.05
+    error_goal: float = 5e-5
+    max_epochs: int = 100
+    biases: bool = False
+    shuffle: bool = True
+    differences: Differences = "backward"
+    samples: int = DEFAULT_SAMPLES
+
+    def to_dict(self) -> dict[str, Any]:
+        """The recipe as JSON-ready values."""
+        return {
+            key: list(value) if isinstance(value, tuple) else value
+            for key, value in asdict(self).items()
+        }
+
+
+#: The thesis recipe (:class:`ThesisRecipe`'s defaults).
+THESIS_RECIPE = ThesisRecipe()
+#: The smallest change of the thesis recipe that reaches the thesis's NCTC accuracy
+#: (4.5e-3 rad on both links): biases, and 200 epochs. Bias-free, the fit stalls at ~13 / 9
+#: N m RMS (tracking 0.029 / 0.12 rad, seed 0); with biases it reaches 2.1 / 1.2 N m after
+#: 100 epochs (3.9e-3 / 8.2e-3 rad) and 1.8 / 0.9 N m after 200 (2.1e-3 / 3.9e-3 rad).
+THESIS_RECIPE_WITH_BIASES = ThesisRecipe(biases=True, max_epochs=200)
+
+
+def check_recipe(recipe: Any) -> Recipe:
+    """``recipe`` if it names a recipe, else :class:`~fbl_pin.exceptions.InvalidArgument`."""
+    if recipe not in RECIPES:
+        raise InvalidArgument(f"recipe must be one of {RECIPES}; got {recipe!r}")
+    return recipe
+
+
+def thesis_model(n: int, seed: int, recipe: ThesisRecipe = THESIS_RECIPE) -> NeuralModel:
+    """An untrained NCTC model as the thesis builds it: bipolar throughout, biases zero."""
+    model = NeuralModel(
+        3 * n,
+        nctc_input_indices(n),
+        hidden=recipe.hidden,
+        output_activation="bipolar",
+        seed=seed,
+        feature_names=joint_feature_names(n),
+        output_names=[f"tau{i + 1}" for i in range(n)],
+    )
+    if not recipe.biases:
+        for net in model.subnetworks:
+            theta = net.parameters
+            for layer in range(net.n_layers):
+                start = sum(
+                    a * b + b
+                    for a, b in zip(
+                        net.layer_sizes[:layer], net.layer_sizes[1 : layer + 1], strict=True
+                    )
+                )
+                fan_in, fan_out = net.layer_sizes[layer], net.layer_sizes[layer + 1]
+                theta[start + fan_in * fan_out : start + fan_in * fan_out + fan_out] = 0.0
+            net.set_parameters(theta)
+    return model
+
+
+def train_thesis_nctc(
+    model: NeuralModel,
+    data: PlantData,
+    *,
+    seed: int = 0,
+    recipe: ThesisRecipe = THESIS_RECIPE,
+    max_epochs: int | None = None,
+    progress: bool = False,
+) -> TrainingReport:
+    """Train ``model`` on ``data`` by the thesis's pattern back-propagation (in place).
+
+    Also the fine-tuning of a trained thesis network on new data (thesis §5.1, "after
+    training on new mass change data"): the model keeps its weights and scalers and
+    training continues from them.
+    """
+    report = train_pattern_backprop(
+        model,
+        data.nctc_features(),
+        data.tau,
+        learning_rate=recipe.learning_rate,
+        error_goal=recipe.error_goal,
+        max_epochs=max_epochs or recipe.max_epochs,
+        biases=recipe.biases,
+        shuffle=recipe.shuffle,
+        seed=seed,
+        progress=progress,
+    )
+    model.training_info["recipe"] = {"name": "thesis", **recipe.to_dict()}
+    model.training_info["data"] = dict(data.info)
+    return report
+
 
 #: LM iterations of the NCTC default (200 leaves ~1.5e-3 rad of tracking error, 500 ~3e-4).
 DEFAULT_NCTC_ITERATIONS = 500
@@ -51,6 +196,7 @@ def train_nctc(
     excitation_gains: Gains | None = None,
     progress: bool = False,
     envelope: EnvelopeSpec | None = None,
+    recipe: Recipe = "default",
 ) -> tuple[NeuralModel, TrainingReport]:
     """Measure NCTC data on ``plant`` and train the network (thesis §3.5).
 
@@ -90,6 +236,11 @@ def train_nctc(
         (:meth:`OperatingEnvelope.coverage
         <fbl_pin.learning.envelope.OperatingEnvelope.coverage>`, plus ``"box"``). Without
         it the default excitation of :func:`~fbl_pin.learning.nctc_data` is used.
+    recipe : {"default", "thesis"}
+        ``"thesis"``: the thesis's network and training (:class:`ThesisRecipe`): bipolar
+        output, no biases, pattern back-propagation, backward-difference data of
+        ``samples`` samples; ``method``, ``hidden`` and ``envelope`` must then keep their
+        defaults and ``iterations`` is the epoch budget.
 
     Returns
     -------
@@ -99,6 +250,26 @@ def train_nctc(
     if method not in ("lm", "backprop"):
         raise InvalidArgument(f"method must be 'lm' or 'backprop'; got {method!r}")
     n = plant.nq
+    if check_recipe(recipe) == "thesis":
+        if method != "lm" or tuple(hidden) != (10, 5) or envelope is not None:
+            raise InvalidArgument(
+                "recipe='thesis' fixes the method, the hidden layers and the excitation: "
+                "leave method, hidden and envelope at their defaults"
+            )
+        if data is None:
+            data = nctc_data(
+                plant,
+                seed=seed,
+                samples=samples,
+                gains=excitation_gains,
+                differences=THESIS_RECIPE.differences,
+            )
+        if data.n_joints != n:
+            raise InvalidArgument(f"data are for {data.n_joints} joints; the plant has {n}")
+        thesis = thesis_model(n, seed)
+        return thesis, train_thesis_nctc(
+            thesis, data, seed=seed, max_epochs=iterations, progress=progress
+        )
     box = None if envelope is None else as_envelope(envelope, n)
     if data is None and box is not None:
         data = envelope_data(plant, box, seed=seed, samples=samples, gains=excitation_gains)
@@ -177,4 +348,54 @@ def train_nfl(
         progress=progress,
     )
     model.training_info["data"] = dict(data.info)
+    return model, report
+
+
+def literal_nfl_features(data: PlantData) -> Any:
+    """Inputs ``[q, q̇, v]`` of the literal NFL with v the PD output (thesis §4.5)."""
+    return np.hstack([data.q, data.dq, data.pd_output])
+
+
+def train_literal_nfl(
+    plant: Robot | Plant,
+    *,
+    seed: int = 0,
+    samples: int = DEFAULT_SAMPLES,
+    iterations: int = DEFAULT_NCTC_ITERATIONS,
+    data: PlantData | None = None,
+    progress: bool = False,
+) -> tuple[NeuralModel, TrainingReport]:
+    """Train the thesis's NFL as stated: a network ``(q, q̇, v) → τ``, v the PD output.
+
+    The data are :func:`~fbl_pin.learning.nfl_data` (the thesis's noisy-sine PD
+    experiment, §4.5) and ``v`` is the PD loop's output, which equals the applied torque
+    ("the output of the PD controller v is taken to be equal to the torque value"). One
+    10-5-1 sub-network per joint sees all ``3 n`` inputs. Trained by Levenberg–Marquardt
+    (``iterations``), so that what the controller does is the reading's doing, not a
+    training shortfall: the network learns ``τ ≈ v`` (see
+    :mod:`fbl_pin.controllers.literal_nfl`).
+    """
+    n = plant.nq
+    if data is None:
+        data = nfl_data(plant, seed=seed, samples=samples)
+    if data.n_joints != n:
+        raise InvalidArgument(f"data are for {data.n_joints} joints; the plant has {n}")
+    model = NeuralModel(
+        3 * n,
+        [tuple(range(3 * n))] * n,
+        hidden=(10, 5),
+        seed=seed,
+        feature_names=[f"{p}{i + 1}" for p in ("q", "dq", "v") for i in range(n)],
+        output_names=[f"tau{i + 1}" for i in range(n)],
+    )
+    report = train_levenberg_marquardt(
+        model,
+        literal_nfl_features(data),
+        data.tau,
+        max_iterations=iterations,
+        seed=seed,
+        progress=progress,
+    )
+    model.training_info["data"] = dict(data.info)
+    model.training_info["reading"] = "literal: v = PD output = tau"
     return model, report

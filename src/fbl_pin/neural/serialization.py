@@ -831,7 +831,7 @@ def load_affine_model(
 
 # -- either kind ---------------------------------------------------------------------------
 def load_network(
-    path: Path, *, robot: str, n_joints: int, role: Literal["nctc", "nfl"]
+    path: Path, *, robot: str, n_joints: int, role: Literal["nctc", "nfl", "nfl-literal"]
 ) -> NeuralModel | AffineNeuralModel:
     """The network saved at ``path``, checked to be a ``role`` network for ``robot``.
 
@@ -843,9 +843,10 @@ def load_network(
         Name of the robot the network must have been trained for.
     n_joints : int
         Its number of joints.
-    role : {"nctc", "nfl"}
-        An NCTC network (a :class:`NeuralModel`) or a control-affine NFL network (an
-        :class:`AffineNeuralModel`).
+    role : {"nctc", "nfl", "nfl-literal"}
+        An NCTC network (a :class:`NeuralModel`), a control-affine NFL network (an
+        :class:`AffineNeuralModel`) or the literal NFL's black-box network (a
+        :class:`NeuralModel` on ``[q, q̇, v]``).
 
     Returns
     -------

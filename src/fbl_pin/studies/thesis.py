@@ -6,24 +6,39 @@
 - CTC against NCTC on the nominal plant (thesis Fig. 5.1-5.3);
 - CTC keeping the nominal model after the mass change m1 2 → 2.5 kg, m2 3 → 1 kg
   (Fig. 5.4-5.6);
-- NCTC retrained on data of the changed plant (Fig. 5.7-5.9);
+- NCTC retrained on data of the changed plant (Fig. 5.7-5.9): with the library's recipe
+  a new network from scratch; with the thesis recipe the nominal network *fine-tuned* on the
+  changed plant's data (the thesis's "after training on new mass change data"), and, for
+  comparison, the thesis recipe from scratch;
 - the thesis's feedback-linearized law, outer loop K_D ė + K_p e (Fig. 5.10-5.12);
-- NFL with its training data, positions and velocities (Fig. 5.13-5.19);
+- NFL with its training data, positions and velocities (Fig. 5.13-5.19): the structured
+  network τ = α̂ + β̂ v and the thesis's literal black-box (q, q̇, v) → τ with v the PD
+  output; and NFL under the mass change, with the nominal network and retrained (the
+  promise of the thesis's conclusion, §5.4);
 
 and writes every figure (PNG), a table of each number the thesis reports beside ours
-(``table.md`` and ``table.json``), an offline 3-D animation and one self-contained HTML
-report. Every run is also repeated with MuJoCo as the plant (the same controllers, the
-networks trained on Pinocchio-plant data): the table's "MuJoCo plant" column.
+(``table.md`` and ``table.json``: columns thesis | ours, thesis recipe | ours, library
+default | MuJoCo plant, each row naming its measurement in
+:mod:`fbl_pin.studies.reproduction` and, where ours differs by more than 20 %, why), an
+offline 3-D animation and one self-contained HTML report. Every default-recipe run is also
+repeated with MuJoCo as the plant (the same controllers, the networks trained on
+Pinocchio-plant data): the "MuJoCo plant" column.
+
+The networks come from the user cache when they were trained before with the same recipe,
+seed and data (:mod:`fbl_pin.learning.network_cache`): the thesis recipe's pattern
+back-propagation takes minutes, so only the first run pays for it.
 """
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Callable
-from dataclasses import asdict, replace
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from matplotlib.figure import Figure
 from tqdm import tqdm
 
@@ -34,18 +49,43 @@ from ..controllers import (
     NeuralComputedTorque,
     NeuroFeedbackLinearization,
 )
-from ..learning import DEFAULT_NFL_ITERATIONS, nfl_data, train_nctc, train_nfl
+from ..controllers.literal_nfl import LiteralNeuroFeedbackLinearization
+from ..learning import DEFAULT_NFL_ITERATIONS, nctc_data, nfl_data, train_nctc, train_nfl
+from ..learning.network_cache import cached_arrays, cached_network
+from ..learning.recipes import (
+    THESIS_RECIPE,
+    THESIS_RECIPE_WITH_BIASES,
+    ThesisRecipe,
+    thesis_model,
+    train_literal_nfl,
+    train_thesis_nctc,
+)
 from ..plotting import plot_comparison
 from ..results import Results
 from ..robot import load_robot
 from ..sim import MassChange, MuJoCoPlant, simulate
 from ..trajectory import Quintic
 from ..viz import export_html
+from . import reproduction as measure
 from .report import write_report
 from .reproduction import Reproduction, Row
 
 #: The thesis's mass change (§5.1): link 1 gains 0.5 kg, link 2 loses 2 kg.
 THESIS_CHANGED_MASSES = (2.5, 1.0)
+#: The thesis's training-set size (§4.5).
+THESIS_SAMPLES = 10_000
+
+
+def at_rest_error(nominal: Any, changed: Any, q: Any, kp: float = 100.0) -> Any:
+    """The error CTC with the nominal model settles to at rest at ``q`` on the changed arm.
+
+    At rest the law gives ``τ = M̂(q) K_p e + Ĝ(q)`` and the arm needs ``G(q)``, so
+    ``e = M̂(q)⁻¹ (G(q) − Ĝ(q)) / K_p`` [rad]: with equal gains on both links the ratio
+    of the links' final errors is fixed by ``M̂⁻¹ ΔG`` alone.
+    """
+    q = np.asarray(q, dtype=float)
+    delta = changed.gravity_torque(q) - nominal.gravity_torque(q)
+    return np.linalg.solve(nominal.mass_matrix(q), delta) / kp
 
 
 def reproduce(
@@ -63,10 +103,11 @@ def reproduce(
     folder : str or Path
         Output folder (created).
     quick : bool
-        Train the networks with fewer Levenberg-Marquardt iterations (for CI); the data
-        and the runs themselves are the full ones.
+        Train the networks with fewer iterations (Levenberg–Marquardt 250 instead of 500,
+        NFL 150 instead of 300, pattern back-propagation 30 instead of 100 epochs) for CI;
+        the data and the runs themselves are the full ones.
     seed : int
-        Seed of every excitation, initial weights and validation split.
+        Seed of every excitation, initial weights and presentation order.
     animation : bool
         Also export the CTC run as an offline meshcat page (``animation.html``).
     progress : bool
@@ -84,57 +125,200 @@ def reproduce(
     mujoco_plant = MuJoCoPlant(plant)
     changed = plant.with_masses(THESIS_CHANGED_MASSES)
     quintic = Quintic([0.0, 0.0], [1.0, 1.0], 2.0)
-    samples = 10_000  # the thesis's data size
-    iterations = 250 if quick else None  # NCTC: LM iterations (default 500)
+    samples = THESIS_SAMPLES
+    iterations = 250 if quick else 500  # NCTC: LM iterations
     nfl_iterations = 150 if quick else DEFAULT_NFL_ITERATIONS
+    epochs = 30 if quick else THESIS_RECIPE.max_epochs
     runs: dict[str, Results] = {}
     mujoco_runs: dict[str, Results] = {}
-    figures: dict[str, Path] = {}
     timings: dict[str, float] = {}
     models: dict[str, Any] = {}
+    cache_hits: dict[str, bool] = {}
+    data_cache: dict[str, Any] = {}
 
-    def run(name: str, controller: Any, **options: Any) -> None:
-        runs[name] = simulate(plant, controller, quintic, **options)
-        mujoco_runs[name] = simulate(mujoco_plant, controller, quintic, **options)
+    def data(name: str) -> Any:
+        """Each experiment once, only when a network has to be trained on it."""
+        if name not in data_cache:
+            robot = changed if name.endswith("changed") else plant
+            offset = 1 if name.endswith("changed") else 0
+            if name.startswith("nctc-backward"):
+                made = nctc_data(robot, seed=seed + offset, samples=samples, differences="backward")
+            elif name.startswith("nctc"):
+                made = nctc_data(robot, seed=seed + offset, samples=samples)
+            else:
+                made = nfl_data(robot, seed=seed + 2 + offset, samples=samples)
+            data_cache[name] = made
+        return data_cache[name]
 
-    def nctc_nominal() -> None:
-        models["nctc"], _ = train_nctc(plant, seed=seed, samples=samples, iterations=iterations)
+    def described(role: str, recipe: str, dataset: str, **extra: Any) -> dict[str, Any]:
+        robot = changed if dataset.endswith("changed") else plant
+        return {
+            "role": role,
+            "recipe": recipe,
+            "seed": seed,
+            "data": dataset,
+            "robot": robot.name,
+            "masses": robot.masses.tolist(),
+            "samples": samples,
+            **extra,
+        }
 
-    def nctc_changed() -> None:
-        models["nctc-retrained"], _ = train_nctc(
-            changed, seed=seed + 1, samples=samples, iterations=iterations
+    def network(key: str, description: dict[str, Any], train: Callable[[], Any]) -> None:
+        role = description["role"]
+        models[key], cache_hits[key] = cached_network(
+            description, train, robot=plant.name, role=role
         )
 
-    def nfl() -> None:
-        models["nfl-data"] = nfl_data(plant, seed=seed + 2, samples=samples)
-        models["nfl"], _ = train_nfl(
-            plant, seed=seed + 2, data=models["nfl-data"], iterations=nfl_iterations
+    def run(name: str, controller: Any, mujoco: bool = True, **options: Any) -> str:
+        runs[name] = simulate(plant, controller, quintic, **options)
+        if mujoco:
+            mujoco_runs[name] = simulate(mujoco_plant, controller, quintic, **options)
+        return name
+
+    def nctc_default(key: str, dataset: str) -> None:
+        network(
+            key,
+            described("nctc", "default", dataset, iterations=iterations),
+            lambda: train_nctc(
+                changed if dataset.endswith("changed") else plant,
+                seed=seed,
+                data=data(dataset),
+                iterations=iterations,
+            )[0],
+        )
+
+    def nctc_thesis(
+        key: str,
+        dataset: str,
+        start_from: str | None = None,
+        recipe: ThesisRecipe = THESIS_RECIPE,
+    ) -> None:
+        budget = epochs * recipe.max_epochs // THESIS_RECIPE.max_epochs
+
+        def train() -> Any:
+            # fine-tuning starts from a copy of the trained network, weights and scalers
+            model = (
+                thesis_model(plant.nq, seed, recipe)
+                if start_from is None
+                else copy.deepcopy(models[start_from])
+            )
+            train_thesis_nctc(model, data(dataset), seed=seed, recipe=recipe, max_epochs=budget)
+            return model
+
+        network(
+            key,
+            described(
+                "nctc",
+                "thesis",
+                dataset,
+                epochs=budget,
+                recipe_settings=recipe.to_dict(),
+                fine_tuned_from=start_from,
+            ),
+            train,
+        )
+
+    def nfl_structured(key: str, dataset: str) -> None:
+        network(
+            key,
+            described("nfl", "default", dataset, iterations=nfl_iterations),
+            lambda: train_nfl(plant, seed=seed + 2, data=data(dataset), iterations=nfl_iterations)[
+                0
+            ],
+        )
+
+    def nfl_literal() -> None:
+        network(
+            "nfl-literal",
+            described("nfl-literal", "default", "nfl", iterations=iterations),
+            lambda: train_literal_nfl(
+                plant, seed=seed + 2, data=data("nfl"), iterations=iterations
+            )[0],
         )
 
     mass_change = [MassChange(0.0, THESIS_CHANGED_MASSES)]
-    steps: list[tuple[str, Callable[[], None]]] = [
+    steps: list[tuple[str, Callable[[], Any]]] = [
         ("CTC, nominal plant", lambda: run("ctc", ComputedTorque(plant))),
-        ("NCTC training, nominal plant", nctc_nominal),
+        ("NCTC training (default recipe)", lambda: nctc_default("nctc", "nctc")),
+        ("NCTC training (thesis recipe)", lambda: nctc_thesis("nctc-thesis", "nctc-backward")),
+        (
+            "NCTC training (thesis recipe with biases)",
+            lambda: nctc_thesis(
+                "nctc-thesis-biases", "nctc-backward", recipe=THESIS_RECIPE_WITH_BIASES
+            ),
+        ),
         ("NCTC, nominal plant", lambda: run("nctc", NeuralComputedTorque(models["nctc"]))),
+        (
+            "NCTC (thesis recipe with biases), nominal plant",
+            lambda: run(
+                "nctc-thesis-biases",
+                NeuralComputedTorque(models["nctc-thesis-biases"]),
+                mujoco=False,
+            ),
+        ),
+        (
+            "NCTC (thesis recipe), nominal plant",
+            lambda: run("nctc-thesis", NeuralComputedTorque(models["nctc-thesis"]), mujoco=False),
+        ),
         (
             "CTC, mass change",
             lambda: run("ctc-mass-change", ComputedTorque(plant), events=mass_change),
         ),
-        ("NCTC retraining, changed plant", nctc_changed),
+        (
+            "NCTC retraining from scratch (default recipe)",
+            lambda: nctc_default("nctc-retrained", "nctc-changed"),
+        ),
+        (
+            "NCTC fine-tuning (thesis recipe)",
+            lambda: nctc_thesis(
+                "nctc-thesis-retrained", "nctc-backward-changed", start_from="nctc-thesis"
+            ),
+        ),
+        (
+            "NCTC retraining from scratch (thesis recipe)",
+            lambda: nctc_thesis("nctc-thesis-scratch", "nctc-backward-changed"),
+        ),
         (
             "NCTC retrained, mass change",
-            lambda: run(
-                "nctc-retrained", NeuralComputedTorque(models["nctc-retrained"]), events=mass_change
-            ),
+            lambda: [
+                run(
+                    name,
+                    NeuralComputedTorque(models[name]),
+                    mujoco=name == "nctc-retrained",
+                    events=mass_change,
+                )
+                for name in ("nctc-retrained", "nctc-thesis-retrained", "nctc-thesis-scratch")
+            ],
         ),
         (
             "FL, thesis law",
             lambda: run("fl-thesis", FeedbackLinearization(plant, feedforward=False)),
         ),
-        ("NFL training", nfl),
+        ("NFL training", lambda: nfl_structured("nfl", "nfl")),
+        ("NFL training (literal reading)", nfl_literal),
         (
             "NFL, thesis outer loop",
             lambda: run("nfl", NeuroFeedbackLinearization(models["nfl"], feedforward=False)),
+        ),
+        (
+            "NFL, literal reading",
+            lambda: run("nfl-literal", LiteralNeuroFeedbackLinearization(models["nfl-literal"])),
+        ),
+        ("NFL retraining, changed plant", lambda: nfl_structured("nfl-retrained", "nfl-changed")),
+        (
+            "NFL, mass change",
+            lambda: [
+                run(
+                    "nfl-mass-change",
+                    NeuroFeedbackLinearization(models["nfl"]),
+                    events=mass_change,
+                ),
+                run(
+                    "nfl-retrained",
+                    NeuroFeedbackLinearization(models["nfl-retrained"]),
+                    events=mass_change,
+                ),
+            ],
         ),
     ]
     bar = tqdm(steps, desc="reproduce", unit="step", disable=not progress)
@@ -144,18 +328,31 @@ def reproduce(
         step()
         timings[label] = time.perf_counter() - start
 
-    figures.update(_figures(runs, models["nfl-data"], figures_folder))
-    rows = [
-        replace(row, mujoco=on_mujoco.ours)
-        for row, on_mujoco in zip(_rows(runs), _rows(mujoco_runs), strict=True)
-    ]
+    figures = _figures(runs, _nfl_points(data, seed, samples), figures_folder)
+    rest = at_rest_error(plant, changed, [1.0, 1.0])
+    rows = _rows(runs, mujoco_runs, rest)
     reproduction = Reproduction(
         rows,
         runs,
         figures,
         timings,
         folder,
-        settings={"quick": quick, "seed": seed, "training_samples": samples},
+        settings={
+            "quick": quick,
+            "seed": seed,
+            "training_samples": samples,
+            "default_recipe": {
+                "nctc_lm_iterations": iterations,
+                "nfl_lm_iterations": nfl_iterations,
+            },
+            "thesis_recipe": {**THESIS_RECIPE.to_dict(), "max_epochs": epochs},
+            "thesis_recipe_with_biases": {
+                **THESIS_RECIPE_WITH_BIASES.to_dict(),
+                "max_epochs": 2 * epochs,
+            },
+            "networks_from_cache": cache_hits,
+            "at_rest_error_ctc_mass_change": rest.tolist(),
+        },
         mujoco_runs=mujoco_runs,
     )
     if animation:
@@ -171,60 +368,467 @@ def reproduce(
     return reproduction
 
 
-def _rows(runs: dict[str, Results]) -> list[Row]:
-    def peak(name: str, joint: int) -> float:
-        return runs[name].metrics.max_abs_error[joint]
+def _nfl_points(data: Callable[[str], Any], seed: int, samples: int) -> dict[str, Any]:
+    """The NFL data's (time, q) for Fig. 5.13-5.14, cached like the networks."""
+    return cached_arrays(
+        {"what": "nfl training points", "seed": seed, "samples": samples},
+        lambda: {"time": data("nfl").time, "q": data("nfl").q},
+    )
 
-    def final(name: str, joint: int) -> float:
-        return abs(runs[name].metrics.final_error[joint])
 
-    def peak_time(name: str, joint: int) -> float:
-        return runs[name].metrics.peak_time[joint]
+#: (key, quantity, thesis, unit, measurement, run, joint, why-key)
+_SPEC: list[tuple[str, str, float | None, str, str, str, int, str]] = [
+    (
+        "ctc-max-1",
+        "CTC nominal, max error link 1 (Fig. 5.1)",
+        1e-5,
+        "rad",
+        "max_error",
+        "ctc",
+        0,
+        "ctc",
+    ),
+    (
+        "ctc-max-2",
+        "CTC nominal, max error link 2 (Fig. 5.2)",
+        1e-5,
+        "rad",
+        "max_error",
+        "ctc",
+        1,
+        "ctc",
+    ),
+    (
+        "ctc-rms-1",
+        "CTC nominal, error 'in the range of 1e-6' link 1 (§5.1)",
+        1e-6,
+        "rad",
+        "rms_error",
+        "ctc",
+        0,
+        "ctc",
+    ),
+    (
+        "ctc-rms-2",
+        "CTC nominal, error 'in the range of 1e-6' link 2 (§5.1)",
+        1e-6,
+        "rad",
+        "rms_error",
+        "ctc",
+        1,
+        "ctc",
+    ),
+    (
+        "nctc-max-1",
+        "NCTC nominal, max error link 1 (Fig. 5.1)",
+        4.5e-3,
+        "rad",
+        "max_error",
+        "nctc",
+        0,
+        "nctc",
+    ),
+    (
+        "nctc-max-2",
+        "NCTC nominal, max error link 2 (Fig. 5.2)",
+        4.5e-3,
+        "rad",
+        "max_error",
+        "nctc",
+        1,
+        "nctc",
+    ),
+    (
+        "nctc-rms-1",
+        "NCTC nominal, error 'in the range of 1e-3' link 1 (§5.1)",
+        1e-3,
+        "rad",
+        "rms_error",
+        "nctc",
+        0,
+        "nctc",
+    ),
+    (
+        "nctc-rms-2",
+        "NCTC nominal, error 'in the range of 1e-3' link 2 (§5.1)",
+        1e-3,
+        "rad",
+        "rms_error",
+        "nctc",
+        1,
+        "nctc",
+    ),
+    (
+        "nctcb-max-1",
+        "NCTC nominal, thesis recipe + biases (the smallest change), max error link 1 (Fig. 5.1)",
+        4.5e-3,
+        "rad",
+        "max_error",
+        "nctc-thesis-biases",
+        0,
+        "",
+    ),
+    (
+        "nctcb-max-2",
+        "NCTC nominal, thesis recipe + biases (the smallest change), max error link 2 (Fig. 5.2)",
+        4.5e-3,
+        "rad",
+        "max_error",
+        "nctc-thesis-biases",
+        1,
+        "",
+    ),
+    (
+        "ctcm-peak-1",
+        "CTC mass change, peak error link 1 within the motion (Fig. 5.5)",
+        0.027,
+        "rad",
+        "peak_within_motion",
+        "ctc-mass-change",
+        0,
+        "peak",
+    ),
+    (
+        "ctcm-peakt-1",
+        "CTC mass change, time of link 1 peak (Fig. 5.5)",
+        0.6,
+        "s",
+        "peak_within_motion_time",
+        "ctc-mass-change",
+        0,
+        "peak",
+    ),
+    (
+        "ctcm-dip-1",
+        "CTC mass change, dip after the peak link 1 (Fig. 5.5)",
+        0.005,
+        "rad",
+        "dip_after_peak",
+        "ctc-mass-change",
+        0,
+        "dip",
+    ),
+    (
+        "ctcm-final-1",
+        "CTC mass change, final error link 1 (Fig. 5.5)",
+        0.01,
+        "rad",
+        "final_error",
+        "ctc-mass-change",
+        0,
+        "rest",
+    ),
+    (
+        "ctcm-peak-2",
+        "CTC mass change, peak error link 2 within the motion (Fig. 5.6)",
+        0.09,
+        "rad",
+        "peak_within_motion",
+        "ctc-mass-change",
+        1,
+        "peak",
+    ),
+    (
+        "ctcm-peakt-2",
+        "CTC mass change, time of link 2 peak (Fig. 5.6)",
+        0.6,
+        "s",
+        "peak_within_motion_time",
+        "ctc-mass-change",
+        1,
+        "peak",
+    ),
+    (
+        "ctcm-final-2",
+        "CTC mass change, final error link 2 (Fig. 5.6)",
+        0.065,
+        "rad",
+        "final_error",
+        "ctc-mass-change",
+        1,
+        "rest",
+    ),
+    (
+        "nctcr-max-1",
+        "NCTC retrained, max error link 1 (Fig. 5.8)",
+        0.005,
+        "rad",
+        "max_error",
+        "nctc-retrained",
+        0,
+        "retrained",
+    ),
+    (
+        "nctcr-maxt-1",
+        "NCTC retrained, time of link 1 max 'at the end of two seconds' (Fig. 5.8)",
+        2.0,
+        "s",
+        "peak_time",
+        "nctc-retrained",
+        0,
+        "retrained",
+    ),
+    (
+        "nctcr-final-2",
+        "NCTC retrained, final error link 2 (Fig. 5.9)",
+        0.045,
+        "rad",
+        "final_error",
+        "nctc-retrained",
+        1,
+        "retrained",
+    ),
+    (
+        "fl-max-1",
+        "FL thesis law, max error link 1 (Fig. 5.10)",
+        0.015,
+        "rad",
+        "max_error",
+        "fl-thesis",
+        0,
+        "",
+    ),
+    (
+        "fl-max-2",
+        "FL thesis law, max error link 2 (Fig. 5.10)",
+        0.015,
+        "rad",
+        "max_error",
+        "fl-thesis",
+        1,
+        "",
+    ),
+    (
+        "fl-cross-1",
+        "FL thesis law, time link 1 meets the reference (Fig. 5.11)",
+        1.25,
+        "s",
+        "crossing_time",
+        "fl-thesis",
+        0,
+        "crossing",
+    ),
+    (
+        "fl-cross-2",
+        "FL thesis law, time link 2 meets the reference (Fig. 5.12)",
+        1.20,
+        "s",
+        "crossing_time",
+        "fl-thesis",
+        1,
+        "crossing",
+    ),
+    (
+        "nfl-peak-1",
+        "NFL, peak error link 1 (Fig. 5.15)",
+        0.008,
+        "rad",
+        "max_error",
+        "nfl",
+        0,
+        "nfl",
+    ),
+    (
+        "nfl-peak-2",
+        "NFL, peak error link 2 (Fig. 5.15)",
+        0.027,
+        "rad",
+        "max_error",
+        "nfl",
+        1,
+        "nfl",
+    ),
+    (
+        "nfl-low-1",
+        "NFL, link 1 error range, low end (Fig. 5.15)",
+        -0.008,
+        "rad",
+        "error_low",
+        "nfl",
+        0,
+        "nfl-range",
+    ),
+    (
+        "nfl-high-1",
+        "NFL, link 1 error range, high end (Fig. 5.15)",
+        -0.005,
+        "rad",
+        "error_high",
+        "nfl",
+        0,
+        "nfl-range",
+    ),
+    (
+        "nfl-literal-1",
+        "NFL literal reading (q, q̇, v=PD output) → τ, max error link 1 (§4.5)",
+        0.008,
+        "rad",
+        "max_error",
+        "nfl-literal",
+        0,
+        "literal",
+    ),
+    (
+        "nfl-literal-2",
+        "NFL literal reading (q, q̇, v=PD output) → τ, max error link 2 (§4.5)",
+        0.027,
+        "rad",
+        "max_error",
+        "nfl-literal",
+        1,
+        "literal",
+    ),
+    (
+        "nflm-1",
+        "NFL under the mass change, nominal network, max error link 1 (§5.4)",
+        None,
+        "rad",
+        "max_error",
+        "nfl-mass-change",
+        0,
+        "",
+    ),
+    (
+        "nflm-2",
+        "NFL under the mass change, nominal network, max error link 2 (§5.4)",
+        None,
+        "rad",
+        "max_error",
+        "nfl-mass-change",
+        1,
+        "",
+    ),
+    (
+        "nflr-1",
+        "NFL under the mass change, retrained, max error link 1 (§5.4)",
+        None,
+        "rad",
+        "max_error",
+        "nfl-retrained",
+        0,
+        "",
+    ),
+    (
+        "nflr-2",
+        "NFL under the mass change, retrained, max error link 2 (§5.4)",
+        None,
+        "rad",
+        "max_error",
+        "nfl-retrained",
+        1,
+        "",
+    ),
+    (
+        "nctcs-max-1",
+        "NCTC retrained from scratch (not fine-tuned), max error link 1 (Fig. 5.8)",
+        0.005,
+        "rad",
+        "max_error",
+        "nctc-thesis-scratch",
+        0,
+        "retrained",
+    ),
+    (
+        "nctcs-max-2",
+        "NCTC retrained from scratch (not fine-tuned), max error link 2 (Fig. 5.9)",
+        None,
+        "rad",
+        "max_error",
+        "nctc-thesis-scratch",
+        1,
+        "",
+    ),
+]
 
-    return [
-        Row("CTC nominal, max error link 1 (Fig. 5.1)", 1e-5, peak("ctc", 0), "rad"),
-        Row("CTC nominal, max error link 2 (Fig. 5.2)", 1e-5, peak("ctc", 1), "rad"),
-        Row("NCTC nominal, max error link 1 (Fig. 5.1)", 4.5e-3, peak("nctc", 0), "rad"),
-        Row("NCTC nominal, max error link 2 (Fig. 5.2)", 4.5e-3, peak("nctc", 1), "rad"),
-        Row(
-            "CTC mass change, peak error link 1 (Fig. 5.5)",
-            0.027,
-            peak("ctc-mass-change", 0),
-            "rad",
-        ),
-        Row(
-            "CTC mass change, final error link 1 (Fig. 5.5)",
-            0.01,
-            final("ctc-mass-change", 0),
-            "rad",
-        ),
-        Row(
-            "CTC mass change, peak error link 2 (Fig. 5.6)", 0.09, peak("ctc-mass-change", 1), "rad"
-        ),
-        Row(
-            "CTC mass change, time of link 2 peak (Fig. 5.6)",
-            0.6,
-            peak_time("ctc-mass-change", 1),
-            "s",
-        ),
-        Row(
-            "CTC mass change, final error link 2 (Fig. 5.6)",
-            0.065,
-            final("ctc-mass-change", 1),
-            "rad",
-        ),
-        Row("NCTC retrained, max error link 1 (Fig. 5.8)", 0.005, peak("nctc-retrained", 0), "rad"),
-        Row(
-            "NCTC retrained, final error link 2 (Fig. 5.9)",
-            0.045,
-            final("nctc-retrained", 1),
-            "rad",
-        ),
-        Row("FL thesis law, max error link 1 (Fig. 5.10)", 0.015, peak("fl-thesis", 0), "rad"),
-        Row("FL thesis law, max error link 2 (Fig. 5.10)", 0.015, peak("fl-thesis", 1), "rad"),
-        Row("NFL, peak error link 1 (Fig. 5.15)", 0.008, peak("nfl", 0), "rad"),
-        Row("NFL, peak error link 2 (Fig. 5.15)", 0.027, peak("nfl", 1), "rad"),
-    ]
+#: Thesis-recipe runs standing in for the default runs (same study, other networks).
+_THESIS_RUN = {
+    "nctc": "nctc-thesis",
+    "nctc-retrained": "nctc-thesis-retrained",
+}
+
+
+def _why(key: str, rest: Any) -> str:
+    ratio = rest[0] / rest[1]
+    notes = {
+        "ctc": "CTC with a 1 ms zero-order hold has an O(dt) error set by the sampling "
+        "(halving dt halves it; evaluated continuously it is ~1e-12 rad): the thesis's "
+        "'on the order of 1e-5' / 'range of 1e-6' are orders of magnitude read off a figure.",
+        "nctc": "Library default: Levenberg–Marquardt, a linear output layer and biases fit "
+        "the torques to ~1e-2 N m and beat the thesis by an order of magnitude. Thesis recipe: "
+        "without biases (eq. 3.6-3.7 have none) every layer is odd, z(−x) = −z(x), so the "
+        "network must give the middle of the torque range at the middle of the input box; "
+        "the fit stalls at ~13 / 9 N m RMS. The smallest change that closes most of the gap is "
+        "biases (ThesisRecipe(biases=True): 3.9e-3 / 8.2e-3 rad after 100 epochs).",
+        "peak": "Our link-1 error peaks within the motion and then changes sign on the way "
+        "to its at-rest value, so 'peak' and 'final' are different events here; the thesis's "
+        "times and heights are read off its figure.",
+        "dip": "Our link-1 error passes through zero between the peak and the end (it changes "
+        "sign), so its dip is ~0, not 0.005.",
+        "rest": "At rest CTC with the nominal model settles to e = M̂⁻¹ΔG / K_p "
+        f"(at_rest_error): ({rest[0]:.4f}, {rest[1]:.4f}) rad at q = (1, 1), a link-1/link-2 "
+        f"ratio of {ratio:.2f} (link 2 / link 1 = {1 / ratio:.2f}), fixed by M̂⁻¹ΔG under equal "
+        "gains whatever the trajectory. The thesis's 0.01 / 0.065 (ratio ±0.15) would need "
+        "ΔG = K_p M̂ e = (76, 53) or (−43, −35) N m, not the (4.3, 12.2) N m this mass change "
+        "makes: with link 2 at 0.065 rad, link 1 should settle near 0.03 rad. Ours at 2.0 s "
+        "is still approaching these values.",
+        "retrained": "Library default: retrained from scratch by LM on the changed plant's "
+        "data, ~1e-4 rad. Thesis recipe: the nominal network fine-tuned on the changed "
+        "plant's data by pattern back-propagation; its bias-free network has the same fit "
+        "floor as in the nominal case.",
+        "crossing": "The thesis law lacks q̈_d: ë + K_D ė + K_p e = q̈_d, so e follows q̈_d "
+        "filtered by the critically damped loop and crosses zero shortly after q̈_d does "
+        "(t = 1 s for this quintic).",
+        "nfl": "Structured NFL (τ = α̂ + β̂ v, v the realised acceleration) linearises the "
+        "arm as well as the model does, so with the thesis's outer loop it sits on the FL "
+        "law's floor q̈_d / K_p (~0.014 rad on both links). The thesis's NFL differs from its "
+        "own FL (0.008 / 0.027 vs 0.015), which neither reading reproduces.",
+        "nfl-range": "Our link-1 NFL error follows q̈_d / K_p and changes sign (its range "
+        "straddles zero); the thesis's stays between −0.008 and −0.005, an offset our "
+        "networks do not have.",
+        "literal": "Read literally (§4.5: 'the output of the PD controller v is taken to be "
+        "equal to the torque value'), every training pattern has τ = v, so the network "
+        "learns the identity in v and the controller is the PD loop τ = K_D ė + K_p e with "
+        "no gravity compensation: the links sag by tenths of a radian (equal to plain PD to "
+        "1e-7 rad). The thesis's 0.008 / 0.027 cannot come from that reading.",
+    }
+    return notes.get(key, "")
+
+
+def _finite(value: float | None) -> float | None:
+    return None if value is None or not np.isfinite(value) else float(value)
+
+
+def _rows(runs: dict[str, Results], mujoco_runs: dict[str, Results], rest: Any) -> list[Row]:
+    rows = []
+    for _, quantity, thesis, unit, name, run, joint, why_key in _SPEC:
+        function = measure.MEASUREMENTS[name]
+        default_run = run if run in runs and not run.startswith("nctc-thesis") else None
+        thesis_run = _THESIS_RUN.get(run, run)
+        ours: float | None = function(runs[run], joint)
+        thesis_recipe = function(runs[thesis_run], joint) if thesis_run in runs else None
+        if run.startswith("nctc-thesis"):  # a thesis-recipe-only row
+            ours, thesis_recipe = None, function(runs[run], joint)
+        mujoco = (
+            function(mujoco_runs[run], joint)
+            if default_run is not None and run in mujoco_runs
+            else None
+        )
+        ours, thesis_recipe, mujoco = (_finite(v) for v in (ours, thesis_recipe, mujoco))
+        values = [v for v in (ours, thesis_recipe) if v is not None]
+        differs = thesis is not None and any(abs(v - thesis) > 0.2 * abs(thesis) for v in values)
+        rows.append(
+            Row(
+                quantity,
+                thesis,
+                ours,
+                unit,
+                mujoco=mujoco,
+                thesis_recipe=thesis_recipe,
+                measurement=f"{name}({run}, link {joint + 1})",
+                why=_why(why_key, rest) if differs else "",
+            )
+        )
+    return rows
 
 
 def _figures(runs: dict[str, Results], nfl_data: Any, folder: Path) -> dict[str, Path]:
@@ -237,9 +841,9 @@ def _figures(runs: dict[str, Results], nfl_data: Any, folder: Path) -> dict[str,
     save(
         "5.1-5.2",
         plot_comparison(
-            [runs["ctc"], runs["nctc"]],
+            [runs["ctc"], runs["nctc"], runs["nctc-thesis"]],
             ["error"],
-            ["CTC", "NCTC"],
+            ["CTC", "NCTC (library default)", "NCTC (thesis recipe)"],
             title="Position error, CTC and NCTC, nominal plant (thesis Fig. 5.1-5.2)",
         ),
     )
@@ -264,9 +868,19 @@ def _figures(runs: dict[str, Results], nfl_data: Any, folder: Path) -> dict[str,
     save(
         "5.7-5.9",
         plot_comparison(
-            [runs["nctc-retrained"], runs["ctc-mass-change"]],
+            [
+                runs["nctc-retrained"],
+                runs["nctc-thesis-retrained"],
+                runs["nctc-thesis-scratch"],
+                runs["ctc-mass-change"],
+            ],
             ["position", "error"],
-            ["NCTC retrained", "CTC, nominal model"],
+            [
+                "NCTC retrained (default, scratch)",
+                "NCTC fine-tuned (thesis recipe)",
+                "NCTC from scratch (thesis recipe)",
+                "CTC, nominal model",
+            ],
             title="NCTC retrained on the changed plant (thesis Fig. 5.7-5.9)",
         ),
     )
@@ -281,6 +895,15 @@ def _figures(runs: dict[str, Results], nfl_data: Any, folder: Path) -> dict[str,
     )
     save("5.13-5.14", _training_points(nfl_data))
     save(
+        "4.5-literal",
+        plot_comparison(
+            [runs["nfl-literal"], runs["nfl"]],
+            ["error"],
+            ["NFL, literal (q, q̇, v = PD output) → τ", "NFL, structured α̂ + β̂ v"],
+            title="NFL as the thesis states it (§4.5) beside the structured reading",
+        ),
+    )
+    save(
         "5.15-5.19",
         plot_comparison(
             [runs["nfl"], runs["fl-thesis"]],
@@ -294,9 +917,9 @@ def _figures(runs: dict[str, Results], nfl_data: Any, folder: Path) -> dict[str,
 
 def _training_points(data: Any) -> Figure:
     figure = Figure(figsize=(8.4, 3.0), layout="constrained")
-    axes = figure.subplots(1, data.q.shape[1], squeeze=False)[0]
+    axes = figure.subplots(1, data["q"].shape[1], squeeze=False)[0]
     for joint, axis in enumerate(axes):
-        axis.plot(data.time, data.q[:, joint], ".", markersize=1.5)
+        axis.plot(data["time"], data["q"][:, joint], ".", markersize=1.5)
         axis.set_title(f"link {joint + 1}: measured positions used for NFL training")
         axis.set_xlabel("time [s]")
         axis.set_ylabel("q [rad]")

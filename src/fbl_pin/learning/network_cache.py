@@ -1,0 +1,151 @@
+"""Trained networks cached in the user cache, keyed by what made them.
+
+Training by the thesis's pattern back-propagation takes about a minute per network, so the
+studies that need the same network again (``fbl-pin reproduce``, notebooks) reuse one
+trained earlier: :func:`cached_network` looks it up under
+``<cache_root>/networks/<key>.npz``, where the key is the SHA-256 of a description of the
+network (recipe and its settings, seed, the data: plant, masses, excitation, samples,
+differences) together with the source text of every module that measures data or trains,
+so that changing the code invalidates the entry. Entries are written atomically; one that
+cannot be read is trained again and overwritten.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..exceptions import FblError
+from ..neural import (
+    AffineNeuralModel,
+    NeuralModel,
+    load_affine_model,
+    load_model,
+    save_affine_model,
+    save_model,
+)
+from ..toolchain.cache import cache_root
+
+Model = TypeVar("Model", NeuralModel, AffineNeuralModel)
+
+_SOURCES = (
+    "learning/experiment.py",
+    "learning/excitation.py",
+    "learning/recipes.py",
+    "differences.py",
+    "neural/network.py",
+    "neural/model.py",
+    "neural/affine.py",
+    "neural/scaling.py",
+    "neural/model_training.py",
+    "neural/affine_training.py",
+    "neural/levenberg_marquardt.py",
+    "neural/pattern_training.py",
+    "neural/training.py",
+    "sim/loop.py",
+)
+
+
+def _source_digest() -> str:
+    package = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for name in _SOURCES:
+        path = package / name
+        digest.update(name.encode())
+        digest.update(path.read_bytes() if path.exists() else b"")
+    return digest.hexdigest()
+
+
+def network_key(description: Mapping[str, Any]) -> str:
+    """The cache key of a network: SHA-256 of its description and of the training code."""
+    text = json.dumps(dict(description), sort_keys=True, default=str) + _source_digest()
+    return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+
+def cached_network(
+    description: Mapping[str, Any],
+    train: Callable[[], Model],
+    *,
+    robot: str,
+    role: str,
+    folder: Path | None = None,
+) -> tuple[Model, bool]:
+    """The network ``description`` names, from the cache or trained now by ``train()``.
+
+    Parameters
+    ----------
+    description : mapping
+        JSON-ready description of everything the network depends on.
+    train : callable
+        Makes the network when it is not cached.
+    robot : str
+        Robot name stored in the file.
+    role : str
+        ``"nctc"`` (a :class:`NeuralModel`) or ``"nfl"`` (an :class:`AffineNeuralModel`);
+        the literal NFL's black-box model is a NeuralModel with role ``"nfl_literal"``.
+    folder : Path, optional
+        Cache folder; ``<cache_root>/networks`` by default.
+
+    Returns
+    -------
+    model : NeuralModel or AffineNeuralModel
+    hit : bool
+        Whether it came from the cache.
+    """
+    folder = cache_root() / "networks" if folder is None else folder
+    path = folder / f"{network_key(description)}.npz"
+    if path.is_file():
+        try:
+            if role == "nfl":
+                return load_affine_model(path), True  # type: ignore[return-value]
+            return load_model(path), True  # type: ignore[return-value]
+        except (FblError, OSError):
+            pass  # unreadable entry: train again and overwrite it
+    model = train()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        n = model.n_joints if isinstance(model, AffineNeuralModel) else model.n_outputs
+        if isinstance(model, AffineNeuralModel):
+            save_affine_model(model, path, robot=robot)
+        else:
+            save_model(model, path, robot=robot, n_joints=n, role=role)
+    except OSError:
+        pass  # a cache that cannot be written only costs the training next time
+    return model, False
+
+
+def cached_arrays(
+    description: Mapping[str, Any],
+    make: Callable[[], Mapping[str, NDArray[np.float64]]],
+    *,
+    folder: Path | None = None,
+) -> dict[str, NDArray[np.float64]]:
+    """Named float arrays ``description`` names, from the cache or made now by ``make()``.
+
+    Keyed like :func:`cached_network` (the description and the data code's source); for
+    data a study only plots, e.g. the NFL training points of thesis Fig. 5.13-5.14.
+    """
+    folder = cache_root() / "arrays" if folder is None else folder
+    path = folder / f"{network_key(description)}.npz"
+    if path.is_file():
+        try:
+            with np.load(path, allow_pickle=False) as archive:
+                return {name: np.asarray(archive[name], dtype=float) for name in archive.files}
+        except (OSError, ValueError, KeyError):
+            pass  # unreadable entry: make it again
+    arrays = {name: np.asarray(value, dtype=float) for name, value in make().items()}
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        temporary = path.with_suffix(f".{os.getpid()}.tmp.npz")
+        np.savez(temporary, **arrays)  # type: ignore[arg-type]
+        os.replace(temporary, path)
+    except OSError:
+        pass
+    return arrays

@@ -1,0 +1,183 @@
+"""The thesis recipe: pattern back-propagation (eq. 3.8-3.12), causal differences, its bound."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fbl_pin as fp
+from fbl_pin.controllers import NeuralComputedTorque
+from fbl_pin.exceptions import InvalidArgument
+from fbl_pin.learning import collect_plant_data, default_excitation_gains, nctc_data
+from fbl_pin.learning.experiment import backward_differences
+from fbl_pin.learning.network_cache import cached_network
+from fbl_pin.learning.recipes import (
+    THESIS_RECIPE,
+    THESIS_RECIPE_WITH_BIASES,
+    thesis_model,
+    train_nctc,
+    train_thesis_nctc,
+)
+from fbl_pin.neural import NeuralModel
+from fbl_pin.neural.pattern_training import train_pattern_backprop
+from fbl_pin.trajectory import Quintic
+
+
+def _one_hidden_layer_model(seed: int = 3) -> NeuralModel:
+    return NeuralModel(2, [(0, 1)], hidden=(3,), output_activation="bipolar", seed=seed)
+
+
+def test_one_pattern_is_the_thesis_increment():
+    """One epoch over two patterns applies eq. 3.9-3.12 twice, written out here by hand."""
+    model = _one_hidden_layer_model()
+    net = model.subnetworks[0]
+    theta = net.parameters
+    theta[6:9] = 0.0  # hidden biases (eq. 3.6 has none)
+    theta[12:] = 0.0  # output bias
+    net.set_parameters(theta)
+    features = np.array([[0.3, -0.7], [1.0, 1.0], [-1.0, -1.0]])
+    targets = np.array([[0.2], [5.0], [-5.0]])
+    model.fit_scalers(features, targets)
+    v, w = np.array(net.weights(0)), np.array(net.weights(1))
+    eta = 0.3
+    for n in range(2):  # the first two patterns, in order
+        x = model.input_scaler.transform(features[n : n + 1])[0]
+        d = model.output_scaler.transform(targets[n : n + 1])[0]
+        y = np.tanh(0.5 * v @ x)  # eq. 3.6, Γ(s) = 2 / (1 + e^-s) − 1
+        z = np.tanh(0.5 * w @ y)  # eq. 3.7
+        delta_z = 0.5 * (d - z) * (1.0 - z**2)  # eq. 3.9
+        delta_y = (1.0 - y**2) * (w.T @ delta_z)  # eq. 3.10
+        w = w + eta * np.outer(delta_z, y)  # eq. 3.11
+        v = v + eta * np.outer(delta_y, x)  # eq. 3.12
+    train_pattern_backprop(
+        model,
+        features[:2],
+        targets[:2],
+        learning_rate=eta,
+        max_epochs=1,
+        error_goal=0.0,
+        shuffle=False,
+        progress=False,
+    )
+    # Same arithmetic in another order: equal to rounding.
+    np.testing.assert_allclose(net.weights(0), v, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(net.weights(1), w, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(net.biases(0), 0.0)  # held at zero without biases=True
+    np.testing.assert_array_equal(net.biases(1), 0.0)
+
+
+def test_error_goal_stops_and_bad_models_are_refused():
+    model = _one_hidden_layer_model()
+    rng = np.random.default_rng(0)
+    features = rng.uniform(-1, 1, (200, 2))
+    targets = np.tanh(features[:, :1] - 0.5 * features[:, 1:])
+    report = train_pattern_backprop(
+        model,
+        features,
+        targets,
+        learning_rate=0.2,
+        error_goal=1e-2,
+        max_epochs=500,
+        progress=False,
+    )
+    # Stopped by the goal, at or below it: the epoch's MSE is what the goal is checked on.
+    assert report.stop_reasons == ("goal",)
+    assert report.train_history[0][-1] <= 1e-2
+    assert report.iterations < 500
+    linear = NeuralModel(2, [(0, 1)], hidden=(3,), seed=0)
+    with pytest.raises(InvalidArgument, match="bipolar output"):
+        train_pattern_backprop(linear, features, targets, progress=False)
+
+
+def test_backward_differences_are_exact_on_a_parabola_and_causal():
+    """q = a t² + b t: ∇q/dt = a (2t − dt) + b, ∇²q/dt² = 2a exactly (to rounding)."""
+    dt, a, b = 1e-3, 0.7, -0.2
+    t = np.arange(50) * dt
+    q = np.stack([a * t**2 + b * t, -a * t**2], axis=1)
+    q_k, dq, ddq = backward_differences(q, dt)
+    np.testing.assert_allclose(q_k, q[2:])
+    np.testing.assert_allclose(dq[:, 0], a * (2 * t[2:] - dt) + b, atol=1e-10)
+    np.testing.assert_allclose(ddq[:, 0], 2 * a, atol=1e-7)  # 1e-16 / dt² of rounding
+    np.testing.assert_allclose(ddq[:, 1], -2 * a, atol=1e-7)
+    # Causal: a change of q at sample 30 leaves every estimate before it unchanged.
+    changed = q.copy()
+    changed[30:] += 1e-3
+    _, dq2, ddq2 = backward_differences(changed, dt)
+    np.testing.assert_array_equal(dq2[:28], dq[:28])  # row i is instant i + 2
+    np.testing.assert_array_equal(ddq2[:28], ddq[:28])
+
+
+def test_thesis_recipe_uses_causal_differences_paired_at_the_sampling_instant():
+    plant = fp.load_robot("two_link")
+    reference = Quintic([0.0, 0.0], [1.0, 1.0], 0.2)
+    data = collect_plant_data(plant, reference, 100, differences="backward")
+    pd = fp.controllers.PD(plant, default_excitation_gains(plant))
+    run = fp.simulate(plant, pd, reference, 102 * 1e-3)
+    # τ_k at t_k with ∇q_k / dt, ∇²q_k / dt² (thesis §3.5), k = 2 .. 101.
+    np.testing.assert_allclose(data.time, run.time[2:102], atol=1e-12)
+    np.testing.assert_array_equal(data.tau, run.tau[2:102])
+    np.testing.assert_allclose(data.ddq, np.diff(run.q, 2, axis=0)[:100] / 1e-6, rtol=1e-9)
+    assert data.info["differences"] == "backward"
+    assert THESIS_RECIPE.differences == "backward"
+    with pytest.raises(InvalidArgument, match="differences"):
+        collect_plant_data(plant, reference, 100, differences="forward")  # type: ignore[arg-type]
+
+
+def test_thesis_model_is_the_thesis_network():
+    model = thesis_model(2, seed=0)
+    assert model.output_activation == "bipolar"  # Γ in every layer, eq. 3.7
+    assert model.output_limit == 0.9  # torques scaled inside Γ's open range (−1, 1)
+    for net in model.subnetworks:
+        assert net.layer_sizes[1:] == (10, 5, 1)  # §3.3.1
+        for layer in range(net.n_layers):
+            np.testing.assert_array_equal(net.biases(layer), 0.0)
+
+
+@pytest.mark.slow
+def test_thesis_recipe_bound():
+    """NCTC nominal max error with the thesis recipe and with its smallest change.
+
+    Bias-free (the thesis's eq. 3.6-3.7), every layer is odd, z(−x) = −z(x): the fit stalls
+    at ~13 / 9 N m RMS, far from the 4.5e-3 rad the thesis reports (0.03 / 0.04 rad after
+    30 epochs, 0.029 / 0.12 rad after 100). With biases and 200 epochs the recipe reaches
+    2.1e-3 / 3.9e-3 rad (seed 0): the thesis's 4.5e-3 rad on both links. Tolerance: the
+    bound itself (the recorded values are 54 % and 87 % of it); the trained network is
+    cached in the user cache by recipe, seed and data, so a second run does not retrain.
+    """
+    plant = fp.load_robot("two_link")
+    quintic = Quintic([0.0, 0.0], [1.0, 1.0], 2.0)
+    recipe = THESIS_RECIPE_WITH_BIASES
+
+    def train() -> NeuralModel:
+        data = nctc_data(plant, seed=0, samples=recipe.samples, differences=recipe.differences)
+        model = thesis_model(2, 0, recipe)
+        train_thesis_nctc(model, data, seed=0, recipe=recipe)
+        return model
+
+    description = {
+        "role": "nctc",
+        "recipe": "thesis",
+        "seed": 0,
+        "data": "nctc-backward",
+        "robot": plant.name,
+        "masses": plant.masses.tolist(),
+        "samples": recipe.samples,
+        "epochs": recipe.max_epochs,
+        "recipe_settings": recipe.to_dict(),
+        "fine_tuned_from": None,
+    }
+    model, _ = cached_network(description, train, robot=plant.name, role="nctc")
+    errors = fp.simulate(plant, NeuralComputedTorque(model), quintic).metrics.max_abs_error
+    assert max(errors) <= 4.5e-3
+    # Bias-free, 30 epochs: the odd network is an order of magnitude off.
+    bias_free, _ = train_nctc(plant, seed=0, recipe="thesis", iterations=30)
+    errors = fp.simulate(plant, NeuralComputedTorque(bias_free), quintic).metrics.max_abs_error
+    assert min(errors) > 3 * 4.5e-3  # recorded 0.028 / 0.040 rad
+
+
+def test_thesis_recipe_refuses_other_settings():
+    plant = fp.load_robot("two_link")
+    with pytest.raises(InvalidArgument, match="recipe"):
+        train_nctc(plant, recipe="matlab")  # type: ignore[arg-type]
+    with pytest.raises(InvalidArgument, match="fixes the method"):
+        train_nctc(plant, recipe="thesis", method="backprop")
