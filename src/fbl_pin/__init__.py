@@ -22,6 +22,7 @@ from .controllers import (
     SymbolicLaw,
     make_controller,
 )
+from .controllers.literal_nfl import LiteralNeuroFeedbackLinearization
 from .exceptions import (
     CompilationError,
     FblError,
@@ -46,6 +47,7 @@ from .learning import (
     train_nctc,
     train_nfl,
 )
+from .learning.recipes import THESIS_RECIPE, THESIS_RECIPE_WITH_BIASES, train_literal_nfl
 from .lie import ControlAffineSystem, OutputLinearization
 from .neural import AffineNeuralModel, NeuralModel, load_network
 from .plotting import plot_comparison, plot_results
@@ -75,6 +77,8 @@ __all__ = [
     "MAX_JOINTS",
     "PD",
     "PLANTS",
+    "THESIS_RECIPE",
+    "THESIS_RECIPE_WITH_BIASES",
     "AffineNeuralModel",
     "Circle",
     "CompilationError",
@@ -88,6 +92,7 @@ __all__ = [
     "InvalidArgument",
     "InvalidRobot",
     "KernelError",
+    "LiteralNeuroFeedbackLinearization",
     "MassChange",
     "Metrics",
     "MuJoCoPlant",
@@ -130,6 +135,7 @@ __all__ = [
     "plot_results",
     "simulate",
     "simulate_compiled",
+    "train_literal_nfl",
     "train_nctc",
     "train_nfl",
 ]

@@ -14,6 +14,7 @@ choice it leaves open and where each was inferred from).
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
@@ -197,6 +198,7 @@ def train_nctc(
     progress: bool = False,
     envelope: EnvelopeSpec | None = None,
     recipe: Recipe = "default",
+    start_from: NeuralModel | None = None,
 ) -> tuple[NeuralModel, TrainingReport]:
     """Measure NCTC data on ``plant`` and train the network (thesis §3.5).
 
@@ -241,6 +243,13 @@ def train_nctc(
         output, no biases, pattern back-propagation, backward-difference data of
         ``samples`` samples; ``method``, ``hidden`` and ``envelope`` must then keep their
         defaults and ``iterations`` is the epoch budget.
+    start_from : NeuralModel, optional
+        Fine-tune instead of training from scratch: a copy of this trained network (its
+        weights *and* its input/output scaling, so that the weights keep their meaning)
+        is trained further on the new data by the recipe's method (LM, back-propagation or
+        the thesis's pattern back-propagation). This is the thesis's reading of
+        retraining, "after training on new mass change data" (§5.1); ``start_from`` is
+        not modified. Its architecture must be the recipe's.
 
     Returns
     -------
@@ -266,7 +275,7 @@ def train_nctc(
             )
         if data.n_joints != n:
             raise InvalidArgument(f"data are for {data.n_joints} joints; the plant has {n}")
-        thesis = thesis_model(n, seed)
+        thesis = thesis_model(n, seed) if start_from is None else _copy_of(start_from, n)
         return thesis, train_thesis_nctc(
             thesis, data, seed=seed, max_epochs=iterations, progress=progress
         )
@@ -277,13 +286,17 @@ def train_nctc(
         data = nctc_data(plant, seed=seed, samples=samples, gains=excitation_gains)
     if data.n_joints != n:
         raise InvalidArgument(f"data are for {data.n_joints} joints; the plant has {n}")
-    model = NeuralModel(
-        3 * n,
-        nctc_input_indices(n),
-        hidden=hidden,
-        seed=seed,
-        feature_names=joint_feature_names(n),
-        output_names=[f"tau{i + 1}" for i in range(n)],
+    model = (
+        NeuralModel(
+            3 * n,
+            nctc_input_indices(n),
+            hidden=hidden,
+            seed=seed,
+            feature_names=joint_feature_names(n),
+            output_names=[f"tau{i + 1}" for i in range(n)],
+        )
+        if start_from is None
+        else _copy_of(start_from, n)
     )
     if method == "lm":
         report = train_levenberg_marquardt(
@@ -314,6 +327,20 @@ def train_nctc(
             **box.coverage(data.nctc_features()),
         }
     return model, report
+
+
+def _copy_of(model: Any, n: int) -> NeuralModel:
+    """A deep copy of a trained NCTC network of ``n`` joints to fine-tune."""
+    if not isinstance(model, NeuralModel) or not model.is_fitted:
+        raise InvalidArgument(
+            f"start_from must be a trained NeuralModel; got {type(model).__name__}"
+        )
+    if model.n_outputs != n or model.n_features != 3 * n:
+        raise InvalidArgument(
+            f"start_from has {model.n_outputs} outputs and {model.n_features} inputs; "
+            f"an NCTC network of this plant has {n} and {3 * n}"
+        )
+    return copy.deepcopy(model)
 
 
 def train_nfl(

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import copy
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -926,3 +926,85 @@ def _training_points(data: Any) -> Figure:
         axis.grid(True, alpha=0.3)
     figure.suptitle("NFL training data (thesis Fig. 5.13-5.14)")
     return figure
+
+
+#: Sample counts of :func:`retraining_curve` by default.
+RETRAINING_SAMPLES = (500, 1000, 2000, 5000, 10_000)
+
+
+def retraining_curve(
+    samples: Sequence[int] = RETRAINING_SAMPLES,
+    *,
+    seed: int = 0,
+    iterations: int = 100,
+    progress: bool = False,
+) -> dict[str, list[float]]:
+    """NCTC after the mass change: fine-tuning the nominal network vs training from scratch.
+
+    For each sample count ``n``: ``n`` samples of NCTC data measured on the changed arm
+    (m = [2.5, 1] kg; :func:`~fbl_pin.learning.nctc_data`, seed ``seed + 1``), then
+
+    - *fine-tuned* (the thesis's "after training on new mass change data", §5.1): the
+      nominal network (library recipe, seed ``seed``, 10,000 nominal samples) keeps its
+      weights and scalers and Levenberg–Marquardt continues on the new data;
+    - *from scratch*: a new network of the same seed trained on the new data alone;
+
+    each for ``iterations`` LM iterations, evaluated on the thesis's quintic with the
+    plant changed at t = 0 (the max over both links of ``max_t |e|``). Networks are cached
+    (:mod:`fbl_pin.learning.network_cache`).
+
+    Returns
+    -------
+    dict
+        ``{"samples": [...], "fine_tuned": [...], "scratch": [...]}``, errors in rad.
+    """
+    plant = load_robot("two_link")
+    changed = plant.with_masses(THESIS_CHANGED_MASSES)
+    quintic = Quintic([0.0, 0.0], [1.0, 1.0], 2.0)
+    events = [MassChange(0.0, THESIS_CHANGED_MASSES)]
+
+    def describe(kind: str, n: int) -> dict[str, Any]:
+        return {
+            "role": "nctc",
+            "recipe": "default",
+            "study": "retraining-curve",
+            "kind": kind,
+            "seed": seed,
+            "samples": n,
+            "iterations": iterations,
+        }
+
+    nominal, _ = cached_network(
+        describe("nominal", THESIS_SAMPLES),
+        lambda: train_nctc(plant, seed=seed, samples=THESIS_SAMPLES, iterations=iterations)[0],
+        robot=plant.name,
+        role="nctc",
+    )
+    curve: dict[str, list[float]] = {"samples": [], "fine_tuned": [], "scratch": []}
+    for n in tqdm(list(samples), desc="retraining curve", disable=not progress):
+        measured: dict[str, Any] = {}
+
+        def new_data(n: int = n, measured: dict[str, Any] = measured) -> Any:
+            if "data" not in measured:
+                measured["data"] = nctc_data(changed, seed=seed + 1, samples=n)
+            return measured["data"]
+
+        def fine_tune() -> Any:
+            return train_nctc(
+                changed, seed=seed, data=new_data(), iterations=iterations, start_from=nominal
+            )[0]
+
+        tuned, _ = cached_network(
+            describe("fine-tuned", n), fine_tune, robot=plant.name, role="nctc"
+        )
+        scratch, _ = cached_network(
+            describe("scratch", n),
+            lambda: train_nctc(changed, seed=seed, data=new_data(), iterations=iterations)[0],
+            robot=plant.name,
+            role="nctc",
+        )
+        curve["samples"].append(float(n))
+        for key, model in (("fine_tuned", tuned), ("scratch", scratch)):
+            run = simulate(plant, NeuralComputedTorque(model), quintic, events=events)
+            curve[key].append(float(max(run.metrics.max_abs_error)))
+    return curve
