@@ -11,21 +11,57 @@ from fbl_pin.cli import main
 
 pytestmark = pytest.mark.slow
 
-#: (words in the quantity, thesis value): every number the reproduction issue lists.
+#: (words in the quantity, thesis value, measurement): every number of thesis chapter 5.
 THESIS_NUMBERS = [
-    ("CTC nominal, max error link 1", 1e-5),
-    ("CTC nominal, max error link 2", 1e-5),
-    ("NCTC nominal, max error link 1", 4.5e-3),
-    ("NCTC nominal, max error link 2", 4.5e-3),
-    ("CTC mass change, peak error link 1", 0.027),
-    ("CTC mass change, peak error link 2", 0.09),
-    ("NCTC retrained, max error link 1", 0.005),
-    ("NCTC retrained, final error link 2", 0.045),
-    ("FL thesis law, max error link 1", 0.015),
-    ("FL thesis law, max error link 2", 0.015),
-    ("NFL, peak error link 1", 0.008),
-    ("NFL, peak error link 2", 0.027),
+    ("CTC nominal, max error link 1", 1e-5, "max_error(ctc, link 1)"),
+    ("CTC nominal, max error link 2", 1e-5, "max_error(ctc, link 2)"),
+    ("CTC nominal, error 'in the range of 1e-6' link 1", 1e-6, "rms_error(ctc, link 1)"),
+    ("CTC nominal, error 'in the range of 1e-6' link 2", 1e-6, "rms_error(ctc, link 2)"),
+    ("NCTC nominal, max error link 1", 4.5e-3, "max_error(nctc, link 1)"),
+    ("NCTC nominal, max error link 2", 4.5e-3, "max_error(nctc, link 2)"),
+    ("NCTC nominal, error 'in the range of 1e-3' link 1", 1e-3, "rms_error(nctc, link 1)"),
+    ("NCTC nominal, error 'in the range of 1e-3' link 2", 1e-3, "rms_error(nctc, link 2)"),
+    (
+        "CTC mass change, peak error link 1 within the motion",
+        0.027,
+        "peak_within_motion(ctc-mass-change, link 1)",
+    ),
+    (
+        "CTC mass change, time of link 1 peak",
+        0.6,
+        "peak_within_motion_time(ctc-mass-change, link 1)",
+    ),
+    (
+        "CTC mass change, dip after the peak link 1",
+        0.005,
+        "dip_after_peak(ctc-mass-change, link 1)",
+    ),
+    ("CTC mass change, final error link 1", 0.01, "final_error(ctc-mass-change, link 1)"),
+    (
+        "CTC mass change, peak error link 2 within the motion",
+        0.09,
+        "peak_within_motion(ctc-mass-change, link 2)",
+    ),
+    (
+        "CTC mass change, time of link 2 peak",
+        0.6,
+        "peak_within_motion_time(ctc-mass-change, link 2)",
+    ),
+    ("CTC mass change, final error link 2", 0.065, "final_error(ctc-mass-change, link 2)"),
+    ("NCTC retrained, max error link 1", 0.005, "max_error(nctc-retrained, link 1)"),
+    ("NCTC retrained, time of link 1 max", 2.0, "peak_time(nctc-retrained, link 1)"),
+    ("NCTC retrained, final error link 2", 0.045, "final_error(nctc-retrained, link 2)"),
+    ("FL thesis law, max error link 1", 0.015, "max_error(fl-thesis, link 1)"),
+    ("FL thesis law, max error link 2", 0.015, "max_error(fl-thesis, link 2)"),
+    ("FL thesis law, time link 1 meets", 1.25, "crossing_time(fl-thesis, link 1)"),
+    ("FL thesis law, time link 2 meets", 1.20, "crossing_time(fl-thesis, link 2)"),
+    ("NFL, peak error link 1", 0.008, "max_error(nfl, link 1)"),
+    ("NFL, peak error link 2", 0.027, "max_error(nfl, link 2)"),
+    ("NFL, link 1 error range, low end", -0.008, "error_low(nfl, link 1)"),
+    ("NFL, link 1 error range, high end", -0.005, "error_high(nfl, link 1)"),
 ]
+
+COLUMNS = {"quantity", "thesis", "ours", "unit", "mujoco", "thesis_recipe", "measurement", "why"}
 
 
 @pytest.fixture(scope="module")
@@ -35,34 +71,81 @@ def reproduction(tmp_path_factory):
     return folder
 
 
+def _rows(folder):
+    return {row["quantity"]: row for row in json.loads((folder / "table.json").read_text())}
+
+
+def _row(rows, words):
+    matches = [row for quantity, row in rows.items() if quantity.startswith(words)]
+    assert len(matches) == 1, words
+    return matches[0]
+
+
 def test_table_has_every_thesis_number(reproduction):
-    rows = json.loads((reproduction / "table.json").read_text())
-    # "mujoco": the plant issue's column, every row rerun with MuJoCo as the plant.
-    assert all(set(row) == {"quantity", "thesis", "ours", "unit", "mujoco"} for row in rows)
-    for words, thesis in THESIS_NUMBERS:
-        matches = [row for row in rows if row["quantity"].startswith(words)]
-        assert len(matches) == 1, words
-        assert matches[0]["thesis"] == thesis
-        assert np.isfinite(matches[0]["ours"]) and matches[0]["ours"] > 0.0
+    rows = _rows(reproduction)
+    assert all(set(row) == COLUMNS for row in rows.values())
+    for words, thesis, measurement in THESIS_NUMBERS:
+        row = _row(rows, words)
+        assert row["thesis"] == thesis
+        assert row["measurement"] == measurement  # the function of studies.reproduction
+        assert row["ours"] is not None and np.isfinite(row["ours"])
+        assert row["thesis_recipe"] is not None and np.isfinite(row["thesis_recipe"])
+        # A "why" exactly where either recipe is more than 20 % off the thesis.
+        off = any(abs(row[c] - thesis) > 0.2 * abs(thesis) for c in ("ours", "thesis_recipe"))
+        assert bool(row["why"]) == off, words
 
 
 def test_our_numbers_are_the_physics(reproduction):
-    ours = {
-        row["quantity"].split(" (")[0]: row["ours"]
-        for row in json.loads((reproduction / "table.json").read_text())
-    }
+    rows = _rows(reproduction)
+
+    def ours(words):
+        return _row(rows, words)["ours"]
+
     # CTC with ZOH: O(dt) error, 1e-5..1e-4 rad at K_p = 100 (test_simulate measures it).
-    assert ours["CTC nominal, max error link 2"] < 2e-4
+    assert ours("CTC nominal, max error link 2") < 2e-4
     # The thesis FL law lacks q̈_d: e ≈ q̈_d / K_p, peak 0.0144 rad for this quintic.
-    assert ours["FL thesis law, max error link 1"] == pytest.approx(0.0144, rel=0.1)
+    assert ours("FL thesis law, max error link 1") == pytest.approx(0.0144, rel=0.1)
+    # ... and e changes sign a little after q̈_d does (t = 1 s): the loop's lag.
+    assert 1.0 < ours("FL thesis law, time link 1 meets") < 1.3
     # Model error without adaptation: orders of magnitude above CTC, as in the thesis.
-    assert 0.02 < ours["CTC mass change, peak error link 1"] < 0.04
-    assert 0.07 < ours["CTC mass change, peak error link 2"] < 0.13
+    assert 0.02 < ours("CTC mass change, peak error link 1 within the motion") < 0.04
+    assert 0.07 < ours("CTC mass change, peak error link 2 within the motion") < 0.13
+    # The at-rest error M̂⁻¹ΔG / K_p = (−0.0300, 0.0589) rad at q = (1, 1): at 2.0 s both
+    # links are within 15 % of it (the loop, ω_n = 10 rad/s, is still settling).
+    assert ours("CTC mass change, final error link 1") == pytest.approx(0.0300, rel=0.15)
+    assert ours("CTC mass change, final error link 2") == pytest.approx(0.0589, rel=0.15)
     # Trained on measured data (quick training), the networks beat the thesis's errors.
-    assert ours["NCTC nominal, max error link 2"] < 4.5e-3
-    assert ours["NCTC retrained, max error link 1"] < 5e-3
+    assert ours("NCTC nominal, max error link 2") < 4.5e-3
+    assert ours("NCTC retrained, max error link 1") < 5e-3
     # NFL with the thesis's outer loop sits on the FL law's floor (no feedforward).
-    assert ours["NFL, peak error link 1"] < 2 * ours["FL thesis law, max error link 1"]
+    assert ours("NFL, peak error link 1") < 2 * ours("FL thesis law, max error link 1")
+    # The thesis's literal NFL (its recipe column) is the PD loop without gravity
+    # compensation: 1.47 / 0.75 rad, plain PD's errors (test_neural_control checks it).
+    assert _row(rows, "NFL, peak error link 1")["thesis_recipe"] > 0.5
+
+
+def test_thesis_recipe_column(reproduction):
+    """The quick run's thesis recipe: 30 epochs of pattern back-propagation, no biases.
+
+    The bias-free network is odd (z(−x) = −z(x)): it stays an order of magnitude above the
+    thesis's 4.5e-3 rad (recorded 0.028 / 0.040 rad after 30 epochs); test_neural_thesis
+    checks the full recipe and its smallest change against the bound.
+    """
+    rows = _rows(reproduction)
+    for link in (1, 2):
+        row = _row(rows, f"NCTC nominal, max error link {link}")
+        assert row["thesis_recipe"] > 3 * 4.5e-3
+        assert row["thesis_recipe"] > 10 * row["ours"]  # LM with biases fits far better
+    # Model-based rows have no network: the same run in both columns.
+    ctc = _row(rows, "CTC nominal, max error link 1")
+    assert ctc["thesis_recipe"] == ctc["ours"]
+
+
+def test_at_rest_analysis_in_the_why_note(reproduction):
+    """The final-error note computes M̂⁻¹ΔG / K_p and its link ratio (−0.51, i.e. −1.97)."""
+    why = _row(_rows(reproduction), "CTC mass change, final error link 1")["why"]
+    assert "(-0.0300, 0.0589)" in why
+    assert "ratio of -0.51" in why and "= -1.97" in why
 
 
 def test_mujoco_column_is_the_same_physics(reproduction):
@@ -74,16 +157,22 @@ def test_mujoco_column_is_the_same_physics(reproduction):
     the 1 % bound, which is the plant issue's tolerance.
     """
     rows = json.loads((reproduction / "table.json").read_text())
-    for row in rows:
-        assert row["mujoco"] == pytest.approx(row["ours"], rel=0.01), row["quantity"]
+    compared = [row for row in rows if row["mujoco"] is not None]
+    assert len(compared) >= len(THESIS_NUMBERS)
+    for row in compared:
+        # Absolute floor 1e-7 rad: the literal NFL and PD agree to that, not to rounding.
+        assert row["mujoco"] == pytest.approx(row["ours"], rel=0.01, abs=1e-7), row["quantity"]
 
 
 def test_report_files(reproduction):
     markdown = (reproduction / "table.md").read_text()
-    assert markdown.count("\n") == len(THESIS_NUMBERS) + 3 + 2  # header, rule, 15 rows
+    rows = json.loads((reproduction / "table.json").read_text())
+    notes = {row["why"] for row in rows if row["why"]}
+    # header, rule, one line per row, a blank line, one line per distinct note
+    assert markdown.count("\n") == 2 + len(rows) + 1 + len(notes)
     page = (reproduction / "report.html").read_text()
     figures = sorted((reproduction / "figures").glob("*.png"))
-    assert len(figures) == 7
+    assert len(figures) == 8
     assert page.count("<img ") == len(figures)
     assert page.count("data:image/png;base64,") == len(figures)  # self-contained
     assert 'href="animation.html"' in page

@@ -6,7 +6,7 @@ import base64
 import html
 from pathlib import Path
 
-from .reproduction import Reproduction
+from .reproduction import Reproduction, format_value
 
 
 def write_report(reproduction: Reproduction, path: Path, animation: str | None = None) -> Path:
@@ -21,12 +21,19 @@ def write_report(reproduction: Reproduction, path: Path, animation: str | None =
     animation : str, optional
         Relative link to the offline meshcat animation.
     """
+    notes: list[str] = []
+    for r in reproduction.rows:
+        if r.why and r.why not in notes:
+            notes.append(r.why)
     rows = "\n".join(
-        f"<tr><td>{html.escape(r.quantity)}</td><td>{r.thesis:.3g}</td>"
-        f"<td>{r.ours:.3g}</td><td>{'' if r.mujoco is None else format(r.mujoco, '.3g')}</td>"
-        f"<td>{html.escape(r.unit)}</td></tr>"
+        f"<tr><td>{html.escape(r.quantity)}</td><td>{format_value(r.thesis)}</td>"
+        f"<td>{format_value(r.thesis_recipe)}</td><td>{format_value(r.ours)}</td>"
+        f"<td>{format_value(r.mujoco)}</td><td>{html.escape(r.unit)}</td>"
+        f"<td><code>{html.escape(r.measurement)}</code></td>"
+        f"<td>{f'[{notes.index(r.why) + 1}]' if r.why else ''}</td></tr>"
         for r in reproduction.rows
     )
+    why = "".join(f"<li>{html.escape(note)}</li>" for note in notes)
     images = "\n".join(
         f"<h3>Thesis Fig. {html.escape(key)}</h3>"
         f'<img alt="Fig. {html.escape(key)}" src="data:image/png;base64,'
@@ -48,15 +55,17 @@ def write_report(reproduction: Reproduction, path: Path, animation: str | None =
 <title>fbl_pin: the thesis's two-link studies</title>
 <style>body{{font-family:sans-serif;max-width:1100px;margin:auto}}
 table{{border-collapse:collapse}}td,th{{border:1px solid #bbb;padding:3px 8px}}
-td:nth-child(2),td:nth-child(3),td:nth-child(4){{text-align:right}}img{{max-width:100%}}</style></head>
+td:nth-child(2),td:nth-child(3),td:nth-child(4),td:nth-child(5){{text-align:right}}img{{max-width:100%}}</style></head>
 <body><h1>Neuro feedback linearization: the thesis's studies rerun by fbl_pin</h1>
 <p>Two-link arm (m1 = 2 kg, m2 = 3 kg, l1 = 1 m, l2 = 1.5 m), quintic 0 → 1 rad in 2 s,
 1 ms sampling with zero-order hold, K_p = 100, K_v = 20. Settings:
 {html.escape(str(reproduction.settings))}.</p>
 <h2>The thesis's numbers and ours</h2>
-<table><tr><th>quantity</th><th>thesis</th><th>ours</th><th>ours, MuJoCo plant</th>
-<th>unit</th></tr>
+<table><tr><th>quantity</th><th>thesis</th><th>ours, thesis recipe</th>
+<th>ours, library default</th><th>MuJoCo plant</th><th>unit</th><th>measurement</th>
+<th>why</th></tr>
 {rows}</table>
+<h3>Why ours differs (where by more than 20 %)</h3><ol>{why}</ol>
 {link}
 <h2>Figures</h2>
 {images}

@@ -137,8 +137,11 @@ class Row:
         networks unchanged: trained on Pinocchio-plant data).
     thesis_recipe : float or None
         Ours with the thesis recipe (:class:`~fbl_pin.learning.recipes.ThesisRecipe`:
-        pattern back-propagation of bias-free bipolar 10-5-1 networks); for a row without
-        a network (CTC, FL) the same run as ``ours``.
+        pattern back-propagation of bias-free bipolar 10-5-1 networks; for NCTC after the
+        mass change the nominal network fine-tuned on the changed plant's data); for the
+        NFL rows the thesis's NFL as it states it, the black-box network (q, q̇, v) → τ with
+        v the PD output (:class:`~fbl_pin.LiteralNeuroFeedbackLinearization`); for a row
+        without a network (CTC, FL) the same run as ``ours``.
     measurement : str
         The function of :mod:`fbl_pin.studies.reproduction` that measured it, with its
         arguments, e.g. ``"peak_within_motion(ctc-mass-change, link 1)"``.
@@ -157,7 +160,8 @@ class Row:
     why: str = ""
 
 
-def _number(value: float | None) -> str:
+def format_value(value: float | None) -> str:
+    """A table cell: three significant digits, "—" for no value."""
     return "—" if value is None or not np.isfinite(value) else format(value, ".3g")
 
 
@@ -205,11 +209,9 @@ class Reproduction:
                 if r.why not in notes:
                     notes.append(r.why)
                 mark = f"[{notes.index(r.why) + 1}]"
-            lines.append(
-                f"| {r.quantity} | {_number(r.thesis)} | {_number(r.thesis_recipe)} | "
-                f"{_number(r.ours)} | {_number(r.mujoco)} | {r.unit} | `{r.measurement}` | "
-                f"{mark} |"
-            )
+            values = (r.thesis, r.thesis_recipe, r.ours, r.mujoco)
+            cells = " | ".join(format_value(value) for value in values)
+            lines.append(f"| {r.quantity} | {cells} | {r.unit} | `{r.measurement}` | {mark} |")
         if notes:
             lines.append("")
             lines += [f"[{k}] {note}" for k, note in enumerate(notes, start=1)]

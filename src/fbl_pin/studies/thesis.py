@@ -302,7 +302,11 @@ def reproduce(
         ),
         (
             "NFL, literal reading",
-            lambda: run("nfl-literal", LiteralNeuroFeedbackLinearization(models["nfl-literal"])),
+            lambda: run(
+                "nfl-literal",
+                LiteralNeuroFeedbackLinearization(models["nfl-literal"]),
+                mujoco=False,
+            ),
         ),
         ("NFL retraining, changed plant", lambda: nfl_structured("nfl-retrained", "nfl-changed")),
         (
@@ -659,26 +663,6 @@ _SPEC: list[tuple[str, str, float | None, str, str, str, int, str]] = [
         "nfl-range",
     ),
     (
-        "nfl-literal-1",
-        "NFL literal reading (q, q̇, v=PD output) → τ, max error link 1 (§4.5)",
-        0.008,
-        "rad",
-        "max_error",
-        "nfl-literal",
-        0,
-        "literal",
-    ),
-    (
-        "nfl-literal-2",
-        "NFL literal reading (q, q̇, v=PD output) → τ, max error link 2 (§4.5)",
-        0.027,
-        "rad",
-        "max_error",
-        "nfl-literal",
-        1,
-        "literal",
-    ),
-    (
         "nflm-1",
         "NFL under the mass change, nominal network, max error link 1 (§5.4)",
         None,
@@ -744,6 +728,7 @@ _SPEC: list[tuple[str, str, float | None, str, str, str, int, str]] = [
 _THESIS_RUN = {
     "nctc": "nctc-thesis",
     "nctc-retrained": "nctc-thesis-retrained",
+    "nfl": "nfl-literal",
 }
 
 
@@ -778,18 +763,19 @@ def _why(key: str, rest: Any) -> str:
         "crossing": "The thesis law lacks q̈_d: ë + K_D ė + K_p e = q̈_d, so e follows q̈_d "
         "filtered by the critically damped loop and crosses zero shortly after q̈_d does "
         "(t = 1 s for this quintic).",
-        "nfl": "Structured NFL (τ = α̂ + β̂ v, v the realised acceleration) linearises the "
-        "arm as well as the model does, so with the thesis's outer loop it sits on the FL "
-        "law's floor q̈_d / K_p (~0.014 rad on both links). The thesis's NFL differs from its "
-        "own FL (0.008 / 0.027 vs 0.015), which neither reading reproduces.",
+        "nfl": "Library default, the structured NFL (τ = α̂ + β̂ v, v the realised "
+        "acceleration): it linearises the arm as well as the model does, so with the "
+        "thesis's outer loop it sits on the FL law's floor q̈_d / K_p (~0.014 rad on both "
+        "links). Thesis recipe, the literal black-box (q, q̇, v) → τ with v the PD output "
+        "(§4.5: 'the output of the PD controller v is taken to be equal to the torque "
+        "value'): every training pattern has τ = v, the network learns the identity in v, "
+        "and the controller is the PD loop τ = K_D ė + K_p e without gravity compensation "
+        "(equal to plain PD to 1e-7 rad), so the links sag by tenths of a radian. The "
+        "thesis's NFL differs from its own FL (0.008 / 0.027 vs 0.015), which neither "
+        "reading reproduces.",
         "nfl-range": "Our link-1 NFL error follows q̈_d / K_p and changes sign (its range "
         "straddles zero); the thesis's stays between −0.008 and −0.005, an offset our "
         "networks do not have.",
-        "literal": "Read literally (§4.5: 'the output of the PD controller v is taken to be "
-        "equal to the torque value'), every training pattern has τ = v, so the network "
-        "learns the identity in v and the controller is the PD loop τ = K_D ė + K_p e with "
-        "no gravity compensation: the links sag by tenths of a radian (equal to plain PD to "
-        "1e-7 rad). The thesis's 0.008 / 0.027 cannot come from that reading.",
     }
     return notes.get(key, "")
 
