@@ -181,3 +181,27 @@ def test_thesis_recipe_refuses_other_settings():
         train_nctc(plant, recipe="matlab")  # type: ignore[arg-type]
     with pytest.raises(InvalidArgument, match="fixes the method"):
         train_nctc(plant, recipe="thesis", method="backprop")
+
+
+def test_literal_nfl_is_the_pd_loop():
+    """The thesis's NFL read literally learns τ = v and so is PD without gravity compensation.
+
+    Every pattern of the §4.5 data has τ = v (the PD output); the network fits the identity
+    in v (torque RMS ~1e-3 N m here, 2,000 samples and 50 LM iterations), so in closed
+    loop τ = N(q, q̇, K_D ė + K_p e) ≈ K_D ė + K_p e: the run equals plain PD with the same
+    gains to 1e-3 rad (the fit's residual over K_p), with PD's gravity sag of 1.47 / 0.75 rad.
+    """
+    plant = fp.load_robot("two_link")
+    data = fp.nfl_data(plant, seed=2, samples=2000)
+    np.testing.assert_array_equal(data.pd_output, data.tau)  # "v is taken to be τ"
+    model, report = fp.train_literal_nfl(plant, seed=2, data=data, iterations=50)
+    assert max(report.train_rms) < 0.05  # N m: the identity is easy to fit
+    quintic = Quintic([0.0, 0.0], [1.0, 1.0], 2.0)
+    literal = fp.make_controller("nfl-literal", plant, network=model)
+    assert isinstance(literal, fp.LiteralNeuroFeedbackLinearization)
+    run = fp.simulate(plant, literal, quintic)
+    pd = fp.simulate(plant, fp.PD(plant, fp.Gains.from_values(2, [100, 100], [20, 20])), quintic)
+    np.testing.assert_allclose(run.error, pd.error, atol=1e-3)
+    np.testing.assert_allclose(run.metrics.max_abs_error, [1.467, 0.747], rtol=0.01)
+    with pytest.raises(InvalidArgument, match="v1"):  # an NCTC network: [q, q̇, q̈] inputs
+        fp.LiteralNeuroFeedbackLinearization(fp.train_nctc(plant, samples=200, iterations=2)[0])

@@ -44,7 +44,8 @@ class LiteralNeuroFeedbackLinearization(Controller):
     Parameters
     ----------
     model : NeuralModel
-        Trained network with ``3 n`` features ``[q, q̇, v]`` (``v`` in the units it was
+        Trained network (:func:`~fbl_pin.train_literal_nfl`) with the ``3 n`` features
+        named ``q1 .. qn dq1 .. dqn v1 .. vn`` (``v`` in the units it was
         trained on: the PD output, N m) and ``n`` torque outputs [N m].
     gains : Gains, optional
         K_p and K_D (``gains.kv``) of the outer loop; ω_n = 10 rad/s, ρ = 1 by default
@@ -68,10 +69,11 @@ class LiteralNeuroFeedbackLinearization(Controller):
         if not model.is_fitted:
             raise InvalidArgument("the network is not trained (its scalers are not fitted)")
         n = model.n_outputs
-        if model.n_features != 3 * n:
+        if model.feature_names != literal_nfl_feature_names(n):
             raise InvalidArgument(
-                f"a literal NFL network has 3 n = {3 * n} inputs [q, q̇, v]; this one has "
-                f"{model.n_features}"
+                f"a literal NFL network has the 3 n = {3 * n} inputs "
+                f"{list(literal_nfl_feature_names(n))}; this one has {list(model.feature_names)} "
+                "(train one with fbl_pin.train_literal_nfl)"
             )
         self.model = model
         self.nq = self.output_dimension = n

@@ -21,6 +21,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from ..controllers.literal_nfl import literal_nfl_feature_names
 from ..exceptions import InvalidArgument
 from ..gains import Gains
 from ..neural import (
@@ -412,7 +413,7 @@ def train_literal_nfl(
         [tuple(range(3 * n))] * n,
         hidden=(10, 5),
         seed=seed,
-        feature_names=[f"{p}{i + 1}" for p in ("q", "dq", "v") for i in range(n)],
+        feature_names=literal_nfl_feature_names(n),
         output_names=[f"tau{i + 1}" for i in range(n)],
     )
     report = train_levenberg_marquardt(
