@@ -177,3 +177,22 @@ def test_report_files(reproduction):
     assert page.count("data:image/png;base64,") == len(figures)  # self-contained
     assert 'href="animation.html"' in page
     assert (reproduction / "animation.html").stat().st_size > 500_000
+
+
+def test_retraining_curve():
+    """Fine-tuning the nominal network vs training from scratch, on 500 and 2,000 samples.
+
+    Recorded (seed 0, 100 LM iterations, max over both links after the mass change):
+    fine-tuned 0.0121 / 1.43e-3 rad, from scratch 0.0909 / 1.57e-3 rad. With 500 samples
+    the network from scratch has seen too little of the state space (7.5x the fine-tuned
+    error); by 2,000 both are well below the thesis's retrained 0.045 rad. Bounds: a factor
+    3 of separation at 500 samples and 4.5e-3 rad (the thesis's NCTC figure) at 2,000,
+    each with more than 2x margin on the recorded values.
+    """
+    from fbl_pin.studies.thesis import retraining_curve
+
+    curve = retraining_curve((500, 2000), seed=0, iterations=100)
+    assert curve["samples"] == [500.0, 2000.0]
+    assert curve["fine_tuned"][0] < curve["scratch"][0] / 3
+    assert curve["fine_tuned"][0] < 0.045
+    assert max(curve["fine_tuned"][1], curve["scratch"][1]) < 4.5e-3
