@@ -200,6 +200,7 @@ LAWS: dict[str, Law] = {
             "the thesis's NFL read literally: a black-box network (q, q̇, v) → τ, K_D ė + K_p e",
             _nfl_literal,
             network="nfl-literal",
+            casadi_form=False,  # a reading shown beside NFL: kept out of codegen and sweeps
         ),
     )
 }
