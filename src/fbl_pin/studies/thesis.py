@@ -742,8 +742,11 @@ def _why(key: str, rest: Any) -> str:
         "the torques to ~1e-2 N m and beat the thesis by an order of magnitude. Thesis recipe: "
         "without biases (eq. 3.6-3.7 have none) every layer is odd, z(−x) = −z(x), so the "
         "network must give the middle of the torque range at the middle of the input box; "
-        "the fit stalls at ~13 / 9 N m RMS. The smallest change that closes most of the gap is "
-        "biases (ThesisRecipe(biases=True): 3.9e-3 / 8.2e-3 rad after 100 epochs).",
+        "the fit stalls at 13.5 / 8.8 N m RMS after 100 epochs, and the inertia it learns "
+        "(∂τ̂/∂q̈; the loop gain M⁻¹ ∂τ̂/∂q̈ is 1 for a perfect model) has an eigenvalue of "
+        "−9.5 at q = (0.2, 0.2): the loop is locally unstable in one direction. The smallest "
+        "change that reaches the thesis's 4.5e-3 rad is biases with a longer budget "
+        "(THESIS_RECIPE_WITH_BIASES, its own rows).",
         "peak": "Our link-1 error peaks within the motion and then changes sign on the way "
         "to its at-rest value, so 'peak' and 'final' are different events here; the thesis's "
         "times and heights are read off its figure.",
@@ -757,9 +760,13 @@ def _why(key: str, rest: Any) -> str:
         "makes: with link 2 at 0.065 rad, link 1 should settle near 0.03 rad. Ours at 2.0 s "
         "is still approaching these values.",
         "retrained": "Library default: retrained from scratch by LM on the changed plant's "
-        "data, ~1e-4 rad. Thesis recipe: the nominal network fine-tuned on the changed "
-        "plant's data by pattern back-propagation; its bias-free network has the same fit "
-        "floor as in the nominal case.",
+        "data, ~1e-4 rad. Thesis recipe, the thesis's reading (the nominal network fine-tuned "
+        "on the changed plant's data, 100 more epochs): it fits those data better than the "
+        "nominal network fitted its own (5.4 / 4.4 N m RMS; 2.6 / 1.2 N m at most on the "
+        "quintic itself), but the inertia it learns is wrong off the data, the loop gain "
+        "M⁻¹ ∂τ̂/∂q̈ has an eigenvalue of −0.7 at q = (0.9, 0.9), and the loop diverges. From "
+        "scratch (4.1 / 2.8 N m RMS, eigenvalues ≥ −0.05 at the same states) it holds, at "
+        "0.022 / 0.085 rad: the bias-free network fits torques, not their derivative in q̈.",
         "crossing": "The thesis law lacks q̈_d: ë + K_D ė + K_p e = q̈_d, so e follows q̈_d "
         "filtered by the critically damped loop and crosses zero shortly after q̈_d does "
         "(t = 1 s for this quintic).",
