@@ -50,6 +50,7 @@ from ..controllers import (
     NeuroFeedbackLinearization,
 )
 from ..controllers.literal_nfl import LiteralNeuroFeedbackLinearization
+from ..exceptions import SimulationDiverged
 from ..learning import DEFAULT_NFL_ITERATIONS, nctc_data, nfl_data, train_nctc, train_nfl
 from ..learning.network_cache import cached_arrays, cached_network
 from ..learning.recipes import (
@@ -60,7 +61,7 @@ from ..learning.recipes import (
     train_literal_nfl,
     train_thesis_nctc,
 )
-from ..plotting import plot_comparison
+from ..plotting import Quantity, plot_comparison
 from ..results import Results
 from ..robot import load_robot
 from ..sim import MassChange, MuJoCoPlant, simulate
@@ -134,6 +135,7 @@ def reproduce(
     timings: dict[str, float] = {}
     models: dict[str, Any] = {}
     cache_hits: dict[str, bool] = {}
+    diverged: list[str] = []
     data_cache: dict[str, Any] = {}
 
     def data(name: str) -> Any:
@@ -170,7 +172,13 @@ def reproduce(
         )
 
     def run(name: str, controller: Any, mujoco: bool = True, **options: Any) -> str:
-        runs[name] = simulate(plant, controller, quintic, **options)
+        try:
+            runs[name] = simulate(plant, controller, quintic, **options)
+        except SimulationDiverged:
+            if mujoco:  # only a thesis-recipe network may leave the loop unstable
+                raise
+            diverged.append(name)  # its rows read "—", its curve is left out
+            return name
         if mujoco:
             mujoco_runs[name] = simulate(mujoco_plant, controller, quintic, **options)
         return name
@@ -355,6 +363,7 @@ def reproduce(
                 "max_epochs": 2 * epochs,
             },
             "networks_from_cache": cache_hits,
+            "diverged_runs": diverged,
             "at_rest_error_ctc_mass_change": rest.tolist(),
         },
         mujoco_runs=mujoco_runs,
@@ -797,10 +806,10 @@ def _rows(runs: dict[str, Results], mujoco_runs: dict[str, Results], rest: Any) 
         function = measure.MEASUREMENTS[name]
         default_run = run if run in runs and not run.startswith("nctc-thesis") else None
         thesis_run = _THESIS_RUN.get(run, run)
-        ours: float | None = function(runs[run], joint)
+        ours: float | None = function(runs[run], joint) if run in runs else None
         thesis_recipe = function(runs[thesis_run], joint) if thesis_run in runs else None
         if run.startswith("nctc-thesis"):  # a thesis-recipe-only row
-            ours, thesis_recipe = None, function(runs[run], joint)
+            ours, thesis_recipe = None, function(runs[run], joint) if run in runs else None
         mujoco = (
             function(mujoco_runs[run], joint)
             if default_run is not None and run in mujoco_runs
@@ -831,12 +840,22 @@ def _figures(runs: dict[str, Results], nfl_data: Any, folder: Path) -> dict[str,
         figures[key] = path
 
     figures: dict[str, Path] = {}
+
+    def present(
+        names: list[str], labels: list[str], panels: list[Quantity]
+    ) -> tuple[list[Results], list[Quantity], list[str]]:
+        """The runs that exist (a diverged thesis-recipe run has none), panels, labels."""
+        kept = [(runs[n], label) for n, label in zip(names, labels, strict=True) if n in runs]
+        return [r for r, _ in kept], panels, [label for _, label in kept]
+
     save(
         "5.1-5.2",
         plot_comparison(
-            [runs["ctc"], runs["nctc"], runs["nctc-thesis"]],
-            ["error"],
-            ["CTC", "NCTC (library default)", "NCTC (thesis recipe)"],
+            *present(
+                ["ctc", "nctc", "nctc-thesis"],
+                ["CTC", "NCTC (library default)", "NCTC (thesis recipe)"],
+                ["error"],
+            ),
             title="Position error, CTC and NCTC, nominal plant (thesis Fig. 5.1-5.2)",
         ),
     )
@@ -861,19 +880,21 @@ def _figures(runs: dict[str, Results], nfl_data: Any, folder: Path) -> dict[str,
     save(
         "5.7-5.9",
         plot_comparison(
-            [
-                runs["nctc-retrained"],
-                runs["nctc-thesis-retrained"],
-                runs["nctc-thesis-scratch"],
-                runs["ctc-mass-change"],
-            ],
-            ["position", "error"],
-            [
-                "NCTC retrained (default, scratch)",
-                "NCTC fine-tuned (thesis recipe)",
-                "NCTC from scratch (thesis recipe)",
-                "CTC, nominal model",
-            ],
+            *present(
+                [
+                    "nctc-retrained",
+                    "nctc-thesis-retrained",
+                    "nctc-thesis-scratch",
+                    "ctc-mass-change",
+                ],
+                [
+                    "NCTC retrained (default, scratch)",
+                    "NCTC fine-tuned (thesis recipe)",
+                    "NCTC from scratch (thesis recipe)",
+                    "CTC, nominal model",
+                ],
+                ["position", "error"],
+            ),
             title="NCTC retrained on the changed plant (thesis Fig. 5.7-5.9)",
         ),
     )
