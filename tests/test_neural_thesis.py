@@ -205,3 +205,35 @@ def test_literal_nfl_is_the_pd_loop():
     np.testing.assert_allclose(run.metrics.max_abs_error, [1.467, 0.747], rtol=0.01)
     with pytest.raises(InvalidArgument, match="v1"):  # an NCTC network: [q, q̇, q̈] inputs
         fp.LiteralNeuroFeedbackLinearization(fp.train_nctc(plant, samples=200, iterations=2)[0])
+
+
+def test_network_cache_hits_misses_and_repairs(tmp_path):
+    """A network is trained once per description; a damaged entry is trained again."""
+    from fbl_pin.learning.network_cache import _code_only
+
+    plant = fp.load_robot("two_link")
+    trained = []
+
+    def train() -> NeuralModel:
+        trained.append(1)
+        return fp.train_nctc(plant, samples=200, iterations=2)[0]
+
+    description = {"role": "nctc", "seed": 0, "samples": 200}
+    first, hit = cached_network(description, train, robot=plant.name, role="nctc", folder=tmp_path)
+    assert not hit and len(trained) == 1
+    again, hit = cached_network(description, train, robot=plant.name, role="nctc", folder=tmp_path)
+    assert hit and len(trained) == 1
+    for a, b in zip(first.subnetworks, again.subnetworks, strict=True):
+        np.testing.assert_array_equal(a.parameters, b.parameters)  # bit-identical file
+    _, hit = cached_network(
+        {**description, "seed": 1}, train, robot=plant.name, role="nctc", folder=tmp_path
+    )
+    assert not hit and len(trained) == 2
+    for entry in tmp_path.glob("*.npz"):
+        entry.write_bytes(b"not a network")
+    _, hit = cached_network(description, train, robot=plant.name, role="nctc", folder=tmp_path)
+    assert not hit and len(trained) == 3
+    # The key follows the code, not its prose.
+    code = b'def f():\n    """one"""\n    return 1\n'
+    assert _code_only(code) == _code_only(code.replace(b"one", b"two"))
+    assert _code_only(code) != _code_only(code.replace(b"return 1", b"return 2"))

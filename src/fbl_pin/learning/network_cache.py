@@ -5,13 +5,16 @@ studies that need the same network again (``fbl-pin reproduce``, notebooks) reus
 trained earlier: :func:`cached_network` looks it up under
 ``<cache_root>/networks/<key>.npz``, where the key is the SHA-256 of a description of the
 network (recipe and its settings, seed, the data: plant, masses, excitation, samples,
-differences) together with the source text of every module that measures data or trains,
-so that changing the code invalidates the entry. Entries are written atomically; one that
+differences) together with the code (syntax tree without docstrings) of every module that
+measures data or trains, so that changing the code invalidates the entry and editing prose
+does not. Entries are written atomically; one that
 cannot be read is trained again and overwritten.
 """
 
 from __future__ import annotations
 
+import ast
+import functools
 import hashlib
 import json
 import os
@@ -53,13 +56,35 @@ _SOURCES = (
 )
 
 
+def _code_only(source: bytes) -> bytes:
+    """The module's syntax tree without docstrings: comments and prose do not count."""
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (
+            isinstance(body, list)
+            and body
+            and isinstance(body[0], ast.Expr)
+            and isinstance(body[0].value, ast.Constant)
+            and isinstance(body[0].value.value, str)
+        ):
+            body[0] = ast.Pass()
+    return ast.dump(tree).encode()
+
+
+@functools.cache
 def _source_digest() -> str:
+    """SHA-256 of the code (not the docstrings) of every module a trained network depends on.
+
+    Read once per process, so that a network trained early in a long study and one trained
+    late share the same code's key.
+    """
     package = Path(__file__).resolve().parents[1]
     digest = hashlib.sha256()
     for name in _SOURCES:
         path = package / name
         digest.update(name.encode())
-        digest.update(path.read_bytes() if path.exists() else b"")
+        digest.update(_code_only(path.read_bytes()) if path.exists() else b"")
     return digest.hexdigest()
 
 
