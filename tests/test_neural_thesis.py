@@ -237,3 +237,19 @@ def test_network_cache_hits_misses_and_repairs(tmp_path):
     code = b'def f():\n    """one"""\n    return 1\n'
     assert _code_only(code) == _code_only(code.replace(b"one", b"two"))
     assert _code_only(code) != _code_only(code.replace(b"return 1", b"return 2"))
+
+
+def test_cli_train_recipe_thesis(tmp_path, capsys):
+    from fbl_pin.cli import main
+    from fbl_pin.neural import load_model
+
+    out = tmp_path / "thesis.npz"
+    args = ["train", "--recipe", "thesis", "--iterations", "1", "--samples", "200"]
+    assert main([*args, "--out", str(out), "--no-progress"]) == 0
+    assert "thesis recipe, pattern-backprop" in capsys.readouterr().out
+    model = load_model(out, expected_role="nctc")
+    assert model.output_activation == "bipolar"
+    assert model.training_info["recipe"]["name"] == "thesis"
+    assert all(not net.biases(layer).any() for net in model.subnetworks for layer in range(3))
+    assert main([*args, "--role", "nfl", "--out", str(tmp_path / "x.npz")]) != 0
+    assert "--recipe thesis cannot be combined with --role nfl" in capsys.readouterr().err
