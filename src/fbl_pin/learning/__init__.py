@@ -3,7 +3,8 @@
 Above the simulation layer: the data of a neural controller are *measured* by running a
 model-free PD loop on a plant (:mod:`~fbl_pin.learning.experiment`, with the references of
 :mod:`~fbl_pin.learning.excitation`), then a network is trained on them
-(:mod:`~fbl_pin.learning.recipes`).
+(:mod:`~fbl_pin.learning.recipes`: the library's default recipe and the thesis's), and
+trained networks are cached by recipe, seed and data (:mod:`~fbl_pin.learning.network_cache`).
 """
 
 from .envelope import OperatingEnvelope, envelope_data

@@ -11,7 +11,9 @@ network was trained), :mod:`~fbl_pin.neural.model` and
 (provenance of a saved model), :mod:`~fbl_pin.neural.training` (the protocol every trainer
 follows and its report), :mod:`~fbl_pin.neural.levenberg_marquardt` (the shared LM
 iteration), :mod:`~fbl_pin.neural.model_training` and
-:mod:`~fbl_pin.neural.affine_training` (the trainers), :mod:`~fbl_pin.neural.serialization`
+:mod:`~fbl_pin.neural.affine_training` (the trainers),
+:mod:`~fbl_pin.neural.pattern_training` (the thesis's pattern-by-pattern back-propagation,
+eq. 3.8-3.12), :mod:`~fbl_pin.neural.serialization`
 (the network files of both models).
 """
 
@@ -23,6 +25,7 @@ from .metadata import ModelMetadata
 from .model import NeuralModel
 from .model_training import train_backprop, train_levenberg_marquardt
 from .network import MLP, bipolar_sigmoid
+from .pattern_training import train_pattern_backprop
 from .scaling import MinMaxScaler
 from .serialization import (
     is_affine_file,
@@ -57,4 +60,5 @@ __all__ = [  # noqa: RUF022 (plain sorted order, which tests/test_neural.py chec
     "train_affine_levenberg_marquardt",
     "train_backprop",
     "train_levenberg_marquardt",
+    "train_pattern_backprop",
 ]
