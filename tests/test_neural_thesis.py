@@ -138,11 +138,12 @@ def test_thesis_recipe_bound():
     """NCTC nominal max error with the thesis recipe and with its smallest change.
 
     Bias-free (the thesis's eq. 3.6-3.7), every layer is odd, z(−x) = −z(x): the fit stalls
-    at ~13 / 9 N m RMS, far from the 4.5e-3 rad the thesis reports (0.03 / 0.04 rad after
-    30 epochs, 0.029 / 0.12 rad after 100). With biases and 200 epochs the recipe reaches
-    2.1e-3 / 3.9e-3 rad (seed 0): the thesis's 4.5e-3 rad on both links. Tolerance: the
-    bound itself (the recorded values are 54 % and 87 % of it); the trained network is
-    cached in the user cache by recipe, seed and data, so a second run does not retrain.
+    at 13.5 / 8.8 N m RMS, far from the 4.5e-3 rad the thesis reports (0.028 / 0.040 rad
+    after 30 epochs, 0.029 / 0.12 rad after 100). With biases and 300 epochs
+    (THESIS_RECIPE_WITH_BIASES) the recipe reaches the thesis's 4.5e-3 rad on both links
+    (seed 0). Tolerance: the bound itself. The trained network is cached in the user cache
+    by recipe, seed and data (the same entry as `fbl-pin reproduce`'s), so a second run
+    does not retrain.
     """
     plant = fp.load_robot("two_link")
     quintic = Quintic([0.0, 0.0], [1.0, 1.0], 2.0)

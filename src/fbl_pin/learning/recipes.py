@@ -106,10 +106,11 @@ class ThesisRecipe:
 #: The thesis recipe (:class:`ThesisRecipe`'s defaults).
 THESIS_RECIPE = ThesisRecipe()
 #: The smallest change of the thesis recipe that reaches the thesis's NCTC accuracy
-#: (4.5e-3 rad on both links): biases, and 200 epochs. Bias-free, the fit stalls at ~13 / 9
-#: N m RMS (tracking 0.029 / 0.12 rad, seed 0); with biases it reaches 2.1 / 1.2 N m after
-#: 100 epochs (3.9e-3 / 8.2e-3 rad) and 1.8 / 0.9 N m after 200 (2.1e-3 / 3.9e-3 rad).
-THESIS_RECIPE_WITH_BIASES = ThesisRecipe(biases=True, max_epochs=200)
+#: (4.5e-3 rad on both links): biases, and a longer budget (300 epochs, MSE goal 1e-5).
+#: Bias-free, the fit stalls at 13.5 / 8.8 N m RMS after 100 epochs (tracking 0.029 / 0.12
+#: rad, seed 0). With biases: 3.9e-3 / 6.5e-3 rad after 200 epochs with the goal 5e-5
+#: (link 2 stops early at the goal), about 2e-3 / 4e-3 rad after 200 epochs without it.
+THESIS_RECIPE_WITH_BIASES = ThesisRecipe(biases=True, max_epochs=300, error_goal=1e-5)
 
 
 def check_recipe(recipe: Any) -> Recipe:
