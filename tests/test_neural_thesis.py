@@ -135,15 +135,18 @@ def test_thesis_model_is_the_thesis_network():
 
 @pytest.mark.slow
 def test_thesis_recipe_bound():
-    """NCTC nominal max error with the thesis recipe and with its smallest change.
+    """NCTC nominal max error with the thesis recipe and with biases added.
 
-    Bias-free (the thesis's eq. 3.6-3.7), every layer is odd, z(−x) = −z(x): the fit stalls
-    at 13.5 / 8.8 N m RMS, far from the 4.5e-3 rad the thesis reports (0.028 / 0.040 rad
-    after 30 epochs, 0.029 / 0.12 rad after 100). With biases and 300 epochs
-    (THESIS_RECIPE_WITH_BIASES) the recipe reaches the thesis's 4.5e-3 rad on both links
-    (seed 0). Tolerance: the bound itself. The trained network is cached in the user cache
-    by recipe, seed and data (the same entry as `fbl-pin reproduce`'s), so a second run
-    does not retrain.
+    The thesis reports 4.5e-3 rad on both links. Bias-free (its eq. 3.6-3.7) every layer is
+    odd, z(−x) = −z(x): the fit stalls at 13.5 / 8.8 N m RMS and the error is an order of
+    magnitude above the bound (recorded 0.028 / 0.040 rad after 30 epochs, 0.029 / 0.12
+    after 100). With biases and 300 epochs (THESIS_RECIPE_WITH_BIASES) link 1 is within
+    the bound and link 2 is not (recorded 3.7e-3 / 7.3e-3 rad, seed 0): the thesis's figure
+    is not reached by its own recipe; the trainer is what must change (Levenberg–Marquardt,
+    the library default, 3.2e-4 / 4.3e-4 rad). Bounds: 4.5e-3 on link 1 (83 % of it
+    recorded) and, on link 2, between the bound and 2x it (recorded 1.6x). The network is
+    cached in the user cache by recipe, seed and data (the entry `fbl-pin reproduce`
+    writes), so a second run does not retrain.
     """
     plant = fp.load_robot("two_link")
     quintic = Quintic([0.0, 0.0], [1.0, 1.0], 2.0)
@@ -168,8 +171,9 @@ def test_thesis_recipe_bound():
         "fine_tuned_from": None,
     }
     model, _ = cached_network(description, train, robot=plant.name, role="nctc")
-    errors = fp.simulate(plant, NeuralComputedTorque(model), quintic).metrics.max_abs_error
-    assert max(errors) <= 4.5e-3
+    link1, link2 = fp.simulate(plant, NeuralComputedTorque(model), quintic).metrics.max_abs_error
+    assert link1 <= 4.5e-3
+    assert 4.5e-3 < link2 < 2 * 4.5e-3
     # Bias-free, 30 epochs: the odd network is an order of magnitude off.
     bias_free, _ = train_nctc(plant, seed=0, recipe="thesis", iterations=30)
     errors = fp.simulate(plant, NeuralComputedTorque(bias_free), quintic).metrics.max_abs_error

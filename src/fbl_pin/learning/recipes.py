@@ -71,7 +71,7 @@ class ThesisRecipe:
         Eq. 3.6-3.7 have none, so none by default (False; §3.3). Without them the
         network cannot reach the thesis's accuracy (every layer is odd, so the network
         gives the middle of the torque range at the middle of the input box):
-        :data:`THESIS_RECIPE_WITH_BIASES` is the smallest change that does.
+        :data:`THESIS_RECIPE_WITH_BIASES` brings link 1 within it (see its comment).
     ``learning_rate``, ``error_goal``, ``max_epochs``
         The thesis gives no values (§3.3): η = 0.05, an MSE goal of 5e-5 in scaled units,
         at most 100 epochs (the goal is not reached in 100 epochs on the two-link data, so
@@ -105,11 +105,15 @@ class ThesisRecipe:
 
 #: The thesis recipe (:class:`ThesisRecipe`'s defaults).
 THESIS_RECIPE = ThesisRecipe()
-#: The smallest change of the thesis recipe that reaches the thesis's NCTC accuracy
-#: (4.5e-3 rad on both links): biases, and a longer budget (300 epochs, MSE goal 1e-5).
-#: Bias-free, the fit stalls at 13.5 / 8.8 N m RMS after 100 epochs (tracking 0.029 / 0.12
-#: rad, seed 0). With biases: 3.9e-3 / 6.5e-3 rad after 200 epochs with the goal 5e-5
-#: (link 2 stops early at the goal), about 2e-3 / 4e-3 rad after 200 epochs without it.
+#: The thesis recipe with the one change that brings it near the thesis's NCTC accuracy
+#: (4.5e-3 rad): biases, and a longer budget (300 epochs, MSE goal 1e-5). Bias-free, the
+#: fit stalls at 13.5 / 8.8 N m RMS after 100 epochs (tracking 0.029 / 0.12 rad, seed 0).
+#: With biases, 300 epochs: 1.6 / 0.8 N m RMS, tracking 3.7e-3 / 7.3e-3 rad: link 1 within
+#: the thesis's figure, link 2 not. The tracking error is not monotone in the fit: one
+#: 200-epoch run with other presentation orders reached 2.1e-3 / 3.9e-3 rad at a worse fit
+#: (1.8 / 0.9 N m), because what the loop needs is the learned inertia ∂τ̂/∂q̈, which
+#: pattern back-propagation on the torque error does not control. The change that reaches
+#: it reliably is the trainer: Levenberg–Marquardt (the library default, 3.2e-4 / 4.3e-4).
 THESIS_RECIPE_WITH_BIASES = ThesisRecipe(biases=True, max_epochs=300, error_goal=1e-5)
 
 

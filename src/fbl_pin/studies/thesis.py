@@ -473,23 +473,23 @@ _SPEC: list[tuple[str, str, float | None, str, str, str, int, str]] = [
     ),
     (
         "nctcb-max-1",
-        "NCTC nominal, thesis recipe + biases (the smallest change), max error link 1 (Fig. 5.1)",
+        "NCTC nominal, thesis recipe + biases, 300 epochs, max error link 1 (Fig. 5.1)",
         4.5e-3,
         "rad",
         "max_error",
         "nctc-thesis-biases",
         0,
-        "",
+        "nctc",
     ),
     (
         "nctcb-max-2",
-        "NCTC nominal, thesis recipe + biases (the smallest change), max error link 2 (Fig. 5.2)",
+        "NCTC nominal, thesis recipe + biases, 300 epochs, max error link 2 (Fig. 5.2)",
         4.5e-3,
         "rad",
         "max_error",
         "nctc-thesis-biases",
         1,
-        "",
+        "nctc",
     ),
     (
         "ctcm-peak-1",
@@ -753,9 +753,11 @@ def _why(key: str, rest: Any) -> str:
         "network must give the middle of the torque range at the middle of the input box; "
         "the fit stalls at 13.5 / 8.8 N m RMS after 100 epochs, and the inertia it learns "
         "(∂τ̂/∂q̈; the loop gain M⁻¹ ∂τ̂/∂q̈ is 1 for a perfect model) has an eigenvalue of "
-        "−9.5 at q = (0.2, 0.2): the loop is locally unstable in one direction. The smallest "
-        "change that reaches the thesis's 4.5e-3 rad is biases with a longer budget "
-        "(THESIS_RECIPE_WITH_BIASES, its own rows).",
+        "−9.5 at q = (0.2, 0.2): the loop is locally unstable in one direction. With biases "
+        "and 300 epochs (THESIS_RECIPE_WITH_BIASES, its own rows) link 1 comes within the "
+        "thesis's 4.5e-3 rad, link 2 not: the tracking error is not monotone in the fit "
+        "(the loop needs the learned inertia, which the torque error does not control), and "
+        "the change that reaches the figure reliably is the trainer, Levenberg–Marquardt.",
         "peak": "Our link-1 error peaks within the motion and then changes sign on the way "
         "to its at-rest value, so 'peak' and 'final' are different events here; the thesis's "
         "times and heights are read off its figure.",
