@@ -16,7 +16,9 @@ def add_command(commands: argparse._SubParsersAction) -> None:
         "reproduce",
         help="rerun the thesis's two-link studies: figures, table, HTML report",
         description="Rerun chapter 5 of the thesis on the embedded two-link arm (CTC, NCTC, "
-        "mass change and retraining, FL, NFL) and set every number it reports beside ours.",
+        "mass change and retraining, FL, NFL) with the thesis's training recipe and the "
+        "library's, and set every number it reports beside ours. The networks are cached in "
+        "the user cache by recipe, seed and data: only the first run trains them.",
     )
     parser.add_argument(
         "--out",
