@@ -24,6 +24,7 @@ from .controllers import (
     SymbolicLaw,
     make_controller,
 )
+from .controllers.literal_nfl import LiteralNeuroFeedbackLinearization
 from .exceptions import (
     CompilationError,
     FblError,
@@ -50,6 +51,7 @@ from .learning import (
     train_nctc,
     train_nfl,
 )
+from .learning.recipes import THESIS_RECIPE, THESIS_RECIPE_WITH_BIASES, train_literal_nfl
 from .lie import ControlAffineSystem, OutputLinearization
 from .neural import AffineNeuralModel, NeuralModel, load_network
 from .plotting import plot_comparison, plot_results
@@ -96,6 +98,8 @@ __all__ = [
     "MAX_JOINTS",
     "PD",
     "PLANTS",
+    "THESIS_RECIPE",
+    "THESIS_RECIPE_WITH_BIASES",
     "AffineNeuralModel",
     "Circle",
     "Comparison",
@@ -113,6 +117,7 @@ __all__ = [
     "InvalidRobot",
     "KernelError",
     "LieFormulas",
+    "LiteralNeuroFeedbackLinearization",
     "MassChange",
     "Metrics",
     "MissingDependency",
@@ -162,6 +167,7 @@ __all__ = [
     "simplify_trig",
     "simulate",
     "simulate_compiled",
+    "train_literal_nfl",
     "train_nctc",
     "train_nfl",
     "unmodelled_plant",

@@ -24,6 +24,7 @@ from .adaptive import AdaptiveComputedTorque
 from .base import Controller
 from .computed_torque import ComputedTorque, SymbolicComputedTorque
 from .feedback_linearization import FeedbackLinearization
+from .literal_nfl import LiteralNeuroFeedbackLinearization
 from .neural_computed_torque import NeuralComputedTorque
 from .neuro_feedback_linearization import NeuroFeedbackLinearization
 from .nn_adaptive import NeuralAdaptiveController
@@ -35,7 +36,7 @@ from .task_space import NumericTaskSpaceControl, TaskSpaceControl
 
 #: What a law's network is: a NeuralModel (NCTC role) or an AffineNeuralModel (NFL role).
 Network = NeuralModel | AffineNeuralModel
-NetworkRole = Literal["nctc", "nfl"]
+NetworkRole = Literal["nctc", "nfl", "nfl-literal"]
 
 
 @dataclass(frozen=True)
@@ -191,6 +192,11 @@ def _nn_adaptive(r: LawRequest) -> Controller:
     return _through_c(NeuralAdaptiveController(r.robot, r.gains, dt=r.dt), r.compiled)
 
 
+def _nfl_literal(r: LawRequest) -> Controller:
+    assert isinstance(r.network, NeuralModel)  # checked by make_controller
+    return LiteralNeuroFeedbackLinearization(r.network, r.gains)
+
+
 #: Every law, by name, in the order the command line lists them.
 LAWS: dict[str, Law] = {
     law.name: law
@@ -268,6 +274,13 @@ LAWS: dict[str, Law] = {
             _nn_adaptive,
             needs_sample_time=True,
             takes_compiled=True,
+        ),
+        Law(
+            "nfl-literal",
+            "the thesis's NFL read literally: a black-box network (q, q̇, v) → τ, K_D ė + K_p e",
+            _nfl_literal,
+            network="nfl-literal",
+            casadi_form=False,  # a reading shown beside NFL: kept out of codegen and sweeps
         ),
     )
 }
@@ -393,7 +406,7 @@ def _network(law: Law, robot: Robot, network: str | Path | Network | None) -> Ne
         )
     if isinstance(network, str | Path):
         return load_network(Path(network), robot=robot.name, n_joints=robot.nq, role=role)
-    expected = NeuralModel if role == "nctc" else AffineNeuralModel
+    expected = AffineNeuralModel if role == "nfl" else NeuralModel
     if not isinstance(network, expected):
         raise NetworkMismatch(
             f"controller {law.name!r} needs a {expected.__name__} ({role} network); got "

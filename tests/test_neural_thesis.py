@@ -1,0 +1,260 @@
+"""The thesis recipe: pattern back-propagation (eq. 3.8-3.12), causal differences, its bound."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fbl_pin as fp
+from fbl_pin.controllers import NeuralComputedTorque
+from fbl_pin.exceptions import InvalidArgument
+from fbl_pin.learning import collect_plant_data, default_excitation_gains, nctc_data
+from fbl_pin.learning.experiment import backward_differences
+from fbl_pin.learning.network_cache import cached_network
+from fbl_pin.learning.recipes import (
+    THESIS_RECIPE,
+    THESIS_RECIPE_WITH_BIASES,
+    thesis_model,
+    train_nctc,
+    train_thesis_nctc,
+)
+from fbl_pin.neural import NeuralModel
+from fbl_pin.neural.pattern_training import train_pattern_backprop
+from fbl_pin.trajectory import Quintic
+
+
+def _one_hidden_layer_model(seed: int = 3) -> NeuralModel:
+    return NeuralModel(2, [(0, 1)], hidden=(3,), output_activation="bipolar", seed=seed)
+
+
+def test_one_pattern_is_the_thesis_increment():
+    """One epoch over two patterns applies eq. 3.9-3.12 twice, written out here by hand."""
+    model = _one_hidden_layer_model()
+    net = model.subnetworks[0]
+    theta = net.parameters
+    theta[6:9] = 0.0  # hidden biases (eq. 3.6 has none)
+    theta[12:] = 0.0  # output bias
+    net.set_parameters(theta)
+    features = np.array([[0.3, -0.7], [1.0, 1.0], [-1.0, -1.0]])
+    targets = np.array([[0.2], [5.0], [-5.0]])
+    model.fit_scalers(features, targets)
+    v, w = np.array(net.weights(0)), np.array(net.weights(1))
+    eta = 0.3
+    for n in range(2):  # the first two patterns, in order
+        x = model.input_scaler.transform(features[n : n + 1])[0]
+        d = model.output_scaler.transform(targets[n : n + 1])[0]
+        y = np.tanh(0.5 * v @ x)  # eq. 3.6, Γ(s) = 2 / (1 + e^-s) − 1
+        z = np.tanh(0.5 * w @ y)  # eq. 3.7
+        delta_z = 0.5 * (d - z) * (1.0 - z**2)  # eq. 3.9
+        delta_y = (1.0 - y**2) * (w.T @ delta_z)  # eq. 3.10
+        w = w + eta * np.outer(delta_z, y)  # eq. 3.11
+        v = v + eta * np.outer(delta_y, x)  # eq. 3.12
+    train_pattern_backprop(
+        model,
+        features[:2],
+        targets[:2],
+        learning_rate=eta,
+        max_epochs=1,
+        error_goal=0.0,
+        shuffle=False,
+        progress=False,
+    )
+    # Same arithmetic in another order: equal to rounding.
+    np.testing.assert_allclose(net.weights(0), v, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(net.weights(1), w, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(net.biases(0), 0.0)  # held at zero without biases=True
+    np.testing.assert_array_equal(net.biases(1), 0.0)
+
+
+def test_error_goal_stops_and_bad_models_are_refused():
+    model = _one_hidden_layer_model()
+    rng = np.random.default_rng(0)
+    features = rng.uniform(-1, 1, (200, 2))
+    targets = np.tanh(features[:, :1] - 0.5 * features[:, 1:])
+    report = train_pattern_backprop(
+        model,
+        features,
+        targets,
+        learning_rate=0.2,
+        error_goal=1e-2,
+        max_epochs=500,
+        progress=False,
+    )
+    # Stopped by the goal, at or below it: the epoch's MSE is what the goal is checked on.
+    assert report.stop_reasons == ("goal",)
+    assert report.train_history[0][-1] <= 1e-2
+    assert report.iterations < 500
+    linear = NeuralModel(2, [(0, 1)], hidden=(3,), seed=0)
+    with pytest.raises(InvalidArgument, match="bipolar output"):
+        train_pattern_backprop(linear, features, targets, progress=False)
+
+
+def test_backward_differences_are_exact_on_a_parabola_and_causal():
+    """q = a t² + b t: ∇q/dt = a (2t − dt) + b, ∇²q/dt² = 2a exactly (to rounding)."""
+    dt, a, b = 1e-3, 0.7, -0.2
+    t = np.arange(50) * dt
+    q = np.stack([a * t**2 + b * t, -a * t**2], axis=1)
+    q_k, dq, ddq = backward_differences(q, dt)
+    np.testing.assert_allclose(q_k, q[2:])
+    np.testing.assert_allclose(dq[:, 0], a * (2 * t[2:] - dt) + b, atol=1e-10)
+    np.testing.assert_allclose(ddq[:, 0], 2 * a, atol=1e-7)  # 1e-16 / dt² of rounding
+    np.testing.assert_allclose(ddq[:, 1], -2 * a, atol=1e-7)
+    # Causal: a change of q at sample 30 leaves every estimate before it unchanged.
+    changed = q.copy()
+    changed[30:] += 1e-3
+    _, dq2, ddq2 = backward_differences(changed, dt)
+    np.testing.assert_array_equal(dq2[:28], dq[:28])  # row i is instant i + 2
+    np.testing.assert_array_equal(ddq2[:28], ddq[:28])
+
+
+def test_thesis_recipe_uses_causal_differences_paired_at_the_sampling_instant():
+    plant = fp.load_robot("two_link")
+    reference = Quintic([0.0, 0.0], [1.0, 1.0], 0.2)
+    data = collect_plant_data(plant, reference, 100, differences="backward")
+    pd = fp.controllers.PD(plant, default_excitation_gains(plant))
+    run = fp.simulate(plant, pd, reference, 102 * 1e-3)
+    # τ_k at t_k with ∇q_k / dt, ∇²q_k / dt² (thesis §3.5), k = 2 .. 101.
+    np.testing.assert_allclose(data.time, run.time[2:102], atol=1e-12)
+    np.testing.assert_array_equal(data.tau, run.tau[2:102])
+    np.testing.assert_allclose(data.ddq, np.diff(run.q, 2, axis=0)[:100] / 1e-6, rtol=1e-9)
+    assert data.info["differences"] == "backward"
+    assert THESIS_RECIPE.differences == "backward"
+    with pytest.raises(InvalidArgument, match="differences"):
+        collect_plant_data(plant, reference, 100, differences="forward")  # type: ignore[arg-type]
+
+
+def test_thesis_model_is_the_thesis_network():
+    model = thesis_model(2, seed=0)
+    assert model.output_activation == "bipolar"  # Γ in every layer, eq. 3.7
+    assert model.output_limit == 0.9  # torques scaled inside Γ's open range (−1, 1)
+    for net in model.subnetworks:
+        assert net.layer_sizes[1:] == (10, 5, 1)  # §3.3.1
+        for layer in range(net.n_layers):
+            np.testing.assert_array_equal(net.biases(layer), 0.0)
+
+
+@pytest.mark.slow
+def test_thesis_recipe_bound():
+    """NCTC nominal max error with the thesis recipe and with biases added.
+
+    The thesis reports 4.5e-3 rad on both links. Bias-free (its eq. 3.6-3.7) every layer is
+    odd, z(−x) = −z(x): the fit stalls at 13.5 / 8.8 N m RMS and the error is an order of
+    magnitude above the bound (recorded 0.028 / 0.040 rad after 30 epochs, 0.029 / 0.12
+    after 100). With biases and 300 epochs (THESIS_RECIPE_WITH_BIASES) link 1 is within
+    the bound and link 2 is not (recorded 3.7e-3 / 7.3e-3 rad, seed 0): the thesis's figure
+    is not reached by its own recipe; the trainer is what must change (Levenberg–Marquardt,
+    the library default, 3.2e-4 / 4.3e-4 rad). Bounds: 4.5e-3 on link 1 (83 % of it
+    recorded) and, on link 2, between the bound and 2x it (recorded 1.6x). The network is
+    cached in the user cache by recipe, seed and data (the entry `fbl-pin reproduce`
+    writes), so a second run does not retrain.
+    """
+    plant = fp.load_robot("two_link")
+    quintic = Quintic([0.0, 0.0], [1.0, 1.0], 2.0)
+    recipe = THESIS_RECIPE_WITH_BIASES
+
+    def train() -> NeuralModel:
+        data = nctc_data(plant, seed=0, samples=recipe.samples, differences=recipe.differences)
+        model = thesis_model(2, 0, recipe)
+        train_thesis_nctc(model, data, seed=0, recipe=recipe)
+        return model
+
+    description = {
+        "role": "nctc",
+        "recipe": "thesis",
+        "seed": 0,
+        "data": "nctc-backward",
+        "robot": plant.name,
+        "masses": plant.masses.tolist(),
+        "samples": recipe.samples,
+        "epochs": recipe.max_epochs,
+        "recipe_settings": recipe.to_dict(),
+        "fine_tuned_from": None,
+    }
+    model, _ = cached_network(description, train, robot=plant.name, role="nctc")
+    link1, link2 = fp.simulate(plant, NeuralComputedTorque(model), quintic).metrics.max_abs_error
+    assert link1 <= 4.5e-3
+    assert 4.5e-3 < link2 < 2 * 4.5e-3
+    # Bias-free, 30 epochs: the odd network is an order of magnitude off.
+    bias_free, _ = train_nctc(plant, seed=0, recipe="thesis", iterations=30)
+    errors = fp.simulate(plant, NeuralComputedTorque(bias_free), quintic).metrics.max_abs_error
+    assert min(errors) > 3 * 4.5e-3  # recorded 0.028 / 0.040 rad
+
+
+def test_thesis_recipe_refuses_other_settings():
+    plant = fp.load_robot("two_link")
+    with pytest.raises(InvalidArgument, match="recipe"):
+        train_nctc(plant, recipe="matlab")  # type: ignore[arg-type]
+    with pytest.raises(InvalidArgument, match="fixes the method"):
+        train_nctc(plant, recipe="thesis", method="backprop")
+
+
+def test_literal_nfl_is_the_pd_loop():
+    """The thesis's NFL read literally learns τ = v and so is PD without gravity compensation.
+
+    Every pattern of the §4.5 data has τ = v (the PD output); the network fits the identity
+    in v (torque RMS ~1e-3 N m here, 2,000 samples and 50 LM iterations), so in closed
+    loop τ = N(q, q̇, K_D ė + K_p e) ≈ K_D ė + K_p e: the run equals plain PD with the same
+    gains to 1e-3 rad (the fit's residual over K_p), with PD's gravity sag of 1.47 / 0.75 rad.
+    """
+    plant = fp.load_robot("two_link")
+    data = fp.nfl_data(plant, seed=2, samples=2000)
+    np.testing.assert_array_equal(data.pd_output, data.tau)  # "v is taken to be τ"
+    model, report = fp.train_literal_nfl(plant, seed=2, data=data, iterations=50)
+    assert max(report.train_rms) < 0.05  # N m: the identity is easy to fit
+    quintic = Quintic([0.0, 0.0], [1.0, 1.0], 2.0)
+    literal = fp.make_controller("nfl-literal", plant, network=model)
+    assert isinstance(literal, fp.LiteralNeuroFeedbackLinearization)
+    run = fp.simulate(plant, literal, quintic)
+    pd = fp.simulate(plant, fp.PD(plant, fp.Gains.from_values(2, [100, 100], [20, 20])), quintic)
+    np.testing.assert_allclose(run.error, pd.error, atol=1e-3)
+    np.testing.assert_allclose(run.metrics.max_abs_error, [1.467, 0.747], rtol=0.01)
+    with pytest.raises(InvalidArgument, match="v1"):  # an NCTC network: [q, q̇, q̈] inputs
+        fp.LiteralNeuroFeedbackLinearization(fp.train_nctc(plant, samples=200, iterations=2)[0])
+
+
+def test_network_cache_hits_misses_and_repairs(tmp_path):
+    """A network is trained once per description; a damaged entry is trained again."""
+    from fbl_pin.learning.network_cache import _code_only
+
+    plant = fp.load_robot("two_link")
+    trained = []
+
+    def train() -> NeuralModel:
+        trained.append(1)
+        return fp.train_nctc(plant, samples=200, iterations=2)[0]
+
+    description = {"role": "nctc", "seed": 0, "samples": 200}
+    first, hit = cached_network(description, train, robot=plant.name, role="nctc", folder=tmp_path)
+    assert not hit and len(trained) == 1
+    again, hit = cached_network(description, train, robot=plant.name, role="nctc", folder=tmp_path)
+    assert hit and len(trained) == 1
+    for a, b in zip(first.subnetworks, again.subnetworks, strict=True):
+        np.testing.assert_array_equal(a.parameters, b.parameters)  # bit-identical file
+    _, hit = cached_network(
+        {**description, "seed": 1}, train, robot=plant.name, role="nctc", folder=tmp_path
+    )
+    assert not hit and len(trained) == 2
+    for entry in tmp_path.glob("*.npz"):
+        entry.write_bytes(b"not a network")
+    _, hit = cached_network(description, train, robot=plant.name, role="nctc", folder=tmp_path)
+    assert not hit and len(trained) == 3
+    # The key follows the code, not its prose.
+    code = b'def f():\n    """one"""\n    return 1\n'
+    assert _code_only(code) == _code_only(code.replace(b"one", b"two"))
+    assert _code_only(code) != _code_only(code.replace(b"return 1", b"return 2"))
+
+
+def test_cli_train_recipe_thesis(tmp_path, capsys):
+    from fbl_pin.cli import main
+    from fbl_pin.neural import load_model
+
+    out = tmp_path / "thesis.npz"
+    args = ["train", "--recipe", "thesis", "--iterations", "1", "--samples", "200"]
+    assert main([*args, "--out", str(out), "--no-progress"]) == 0
+    assert "thesis recipe, pattern-backprop" in capsys.readouterr().out
+    model = load_model(out, expected_role="nctc")
+    assert model.output_activation == "bipolar"
+    assert model.training_info["recipe"]["name"] == "thesis"
+    assert all(not net.biases(layer).any() for net in model.subnetworks for layer in range(3))
+    assert main([*args, "--role", "nfl", "--out", str(tmp_path / "x.npz")]) != 0
+    assert "--recipe thesis cannot be combined with --role nfl" in capsys.readouterr().err
