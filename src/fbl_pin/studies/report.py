@@ -67,6 +67,9 @@ td:nth-child(2),td:nth-child(3),td:nth-child(4),td:nth-child(5){{text-align:righ
 {rows}</table>
 <h3>Why ours differs (where by more than 20 %)</h3><ol>{why}</ol>
 {link}
+<p>Beyond the thesis: every controller on mass changes, a UR5 payload and unmodelled
+drive dynamics, on both plants: <code>fbl-pin compare --out out/compare</code>
+(<a href="../compare/table.md">out/compare/table.md</a>).</p>
 <h2>Figures</h2>
 {images}
 <h2>Run time</h2><ul>{timings}</ul>
