@@ -266,18 +266,12 @@ def test_kinova_tip_tracks_a_circle(engine):
         output="position",
         posture=KINOVA_HOME,
     )
-    start = controller.output(_configuration(kinova, KINOVA_HOME))
+    start = controller.output(KINOVA_HOME)
     circle = RestToRestCircle(start - [0.0, 0.05, 0.0], 0.05, 2.0, start_angle=np.pi / 2)
     results = _run(engine, kinova, controller, circle, KINOVA_HOME)
     error = _position_error(results)
     print(f"\nKinova circle ({engine}): {error:.2e} m")
     assert error <= 1e-4
-
-
-def _configuration(robot, angles):
-    from fbl_pin.controllers.task_space import posture_configuration
-
-    return posture_configuration(robot, angles)
 
 
 def test_near_a_singularity_the_default_refuses_and_dls_is_bounded(ur5):

@@ -50,7 +50,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import check_positive, check_vector
-from ..exceptions import InvalidArgument, InvalidRobot
+from ..exceptions import InvalidArgument
 from ..gains import Gains
 from ..lie import check_decoupling
 from ..robot import Robot
@@ -89,50 +89,18 @@ def _check_frame(robot: Robot, frame: str | None) -> str:
     return frame
 
 
-def _joint_slices(model: pin.Model) -> list[tuple[int, int, int, int]]:
-    """(idx_q, nq, idx_v, nv) of every joint but the universe, refused if not 1-DoF-like."""
-    slices = []
-    for joint in list(model.joints)[1:]:
-        if not (joint.nq == joint.nv or (joint.nq == 2 and joint.nv == 1)):
-            raise InvalidRobot(
-                f"joint {joint.shortname()} has nq = {joint.nq}, nv = {joint.nv}: the "
-                "task-space laws support revolute, prismatic and continuous joints only"
-            )
-        slices.append((joint.idx_q, joint.nq, joint.idx_v, joint.nv))
-    return slices
-
-
 def posture_configuration(robot: Robot, posture: ArrayLike) -> NDArray[np.float64]:
-    """The configuration (size nq) of a posture given per joint (size nv) [rad or m].
+    """The configuration (size ``model.nq``) of a posture given per joint (size nv) [rad or m].
 
-    A continuous joint's angle θ becomes its (cos θ, sin θ); other joints keep their value.
+    A continuous joint's angle θ becomes its (cos θ, sin θ) (:meth:`Robot.configuration`).
 
     Raises
     ------
     InvalidArgument
-        If ``posture`` is not a finite vector with one entry per joint velocity.
+        If ``posture`` is not a finite vector with one entry per joint.
     """
-    model = robot.model
-    angles = check_vector("posture", posture, model.nv)
-    q = np.zeros(model.nq)
-    for idx_q, nq, idx_v, nv in _joint_slices(model):
-        if nq == nv:
-            q[idx_q : idx_q + nq] = angles[idx_v : idx_v + nv]
-        else:
-            q[idx_q : idx_q + 2] = np.cos(angles[idx_v]), np.sin(angles[idx_v])
-    return q
-
-
-def _posture_error_sx(model: pin.Model, q: ca.SX, posture: NDArray[np.float64]) -> ca.SX:
-    """q_post ⊖ q on symbols (size nv): wrapped to (−π, π] on continuous joints."""
-    rows: list[ca.SX] = []
-    for idx_q, nq, idx_v, nv in _joint_slices(model):
-        if nq == nv:
-            rows.extend(posture[idx_v + k] - q[idx_q + k] for k in range(nv))
-        else:
-            difference = posture[idx_v] - ca.atan2(q[idx_q + 1], q[idx_q])
-            rows.append(ca.atan2(ca.sin(difference), ca.cos(difference)))
-    return ca.vertcat(*rows)
+    angles = check_vector("posture", posture, robot.model.nv)
+    return np.array(robot.configuration(angles), dtype=float)
 
 
 def _check_options(
@@ -295,7 +263,7 @@ class TaskSpaceControl(SymbolicLaw):
         model = robot.model
         dynamics = symbolic_dynamics(model)
         m = TASK_DIMENSIONS[output]
-        q, v = ca.SX.sym("q", model.nq), ca.SX.sym("v", model.nv)
+        q, v = ca.SX.sym("q", model.nv), ca.SX.sym("v", model.nv)  # joint angles
         y_d, dy_d, ddy_d = (ca.SX.sym(port, m) for port in ("y_d", "dy_d", "ddy_d"))
         kp, kv = ca.SX.sym("kp", m), ca.SX.sym("kv", m)
         params = ca.SX.sym("params", dynamics.params.shape[0])
@@ -321,7 +289,7 @@ class TaskSpaceControl(SymbolicLaw):
         if self.posture is None:
             a0 = -pg.kv * v
         else:
-            a0 = pg.kp * _posture_error_sx(model, q, self.posture) - pg.kv * v
+            a0 = pg.kp * dynamics.joint_error(ca.DM(self.posture), q) - pg.kv * v
         inverse_mass = dynamics.minv(q, params)
         mobility = ca.mtimes([jacobian, inverse_mass, jacobian.T])  # Λ⁻¹ = J M⁻¹ Jᵀ
         damped = mobility if self.damping is None else mobility + self.damping * ca.SX.eye(m)
@@ -400,7 +368,7 @@ class NumericTaskSpaceControl(Controller):
         ]
         self._posture_q = None if angles is None else posture_configuration(robot, angles)
         self._zero = np.zeros(model.nv)
-        self._state = np.zeros(model.nq + model.nv)
+        self._state = np.zeros(2 * model.nv)
         self._det_sign = 0.0
 
     def reset(self) -> None:
@@ -413,7 +381,7 @@ class NumericTaskSpaceControl(Controller):
 
     def output(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         """y(q): the frame's position [m], rotation vector [rad], or both."""
-        placement = self._placement(np.asarray(q, dtype=float))
+        placement = self._placement(self.robot.configuration(np.asarray(q, dtype=float)))
         parts = {"position": [placement.translation], "orientation": [pin.log3(placement.rotation)]}
         parts["pose"] = parts["position"] + parts["orientation"]
         return np.concatenate(parts[self.task_output])
@@ -434,6 +402,7 @@ class NumericTaskSpaceControl(Controller):
             Without ``damping``, when cond(J M⁻¹ Jᵀ) exceeds ``max_condition``.
         """
         model, data, fid = self._model, self._data, self._frame_id
+        q = self.robot.configuration(q)  # joint angles -> Pinocchio's configuration
         frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         jacobian = pin.computeFrameJacobian(model, data, q, fid, frame)[self._rows]
         pin.forwardKinematics(model, data, q, v, self._zero)
@@ -466,7 +435,7 @@ class NumericTaskSpaceControl(Controller):
         if self.damping is not None:
             mobility = mobility + self.damping * np.eye(self.output_dimension)
         elif self.max_condition is not None:
-            self._state[: model.nq], self._state[model.nq :] = q, v
+            self._state[: model.nv], self._state[model.nv :] = self.robot.angles(q), v
             self._det_sign = check_decoupling(
                 mobility, self._state, self.max_condition, self._det_sign
             )
