@@ -286,10 +286,9 @@ class TaskSpaceControl(SymbolicLaw):
             parts.append(domega_d + kv[k : k + 3] * rate_error + kp[k : k + 3] * error)
         w = ca.vertcat(*parts)
         pg = self.posture_gains
-        if self.posture is None:
-            a0 = -pg.kv * v
-        else:
-            a0 = pg.kp * dynamics.joint_error(ca.DM(self.posture), q) - pg.kv * v
+        a0 = -ca.SX(ca.DM(pg.kv)) * v
+        if self.posture is not None:
+            a0 = a0 + ca.SX(ca.DM(pg.kp)) * dynamics.joint_error(ca.SX(ca.DM(self.posture)), q)
         inverse_mass = dynamics.minv(q, params)
         mobility = ca.mtimes([jacobian, inverse_mass, jacobian.T])  # Λ⁻¹ = J M⁻¹ Jᵀ
         damped = mobility if self.damping is None else mobility + self.damping * ca.SX.eye(m)
