@@ -8,16 +8,29 @@ Prints
   recorded in the cache entry's manifest;
 - the time to generate the Functions of two_link, ur5 and panda (run the kernel on the
   model and deserialize its output; best of 5), and of a cached ``symbolic_dynamics`` call;
-- the SX instruction count of every Function (``casadi.Function.n_instructions``).
+- the SX instruction count of every Function (``casadi.Function.n_instructions``);
+- with ``--units VARIANT`` instead: where a cold build's time and memory go, per
+  translation unit. The kernel's sources are compiled afresh in a temporary folder with the
+  flags of :mod:`fbl_pin.symbolic.kernel_build` (two compilers at once, heaviest first, as
+  the build does), each compiler process measured by ``os.wait4``: CPU seconds (user +
+  system, which other load on the machine does not inflate), wall seconds and peak
+  resident memory; then the link. Build-system variants (no source is changed):
+  ``baseline``; ``pch`` (``kernel.hpp`` -- Pinocchio's ``autodiff/casadi.hpp`` and
+  ``multibody.hpp`` -- precompiled once, then used by every unit); ``time-report``
+  (baseline with GCC's ``-ftime-report``: parse / template instantiation / code generation
+  per unit, written beside the table). Each variant is one cold build (3-5 CPU minutes).
 
-Usage: python benchmarks/bench_kernel.py [--rebuild]
+Usage: python benchmarks/bench_kernel.py [--rebuild | --units {baseline,pch,time-report}]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
+import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -26,7 +39,13 @@ from pathlib import Path
 import example_robot_data as erd
 import pinocchio as pin
 
-from fbl_pin.symbolic import FUNCTION_NAMES, build_kernel, run_kernel, symbolic_dynamics
+from fbl_pin.symbolic import (
+    FUNCTION_NAMES,
+    build_kernel,
+    kernel_build,
+    run_kernel,
+    symbolic_dynamics,
+)
 
 TWO_LINK_URDF = Path(__file__).resolve().parents[1] / "urdf" / "two_link.urdf"
 
@@ -123,12 +142,157 @@ def generation() -> None:
     print("(columns after 'cached': SX instruction counts)")
 
 
+class _Measured:
+    """One compiler process and, once reaped, its CPU seconds, wall seconds and peak RSS."""
+
+    def __init__(self, name: str, argv: list[str], log: Path) -> None:
+        self.name = name
+        self.argv = argv
+        self.log = log
+        with log.open("wb") as stream:
+            self.process = subprocess.Popen(argv, stdout=stream, stderr=subprocess.STDOUT)
+        self.start = time.monotonic()
+        self.wall = self.cpu = 0.0
+        self.peak_bytes = 0
+        self.status: int | None = None
+
+    def poll(self) -> bool:
+        """Reap the process if it ended (``os.wait4``: its own rusage); True when done."""
+        pid, status, usage = os.wait4(self.process.pid, os.WNOHANG)
+        if pid == 0:
+            return False
+        self.wall = time.monotonic() - self.start
+        self.cpu = usage.ru_utime + usage.ru_stime
+        self.peak_bytes = usage.ru_maxrss * 1024  # kilobytes on Linux
+        self.status = os.waitstatus_to_exitcode(status)
+        self.process.returncode = self.status
+        if self.status != 0:
+            sys.exit(f"{self.name} failed ({self.status}):\n{self.log.read_text()[-4000:]}")
+        return True
+
+
+def _run_all(jobs: list[tuple[str, list[str], Path]], parallel: int) -> list[_Measured]:
+    pending, running, done = list(jobs), [], []
+    while pending or running:
+        while pending and len(running) < parallel:
+            running.append(_Measured(*pending.pop(0)))
+        time.sleep(0.05)
+        for item in list(running):
+            if item.poll():
+                running.remove(item)
+                done.append(item)
+                print(
+                    f"  {item.name:<16} cpu {item.cpu:6.1f} s  wall {item.wall:6.1f} s  "
+                    f"peak {item.peak_bytes / 1e9:5.2f} GB",
+                    flush=True,
+                )
+    return done
+
+
+def units(variant: str) -> None:
+    """Compile the kernel's units afresh with one build-system variant; print the table."""
+    toolchain = kernel_build.find_toolchain()
+    command = kernel_build._compiler_command(None)
+    flags = [
+        *kernel_build._CXXFLAGS,
+        *(f"-D{define}" for define in kernel_build._DEFINES),
+        *(f"-I{path}" for path in toolchain.include_dirs),
+    ]
+    if variant == "time-report":
+        flags.append("-ftime-report")
+    parallel = kernel_build._parallel_jobs(len(kernel_build._UNITS))
+    sources = kernel_build._read_sources()
+    with tempfile.TemporaryDirectory(prefix="fbl_pin_bench_units_") as tmp:
+        build = Path(tmp)
+        for name, text in sources.items():
+            (build / name).write_bytes(text)
+        print(f"variant {variant}: {shlex_join([*command, *kernel_build._CXXFLAGS])}")
+        print(f"  {parallel} compilers at once; loadavg before {os.getloadavg()[0]:.2f}")
+        start = time.monotonic()
+        measured: list[_Measured] = []
+        if variant == "pch":
+            header = build / kernel_build._HEADER
+            measured += _run_all(
+                [
+                    (
+                        "kernel.hpp.gch",
+                        [*command, *flags, "-x", "c++-header", str(header), "-o", f"{header}.gch"],
+                        build / "pch.log",
+                    )
+                ],
+                1,
+            )
+            flags.append("-Winvalid-pch")  # a precompiled header that does not fit is an error
+        measured += _run_all(
+            [
+                (
+                    unit,
+                    [*command, *flags, "-c", str(build / unit), "-o", str(build / f"{unit}.o")],
+                    build / f"{unit}.log",
+                )
+                for unit in kernel_build._UNITS
+            ],
+            parallel,
+        )
+        link = [
+            *command,
+            "-pthread",
+            "-o",
+            str(build / "fbl_pin_kernel"),
+            *(str(build / f"{unit}.o") for unit in kernel_build._UNITS),
+            *(f"-L{path}" for path in toolchain.library_dirs),
+            *(f"-Wl,-rpath,{path}" for path in toolchain.library_dirs),
+            *(f"-l{lib}" for lib in kernel_build._LIBS),
+        ]
+        measured += _run_all([("link", link, build / "link.log")], 1)
+        wall = time.monotonic() - start
+        objects = {unit: (build / f"{unit}.o").stat().st_size for unit in kernel_build._UNITS}
+        size = (build / "fbl_pin_kernel").stat().st_size
+        if variant == "time-report":
+            reports = Path(tempfile.gettempdir()) / "fbl_pin_kernel_time_report"
+            reports.mkdir(exist_ok=True)
+            for unit in kernel_build._UNITS:
+                (reports / f"{unit}.txt").write_text((build / f"{unit}.log").read_text())
+            print(f"  -ftime-report output per unit in {reports}")
+        version = subprocess.run(
+            [str(build / "fbl_pin_kernel"), "--version"], capture_output=True, text=True
+        )
+    total_cpu = sum(item.cpu for item in measured)
+    print("\n| unit | CPU s | wall s | peak RSS GB | object MB |\n|---|---:|---:|---:|---:|")
+    for item in measured:
+        mb = objects.get(item.name, size if item.name == "link" else 0) / 1e6
+        print(
+            f"| {item.name} | {item.cpu:.1f} | {item.wall:.1f} | {item.peak_bytes / 1e9:.2f} "
+            f"| {mb:.1f} |"
+        )
+    print(
+        f"| **all** | **{total_cpu:.1f}** | **{wall:.1f}** (build) | "
+        f"{max(item.peak_bytes for item in measured) / 1e9:.2f} (largest) | |"
+    )
+    print(f"ideal wall on 2 cores (CPU / 2): {total_cpu / 2:.1f} s; kernel says {version.stdout}")
+
+
+def shlex_join(words: list[str]) -> str:
+    import shlex
+
+    return shlex.join(words)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--rebuild", action="store_true", help="compile the kernel afresh in a temporary cache"
     )
+    parser.add_argument(
+        "--units",
+        choices=["baseline", "pch", "time-report"],
+        default=None,
+        help="compile the kernel's units afresh with this variant; CPU, wall, RSS per unit",
+    )
     args = parser.parse_args()
+    if args.units:
+        units(args.units)
+        return
     if args.rebuild:
         rebuild()
     else:

@@ -22,6 +22,8 @@ LAYERS: dict[str, int] = {
     "_validation": 0,
     "_files": 0,
     "_buffered": 0,
+    "_lazy": 0,
+    "_version": 0,
     "toolchain": 1,
     "symbolic": 2,
     "robot": 3,

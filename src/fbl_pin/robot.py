@@ -47,6 +47,7 @@ from numpy.typing import NDArray
 
 from ._validation import check_nonnegative_vector, check_positive, check_vector
 from .exceptions import InvalidArgument, InvalidRobot, RobotNotFound
+from .toolchain.cache import cache_root
 
 #: Names of the robots shipped in the package's ``urdf/`` folder.
 BUILTIN_ROBOTS: tuple[str, ...] = ("two_link",)
@@ -492,6 +493,28 @@ def _parse_urdf(path: Path) -> ElementTree.Element:
 
 
 def _validate_with_yourdfpy(path: Path) -> None:
+    """Refuse a URDF that yourdfpy rejects; a text it accepted before is not parsed again.
+
+    yourdfpy imports trimesh and SciPy (most of a second), and its verdict depends only on
+    the file's text (no mesh is read), so a file whose bytes were validated once by this
+    installation of yourdfpy (its files' path, size and time) is remembered by their
+    SHA-256 in the cache (``urdf-valid/``).
+    """
+    import hashlib
+    import importlib.util
+
+    try:
+        text = path.read_bytes()
+        spec = importlib.util.find_spec("yourdfpy.urdf")  # finds it without importing it
+        origin = Path(spec.origin if spec is not None and spec.origin else "")
+        stat = origin.stat()
+        installed = f"{origin}\0{stat.st_size}\0{stat.st_mtime_ns}".encode()
+    except (OSError, ImportError):
+        text, installed = b"", b""
+    digest = hashlib.sha256(installed + b"\0" + text).hexdigest()
+    marker = cache_root() / "urdf-valid" / digest[:32]
+    if text and marker.is_file():
+        return
     import yourdfpy
 
     try:
@@ -502,6 +525,12 @@ def _validate_with_yourdfpy(path: Path) -> None:
         raise InvalidRobot(f"URDF file {str(path)!r} is not a valid URDF: {error}") from error
     if not urdf.validate():
         raise InvalidRobot(f"URDF file {str(path)!r} failed URDF validation (yourdfpy)")
+    if text:
+        try:
+            marker.parent.mkdir(parents=True, exist_ok=True)
+            marker.touch()
+        except OSError:
+            pass  # a read-only cache: validated again next time
 
 
 def _geometry(model: pin.Model, path: Path, kind: pin.GeometryType) -> pin.GeometryModel | None:

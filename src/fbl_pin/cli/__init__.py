@@ -1,30 +1,66 @@
-"""The ``fbl-pin`` command line: one module per sub-command, each with ``add_command``."""
+"""The ``fbl-pin`` command line: one module per sub-command, each with ``add_command``.
+
+Only the module of the sub-command being run is imported (``fbl-pin simulate`` does not
+load the sweep's Dask or the viewer's meshcat); ``fbl-pin --help`` and a mistyped command
+import them all, to list them.
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
+from types import ModuleType
 
 from ..exceptions import FblError
-from . import animate, build_kernel, codegen, reproduce, robustness, simulate, sweep, train
 from .arguments import join_negative_values, value_options
 
-#: The sub-commands, in the order ``fbl-pin --help`` lists them.
-COMMANDS = (simulate, train, animate, codegen, reproduce, robustness, sweep, build_kernel)
+#: The sub-commands, in the order ``fbl-pin --help`` lists them: the name typed on the
+#: command line -> the module of this package that implements it (``add_command``, which
+#: sets ``run``). A new sub-command is one module and one entry here.
+COMMANDS: dict[str, str] = {
+    "simulate": "simulate",
+    "train": "train",
+    "animate": "animate",
+    "codegen": "codegen",
+    "reproduce": "reproduce",
+    "robustness": "robustness",
+    "sweep": "sweep",
+    "build-kernel": "build_kernel",
+}
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``fbl-pin`` with all its sub-commands."""
+def command_module(name: str) -> ModuleType:
+    """The module of the sub-command ``name`` (one of :data:`COMMANDS`), imported now."""
+    return importlib.import_module(f".{COMMANDS[name]}", __name__)
+
+
+def build_parser(commands: Iterable[str] | None = None) -> argparse.ArgumentParser:
+    """The argument parser of ``fbl-pin`` with its sub-commands.
+
+    Parameters
+    ----------
+    commands : iterable of str, optional
+        Names of the sub-commands to add (their modules are imported); all of
+        :data:`COMMANDS` by default.
+    """
     parser = argparse.ArgumentParser(
         prog="fbl-pin",
         description="Trajectory-tracking control of URDF manipulators: computed torque, "
         "feedback linearization and their neural twins.",
     )
-    commands = parser.add_subparsers(dest="command", required=True)
-    for command in COMMANDS:
-        command.add_command(commands)
+    subparsers = parser.add_subparsers(dest="command", required=True)
+    wanted = set(COMMANDS if commands is None else commands)
+    for name in COMMANDS:
+        if name in wanted:
+            command_module(name).add_command(subparsers)
     return parser
+
+
+def _requested_command(argv: Sequence[str]) -> str | None:
+    """The sub-command ``argv`` names, if its first word is one; None otherwise (``--help``)."""
+    return argv[0] if argv and argv[0] in COMMANDS else None
 
 
 def _sub_commands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
@@ -67,8 +103,10 @@ def prepare_argv(parser: argparse.ArgumentParser, argv: Sequence[str]) -> list[s
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``fbl-pin`` console script; returns the exit status."""
-    parser = build_parser()
-    args = parser.parse_args(prepare_argv(parser, sys.argv[1:] if argv is None else argv))
+    arguments = list(sys.argv[1:] if argv is None else argv)
+    requested = _requested_command(arguments)
+    parser = build_parser(None if requested is None else [requested])
+    args = parser.parse_args(prepare_argv(parser, arguments))
     try:
         return int(args.run(args))
     except FblError as error:
@@ -79,4 +117,4 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
 
 
-__all__ = ["build_parser", "main", "prepare_argv"]
+__all__ = ["COMMANDS", "build_parser", "command_module", "main", "prepare_argv"]

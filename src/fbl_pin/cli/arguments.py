@@ -18,7 +18,7 @@ from pathlib import Path
 
 from ..exceptions import InvalidArgument
 from ..gains import DEFAULT_DAMPING, DEFAULT_NATURAL_FREQUENCY, Gains
-from ..sim import PLANTS
+from ..sim.plants import PLANTS
 
 _NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?(?:inf|infinity|nan)"
 #: A value that starts with '-' and is a number or a comma-separated list of numbers:

@@ -9,21 +9,14 @@ from pathlib import Path
 import numpy as np
 
 from .._validation import check_positive
-from ..controllers import LAWS, get_law, make_controller
+from ..controllers.registry import LAWS, get_law, make_controller
 from ..exceptions import InvalidArgument
-from ..plotting import plot_results
 from ..results import Results
 from ..robot import Robot, load_robot
-from ..sim import (
-    Event,
-    MassChange,
-    PinocchioPlant,
-    Plant,
-    PlantChange,
-    make_plant,
-    simulate,
-    simulate_compiled,
-)
+from ..sim.events import Event, MassChange, PlantChange
+from ..sim.loop import simulate
+from ..sim.plant import Plant
+from ..sim.plants import PinocchioPlant, make_plant
 from ..sim.setup import check_run_size
 from ..trajectory import Circle, Cubic, Quintic, Sinusoid, Trajectory
 from .arguments import (
@@ -352,6 +345,8 @@ def run(args: argparse.Namespace) -> int:
         else per_output("torque-limit", args.torque_limit, plant.nq),
     }
     if args.engine == "compiled":
+        from ..sim.compiled_loop import simulate_compiled
+
         results = simulate_compiled(
             plant,
             controller,
@@ -376,6 +371,8 @@ def run(args: argparse.Namespace) -> int:
     if warning:
         print(f"fbl-pin: warning: {warning}", file=sys.stderr)
     if args.out is not None:
+        from ..plotting import plot_results  # Matplotlib only when plots are written
+
         results.save(args.out)
         plot_results(results, path=args.out / "plots.png")
         print(

@@ -10,22 +10,21 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal, TypeAlias
 
 from ..exceptions import InvalidArgument, NetworkMismatch
 from ..gains import Gains
-from ..neural import AffineNeuralModel, NeuralModel, load_network
 from ..robot import Robot
 from .base import Controller
-from .computed_torque import ComputedTorque, SymbolicComputedTorque
-from .feedback_linearization import FeedbackLinearization
-from .neural_computed_torque import NeuralComputedTorque
-from .neuro_feedback_linearization import NeuroFeedbackLinearization
-from .online_retraining import OnlineNeuralComputedTorque
-from .pd import PD
 
-#: What a law's network is: a NeuralModel (NCTC role) or an AffineNeuralModel (NFL role).
-Network = NeuralModel | AffineNeuralModel
+# Each builder imports its law's module when the law is built, so that reading LAWS (the
+# command line's choices) does not import every law and what it needs (SciPy for the
+# neural laws).
+if TYPE_CHECKING:
+    from ..neural import AffineNeuralModel, NeuralModel
+
+    #: What a law's network is: a NeuralModel (NCTC role) or an AffineNeuralModel (NFL role).
+    Network: TypeAlias = NeuralModel | AffineNeuralModel
 NetworkRole = Literal["nctc", "nfl"]
 
 
@@ -94,38 +93,61 @@ class Law:
 
 
 def _pd(gravity: bool) -> Callable[[LawRequest], Controller]:
-    return lambda r: PD(r.robot, r.gains, gravity_compensation=gravity)
+    def build(r: LawRequest) -> Controller:
+        from .pd import PD
+
+        return PD(r.robot, r.gains, gravity_compensation=gravity)
+
+    return build
 
 
 def _ctc(r: LawRequest) -> Controller:
+    from .computed_torque import ComputedTorque, SymbolicComputedTorque
+
     if r.compiled:
         return SymbolicComputedTorque(r.robot, r.gains, compiled=True)
     return ComputedTorque(r.robot, r.gains)
 
 
 def _fl(feedforward: bool) -> Callable[[LawRequest], Controller]:
-    return lambda r: FeedbackLinearization(
-        r.robot, r.gains, feedforward=feedforward, compiled=r.compiled is not False
-    )
+    def build(r: LawRequest) -> Controller:
+        from .feedback_linearization import FeedbackLinearization
+
+        return FeedbackLinearization(
+            r.robot, r.gains, feedforward=feedforward, compiled=r.compiled is not False
+        )
+
+    return build
 
 
 def _fl_task(r: LawRequest) -> Controller:
+    from .feedback_linearization import FeedbackLinearization
+
     frame = r.frame or r.robot.frame_names()[-1]
     return FeedbackLinearization(r.robot, r.gains, frame=frame, compiled=r.compiled is not False)
 
 
 def _nctc(r: LawRequest) -> Controller:
+    from ..neural import NeuralModel
+    from .neural_computed_torque import NeuralComputedTorque
+
     assert isinstance(r.network, NeuralModel)  # checked by make_controller
     return NeuralComputedTorque(r.network, r.gains)
 
 
 def _nctc_online(r: LawRequest) -> Controller:
+    from ..neural import NeuralModel
+    from .online_retraining import OnlineNeuralComputedTorque
+
     assert isinstance(r.network, NeuralModel)  # checked by make_controller
     return OnlineNeuralComputedTorque(r.network, r.gains, dt=r.dt)
 
 
 def _nfl(feedforward: bool) -> Callable[[LawRequest], Controller]:
     def build(r: LawRequest) -> Controller:
+        from ..neural import AffineNeuralModel
+        from .neuro_feedback_linearization import NeuroFeedbackLinearization
+
         assert isinstance(r.network, AffineNeuralModel)  # checked by make_controller
         return NeuroFeedbackLinearization(r.network, r.gains, feedforward=feedforward)
 
@@ -283,6 +305,8 @@ def make_controller(
 
 def _network(law: Law, robot: Robot, network: str | Path | Network | None) -> Network:
     """The checked network of a neural law, loaded from its file if given as a path."""
+    from ..neural import AffineNeuralModel, NeuralModel, load_network
+
     role = law.network
     assert role is not None  # make_controller asks only neural laws for a network
     if network is None:

@@ -5,15 +5,50 @@ RK45 over Pinocchio's ABA) or :class:`MuJoCoPlant` (MuJoCo's own RK4, an indepen
 engine built from the same URDF). :func:`simulate` runs any controller against any plant;
 :func:`simulate_compiled` runs a law with a CasADi form on the Pinocchio plant as one call of
 generated C. Events change the plant during a run.
+
+The names load on first use (:mod:`fbl_pin._lazy`), so ``fbl_pin.sim.loop`` does not
+import the compiled loop or MuJoCo. A new public name is one entry in ``_PUBLIC``,
+one in ``__all__`` and one import under ``TYPE_CHECKING``.
 """
 
-from .compiled_loop import CompiledClosedLoop, compiled_closed_loop, simulate_compiled
-from .divergence import DEFAULT_DIVERGENCE_LIMIT
-from .events import Event, MassChange, PlantChange, TorqueDisturbance
-from .loop import as_plant, simulate
-from .plant import Plant, StageTorque
-from .plants import PLANTS, MuJoCoPlant, PinocchioPlant, make_plant
-from .setup import MAX_HISTORY_BYTES, MAX_SAMPLES, MAX_SUBSTEPS, check_run_size
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_names
+
+#: Public name -> the module that defines it (imported on first use).
+_PUBLIC: dict[str, str] = {
+    "DEFAULT_DIVERGENCE_LIMIT": "divergence",
+    "MAX_HISTORY_BYTES": "setup",
+    "MAX_SAMPLES": "setup",
+    "MAX_SUBSTEPS": "setup",
+    "PLANTS": "plants",
+    "CompiledClosedLoop": "compiled_loop",
+    "Event": "events",
+    "MassChange": "events",
+    "MuJoCoPlant": "plants",
+    "PinocchioPlant": "plants",
+    "Plant": "plant",
+    "PlantChange": "events",
+    "StageTorque": "plant",
+    "TorqueDisturbance": "events",
+    "as_plant": "loop",
+    "check_run_size": "setup",
+    "compiled_closed_loop": "compiled_loop",
+    "make_plant": "plants",
+    "simulate": "loop",
+    "simulate_compiled": "compiled_loop",
+}
+
+if TYPE_CHECKING:
+    from .compiled_loop import CompiledClosedLoop, compiled_closed_loop, simulate_compiled
+    from .divergence import DEFAULT_DIVERGENCE_LIMIT
+    from .events import Event, MassChange, PlantChange, TorqueDisturbance
+    from .loop import as_plant, simulate
+    from .plant import Plant, StageTorque
+    from .plants import PLANTS, MuJoCoPlant, PinocchioPlant, make_plant
+    from .setup import MAX_HISTORY_BYTES, MAX_SAMPLES, MAX_SUBSTEPS, check_run_size
 
 __all__ = [
     "DEFAULT_DIVERGENCE_LIMIT",
@@ -37,3 +72,5 @@ __all__ = [
     "simulate",
     "simulate_compiled",
 ]
+
+__getattr__, __dir__ = lazy_names(__name__, _PUBLIC, __all__)

@@ -32,7 +32,6 @@ from it; fbl_pin does not use that path because PyPI users never have it.
 from __future__ import annotations
 
 import hashlib
-import importlib.metadata
 import os
 import shlex
 import shutil
@@ -152,6 +151,8 @@ def find_toolchain() -> Toolchain:
     KernelError
         If the headers or libraries are not where the wheels put them.
     """
+    import importlib.metadata  # only here: a numeric run never asks for the kernel
+
     prefix = _cmeel_prefix()
     casadi_dir = Path(casadi.__file__).resolve().parent
     include_dirs = (prefix / "include", casadi_dir / "include", casadi_dir / "include" / "eigen3")
@@ -416,10 +417,38 @@ def _failure(
     )
 
 
+@dataclass(frozen=True)
+class _UnitCost:
+    """What compiling one translation unit cost (the compiler process's own rusage).
+
+    Attributes
+    ----------
+    wall_seconds : float
+        Elapsed time, inflated by other load on the machine.
+    cpu_seconds : float
+        User plus system CPU time of the compiler, which other load does not inflate.
+    peak_rss_bytes : int
+        Peak resident memory of the compiler process.
+    """
+
+    wall_seconds: float
+    cpu_seconds: float
+    peak_rss_bytes: int
+
+
+def _reap(process: subprocess.Popen[bytes]) -> tuple[int, float, int] | None:
+    """``(exit status, CPU seconds, peak RSS bytes)`` of a finished child; None while it runs."""
+    pid, status, usage = os.wait4(process.pid, os.WNOHANG)
+    if pid == 0:
+        return None
+    process.returncode = os.waitstatus_to_exitcode(status)
+    return process.returncode, usage.ru_utime + usage.ru_stime, usage.ru_maxrss * 1024
+
+
 def _compile(
     build: Path, command: Sequence[str], toolchain: Toolchain, failed_log: Path
-) -> dict[str, float]:
-    """Compile every translation unit in ``build`` in parallel; return seconds per unit."""
+) -> dict[str, _UnitCost]:
+    """Compile every translation unit in ``build`` in parallel; return the cost of each."""
     flags = [
         *_CXXFLAGS,
         *(f"-D{define}" for define in _DEFINES),
@@ -428,7 +457,7 @@ def _compile(
     jobs = _parallel_jobs(len(_UNITS))
     pending = list(_UNITS)
     running: dict[str, tuple[subprocess.Popen[bytes], float, list[str]]] = {}
-    seconds: dict[str, float] = {}
+    seconds: dict[str, _UnitCost] = {}
     logs: dict[str, Path] = {}
     try:
         while pending or running:
@@ -446,15 +475,19 @@ def _compile(
                 running[unit] = (process, time.monotonic(), argv)
             time.sleep(0.2)
             for unit, (process, start, argv) in list(running.items()):
-                if process.poll() is None:
+                reaped = _reap(process)
+                if reaped is None:
                     continue
                 del running[unit]
                 output = logs[unit].read_text(errors="replace")
-                if process.returncode != 0:
+                if reaped[0] != 0:
                     raise _failure(f"compiling {unit}", argv, output, toolchain, failed_log)
-                seconds[unit] = time.monotonic() - start
-                done = len(seconds)
-                _progress(f"  compiled {unit} in {seconds[unit]:.0f} s ({done}/{len(_UNITS)})")
+                cost = _UnitCost(time.monotonic() - start, reaped[1], reaped[2])
+                seconds[unit] = cost
+                _progress(
+                    f"  compiled {unit} in {cost.wall_seconds:.0f} s ({cost.cpu_seconds:.0f} s "
+                    f"CPU, {cost.peak_rss_bytes / 1e9:.1f} GB) ({len(seconds)}/{len(_UNITS)})"
+                )
     finally:
         for process, _, _ in running.values():
             process.kill()
@@ -519,7 +552,13 @@ def _build_into(
             "flags": list(_CXXFLAGS),
             **file_fingerprint(build / _EXECUTABLE),
             "build_seconds": round(total, 1),
-            "unit_seconds": {unit: round(value, 1) for unit, value in seconds.items()},
+            "unit_seconds": {unit: round(cost.wall_seconds, 1) for unit, cost in seconds.items()},
+            "unit_cpu_seconds": {
+                unit: round(cost.cpu_seconds, 1) for unit, cost in seconds.items()
+            },
+            "unit_peak_rss_mb": {
+                unit: round(cost.peak_rss_bytes / 1e6) for unit, cost in seconds.items()
+            },
         }
         write_manifest(build / _MANIFEST, manifest)
         entry = root / key
@@ -540,9 +579,10 @@ def build_kernel(
     """Build the kernel executable if it is not cached yet, and return its path.
 
     A cached executable is used only if its size and SHA-256 match its manifest; a
-    damaged one is rebuilt. The compiler is only needed to build: if it cannot be run, a
-    sound entry built for the same sources and ``pin``/``casadi`` versions (by whichever
-    compiler its manifest names) is returned.
+    damaged one is rebuilt. The compiler is only needed to build: when none is named (no
+    ``compiler`` argument, no ``CXX``) or the named one cannot be run, a sound entry built
+    for the same sources and ``pin``/``casadi`` versions (by whichever compiler its
+    manifest names) is returned without running any compiler.
 
     Parameters
     ----------
@@ -570,9 +610,17 @@ def build_kernel(
     sources = _read_sources()
     command = _compiler_command(compiler)
     root = _cache_root(cache_dir)
-    probe = _probe_compiler(command)
     damaged: list[str] = []
-    if not probe.ok and not force:
+    searched = not force and compiler is None and not os.environ.get("CXX")
+    if searched:
+        # No compiler named: a sound kernel built for these sources and wheels is used
+        # without running one (its identity only keys a new build), so a process that
+        # finds the kernel cached starts no compiler at all.
+        found = _find_built_entry(root, sources, toolchain, damaged)
+        if found is not None:
+            return found / _EXECUTABLE
+    probe = _probe_compiler(command)
+    if not probe.ok and not force and not searched:
         # Only building needs the compiler: use a kernel it (or another) built before.
         found = _find_built_entry(root, sources, toolchain, damaged)
         if found is not None:

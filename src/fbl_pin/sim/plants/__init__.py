@@ -1,23 +1,36 @@
 """The engines a run can drive, one file each, and the registry that names them.
 
 A new plant is one file here implementing :class:`~fbl_pin.sim.plant.Plant`, plus one
-entry in :data:`PLANTS`.
+entry in :data:`PLANTS`. MuJoCo is imported when a MuJoCo plant is first built (or
+``MuJoCoPlant`` first named), not with this package.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
+from ..._lazy import lazy_names
 from ...exceptions import InvalidArgument
 from ...robot import Robot
 from ..plant import Plant
-from .mujoco import MuJoCoPlant
 from .pinocchio import PinocchioPlant
+
+if TYPE_CHECKING:
+    from .mujoco import MuJoCoPlant
+
+
+def _mujoco(robot: Robot, **options: Any) -> Plant:
+    """A :class:`~fbl_pin.sim.plants.mujoco.MuJoCoPlant` (imports MuJoCo on first use)."""
+    from .mujoco import MuJoCoPlant
+
+    return MuJoCoPlant(robot, **options)
+
 
 #: Plant builders by name (``--plant`` on the command line): ``builder(robot, dt=, substeps=)``.
 PLANTS: dict[str, Callable[..., Plant]] = {
     "pinocchio": PinocchioPlant,
-    "mujoco": MuJoCoPlant,
+    "mujoco": _mujoco,
 }
 
 
@@ -35,3 +48,5 @@ def make_plant(name: str, robot: Robot, *, dt: float = 1e-3, substeps: int = 1) 
 
 
 __all__ = ["PLANTS", "MuJoCoPlant", "PinocchioPlant", "make_plant"]
+
+__getattr__, __dir__ = lazy_names(__name__, {"MuJoCoPlant": "mujoco"}, __all__)

@@ -13,7 +13,6 @@ from typing import ClassVar
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
 
 from ..._validation import check_positive
 from ...exceptions import InvalidArgument
@@ -145,6 +144,8 @@ class PinocchioPlant(Plant):
 
     def _rk45(self, held: NDArray[np.float64], stage_torque: StageTorque | None) -> None:
         """Dormand-Prince from the sample's start to its end (restarted every sample)."""
+        from scipy.integrate import solve_ivp  # SciPy only for RK45 (0.3 s to import)
+
         model, data, nq = self._model, self._data, self.nq
 
         def rhs(t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
