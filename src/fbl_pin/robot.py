@@ -505,8 +505,8 @@ def _validate_with_yourdfpy(path: Path) -> None:
 
     try:
         text = path.read_bytes()
-        spec = importlib.util.find_spec("yourdfpy.urdf")  # finds it without importing it
-        origin = Path(spec.origin if spec is not None and spec.origin else "")
+        spec = importlib.util.find_spec("yourdfpy")  # finds it without importing it
+        origin = Path(spec.origin if spec is not None and spec.origin else "").with_name("urdf.py")
         stat = origin.stat()
         installed = f"{origin}\0{stat.st_size}\0{stat.st_mtime_ns}".encode()
     except (OSError, ImportError):

@@ -62,7 +62,8 @@ from ..lie import check_decoupling
 from ..results import Results
 from ..robot import Robot
 from ..symbolic import dynamic_parameters, symbolic_dynamics
-from ..toolchain import build_library, c_identifier, generate_c_library
+from ..toolchain import c_identifier, generate_c_library
+from ..toolchain.build import cached_library
 from ..trajectory import Trajectory
 from .divergence import DEFAULT_DIVERGENCE_LIMIT, diverged
 from .events import Event
@@ -275,15 +276,24 @@ class CompiledClosedLoop:
                 template = template.replace(f"@{key}@", str(value))
             return template
 
-        code = generate_c_library(
-            name,
-            functions,
-            description=[f"Closed loop of {symbolic.name!r} on {plant.name!r} (fbl_pin)."],
-            extra_source=fill(_LOOP_C),
-            extra_header=fill(_LOOP_H),
-        )
+        description = [f"Closed loop of {symbolic.name!r} on {plant.name!r} (fbl_pin)."]
+        source, header = fill(_LOOP_C), fill(_LOOP_H)
         self.name = name
-        self.library: Path = build_library(code, flags=flags)
+        # Cached per law and plant by what the C is generated from (the serialized
+        # Functions and the loop's C): a later process loads the library without
+        # generating C or running a compiler.
+        self.library: Path = cached_library(
+            [name, *description, source, header]
+            + [part for label, function in functions for part in (label, function.serialize())],
+            lambda: generate_c_library(
+                name,
+                functions,
+                description=description,
+                extra_source=source,
+                extra_header=header,
+            ),
+            flags=flags,
+        )
         self._function = ctypes.CDLL(str(self.library))[f"{name}_run"]
         self._function.argtypes = _ARGTYPES
         self._function.restype = ctypes.c_int

@@ -85,6 +85,8 @@ _UNITS: tuple[str, ...] = (
 )
 _EXECUTABLE = "fbl_pin_kernel"
 _MANIFEST = "manifest.json"
+# The state of the executable when its SHA-256 last matched the manifest.
+_VERIFIED = "verified.json"
 
 # The generator only builds expression graphs (tens of milliseconds per robot even
 # unoptimised), so -O0 is chosen: it halves the compile time of -O1. Never -march=native
@@ -329,7 +331,54 @@ def entry_mismatch(entry: Path, toolchain: Toolchain | None = None) -> str | Non
         except OSError:
             pass  # a read-only cache: checked by running it, as before
         return None
-    return fingerprint_mismatch(executable, manifest)
+    if _verified_before(executable, manifest):
+        return None
+    reason = fingerprint_mismatch(executable, manifest)
+    if reason is None:
+        _remember_verified(executable, manifest)
+    return reason
+
+
+def _file_state(path: Path) -> dict[str, int]:
+    """What any write to ``path`` changes: device, inode, size and both timestamps [ns]."""
+    stat = path.stat()
+    return {
+        "dev": stat.st_dev,
+        "ino": stat.st_ino,
+        "size": stat.st_size,
+        "mtime_ns": stat.st_mtime_ns,
+        "ctime_ns": stat.st_ctime_ns,
+    }
+
+
+def _verified_before(executable: Path, manifest: dict[str, object]) -> bool:
+    """True if the executable's SHA-256 matched ``manifest`` and the file is unchanged since.
+
+    Hashing the 40 MB executable costs ~40 ms per process; a write, truncation,
+    replacement or ``utime`` changes its inode, size or change time (``ctime``, which no
+    user can set), so an unchanged state vouches for the hash checked then.
+    """
+    recorded = read_manifest(executable.with_name(_VERIFIED))
+    try:
+        state = _file_state(executable)
+    except OSError:
+        return False
+    return (
+        recorded is not None
+        and recorded.get("sha256") == manifest.get("sha256")
+        and recorded.get("state") == state
+    )
+
+
+def _remember_verified(executable: Path, manifest: dict[str, object]) -> None:
+    """Record that ``executable`` matched ``manifest`` in its current state (best effort)."""
+    try:
+        state = _file_state(executable)
+        write_manifest(
+            executable.with_name(_VERIFIED), {"sha256": manifest.get("sha256"), "state": state}
+        )
+    except OSError:
+        pass  # a read-only cache: the executable is hashed again by the next process
 
 
 def _find_built_entry(

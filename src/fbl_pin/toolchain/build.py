@@ -10,6 +10,10 @@ and SHA-256, and a library whose manifest is missing or does not match (a trunca
 a file overwritten with garbage) is rebuilt instead of being handed to the loader. A cache
 folder that cannot be written raises :class:`~fbl_pin.exceptions.CompilationError` naming
 it, and a build interrupted by ``SIGTERM`` removes its temporary folder.
+
+:func:`cached_library` goes one step further for code that is costly to generate (the
+compiled closed loop): it finds the library by the hash of what the C is generated *from*,
+so that a later process loads it without generating C or starting a compiler.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+from collections.abc import Callable
 import shlex
 import shutil
 import subprocess
@@ -45,6 +50,7 @@ STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
 OPTIMISATION = ("-O2",)
 
 _MANIFEST_SUFFIX = ".manifest.json"
+_INDEX = "index"
 _LOCK = ".lock"
 _SCRATCH_PREFIX = ".build-"
 
@@ -298,3 +304,69 @@ def _compiler_version(command: tuple[str, ...]) -> str:
         return "unknown"
     lines = (result.stdout or result.stderr).splitlines()
     return lines[0] if result.returncode == 0 and lines else "unknown"
+
+
+def _generator_identity() -> bytes:
+    """What the C generated from given Functions depends on besides them: CasADi, this code."""
+    here = Path(__file__).resolve().parent
+    parts = [ca.__version__.encode(), *STRICT_FLAGS]
+    for module in ("c_source.py", "build.py"):
+        try:
+            parts.append((here / module).read_bytes())
+        except OSError:
+            parts.append(b"?")  # not readable: keyed by the CasADi version only
+    return b"\0".join(part if isinstance(part, bytes) else part.encode() for part in parts)
+
+
+def cached_library(
+    identity: Sequence[str | bytes],
+    generate: Callable[[], CSource],
+    *,
+    flags: Sequence[str] = OPTIMISATION,
+) -> Path:
+    """The library of ``generate()``, found without generating it when it was built before.
+
+    ``identity`` must determine the generated C completely (the serialized CasADi
+    Functions and the C templates it is generated from, for instance). Its hash, with the
+    flags, the CasADi version and the generator's own source, indexes the library that
+    :func:`build_library` built from ``generate()``: a later call -- in another process
+    too -- checks that library against its manifest (size and SHA-256) and returns it
+    without calling ``generate`` or running any compiler. Otherwise (first use, a damaged
+    library, an index entry that cannot be read) the C is generated and built as by
+    :func:`build_library`, and the index entry is written.
+
+    Parameters
+    ----------
+    identity : sequence of str or bytes
+        Everything the generated C depends on.
+    generate : callable
+        Generates the source (called only when the library must be built).
+    flags : sequence of str
+        Compiler flags added to :data:`STRICT_FLAGS` (optimisation).
+
+    Returns
+    -------
+    Path
+        The library in the cache folder (see :func:`cache_folder`).
+
+    Raises
+    ------
+    CompilationError
+        As :func:`build_library`, when the library must be built.
+    """
+    digest = hashlib.sha256(_generator_identity())
+    for part in (*identity, "\0flags", *flags):
+        digest.update(b"\0" + (part if isinstance(part, bytes) else part.encode()))
+    entry = cache_folder() / _INDEX / f"{digest.hexdigest()[:32]}.json"
+    recorded = read_manifest(entry)
+    if recorded is not None and isinstance(recorded.get("library"), str):
+        library = Path(recorded["library"])
+        if library.parent.parent == cache_folder() and library_mismatch(library) is None:
+            return library
+    library = build_library(generate(), flags=flags)
+    try:
+        entry.parent.mkdir(parents=True, exist_ok=True)
+        write_manifest(entry, {"library": str(library)})
+    except OSError:
+        pass  # an unwritable index: found by generating the C again next time
+    return library
