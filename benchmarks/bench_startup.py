@@ -72,7 +72,7 @@ def _summary(values: list[float]) -> str:
 def measure(runs: int, sources: dict[str, Path]) -> None:
     environments = {label: _environment(source) for label, source in sources.items()}
     print(f"{runs} runs each after one warm-up; load average {os.getloadavg()[0]:.1f}")
-    header = f"{'command':<38}{'variant':<8}  wall ms (min, median)  CPU ms (min, median)"
+    header = f"{'command':<40}{'variant':<8}  wall ms (min, median)  CPU ms (min, median)"
     print(header)
     for name, arguments in COMMANDS.items():
         walls: dict[str, list[float]] = {label: [] for label in sources}
@@ -95,7 +95,7 @@ def measure(runs: int, sources: dict[str, Path]) -> None:
                 a / b for a, b in zip(cpus[this], cpus[other], strict=True)
             )
             print(
-                f"{'':<38}{'ratio':<8}  {this}/{other}: wall {wall_ratio:.2f}, CPU {cpu_ratio:.2f}"
+                f"{'':<40}{'ratio':<8}  {this}/{other}: wall {wall_ratio:.2f}, CPU {cpu_ratio:.2f}"
             )
 
 
