@@ -45,7 +45,8 @@ def _fresh(code: str, env: dict[str, str] | None = None) -> subprocess.Completed
 
 
 def _loaded_heavy(prelude: str, env: dict[str, str] | None = None) -> list[str]:
-    code = f"import sys\n{prelude}\nprint('loaded:' + ','.join(m for m in {HEAVY!r} if m in sys.modules))"
+    heavy = f"','.join(m for m in {HEAVY!r} if m in sys.modules)"
+    code = f"import sys\n{prelude}\nprint('loaded:' + {heavy})"
     run = _fresh(code, env)
     assert run.returncode == 0, run.stderr
     loaded = run.stdout.strip().splitlines()[-1].removeprefix("loaded:")

@@ -21,12 +21,11 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
-from collections.abc import Callable
 import shlex
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import casadi as ca
@@ -309,13 +308,13 @@ def _compiler_version(command: tuple[str, ...]) -> str:
 def _generator_identity() -> bytes:
     """What the C generated from given Functions depends on besides them: CasADi, this code."""
     here = Path(__file__).resolve().parent
-    parts = [ca.__version__.encode(), *STRICT_FLAGS]
+    parts: list[bytes] = [ca.CasadiMeta.version().encode(), *(f.encode() for f in STRICT_FLAGS)]
     for module in ("c_source.py", "build.py"):
         try:
             parts.append((here / module).read_bytes())
         except OSError:
             parts.append(b"?")  # not readable: keyed by the CasADi version only
-    return b"\0".join(part if isinstance(part, bytes) else part.encode() for part in parts)
+    return b"\0".join(parts)
 
 
 def cached_library(
