@@ -189,8 +189,12 @@ def _run_all(jobs: list[tuple[str, list[str], Path]], parallel: int) -> list[_Me
     return done
 
 
-def units(variant: str) -> None:
-    """Compile the kernel's units afresh with one build-system variant; print the table."""
+def units(variant: str, only: list[str] | None = None) -> None:
+    """Compile the kernel's units afresh with one build-system variant; print the table.
+
+    ``only`` restricts the build to some units (no link then): a variant's effect on one
+    unit costs a fraction of a cold build.
+    """
     toolchain = kernel_build.find_toolchain()
     command = kernel_build._compiler_command(None)
     flags = [
@@ -202,6 +206,7 @@ def units(variant: str) -> None:
         flags.append("-ftime-report")
     parallel = kernel_build._parallel_jobs(len(kernel_build._UNITS))
     sources = kernel_build._read_sources()
+    selected = [unit for unit in kernel_build._UNITS if not only or unit in only]
     with tempfile.TemporaryDirectory(prefix="fbl_pin_bench_units_") as tmp:
         build = Path(tmp)
         for name, text in sources.items():
@@ -230,10 +235,14 @@ def units(variant: str) -> None:
                     [*command, *flags, "-c", str(build / unit), "-o", str(build / f"{unit}.o")],
                     build / f"{unit}.log",
                 )
-                for unit in kernel_build._UNITS
+                for unit in selected
             ],
             parallel,
         )
+        if only:
+            wall = time.monotonic() - start
+            _print_table(measured, {}, wall)
+            return
         link = [
             *command,
             "-pthread",
@@ -257,19 +266,23 @@ def units(variant: str) -> None:
         version = subprocess.run(
             [str(build / "fbl_pin_kernel"), "--version"], capture_output=True, text=True
         )
+    _print_table(measured, {**objects, "link": size}, wall)
+    print(f"kernel --version: {version.stdout.strip()}")
+
+
+def _print_table(measured: list[_Measured], sizes: dict[str, int], wall: float) -> None:
     total_cpu = sum(item.cpu for item in measured)
     print("\n| unit | CPU s | wall s | peak RSS GB | object MB |\n|---|---:|---:|---:|---:|")
     for item in measured:
-        mb = objects.get(item.name, size if item.name == "link" else 0) / 1e6
         print(
             f"| {item.name} | {item.cpu:.1f} | {item.wall:.1f} | {item.peak_bytes / 1e9:.2f} "
-            f"| {mb:.1f} |"
+            f"| {sizes.get(item.name, 0) / 1e6:.1f} |"
         )
     print(
         f"| **all** | **{total_cpu:.1f}** | **{wall:.1f}** (build) | "
         f"{max(item.peak_bytes for item in measured) / 1e9:.2f} (largest) | |"
     )
-    print(f"ideal wall on 2 cores (CPU / 2): {total_cpu / 2:.1f} s; kernel says {version.stdout}")
+    print(f"ideal wall on 2 cores (CPU / 2): {total_cpu / 2:.1f} s")
 
 
 def shlex_join(words: list[str]) -> str:
@@ -284,6 +297,9 @@ def main() -> None:
         "--rebuild", action="store_true", help="compile the kernel afresh in a temporary cache"
     )
     parser.add_argument(
+        "--only", nargs="+", default=None, help="with --units: compile only these units"
+    )
+    parser.add_argument(
         "--units",
         choices=["baseline", "pch", "time-report"],
         default=None,
@@ -291,7 +307,7 @@ def main() -> None:
     )
     args = parser.parse_args()
     if args.units:
-        units(args.units)
+        units(args.units, args.only)
         return
     if args.rebuild:
         rebuild()

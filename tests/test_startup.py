@@ -106,6 +106,9 @@ def test_from_import_and_unknown_names() -> None:
     with pytest.raises(AttributeError, match="no attribute 'simulatee'"):
         fbl_pin.simulatee  # noqa: B018
     assert not hasattr(sim, "no_such_name")
+    # Sub-modules are attributes, as with an eager package.
+    run = _fresh("import fbl_pin\nprint(fbl_pin.sim.loop.simulate.__module__)")
+    assert run.returncode == 0 and run.stdout.strip() == "fbl_pin.sim.loop", run.stderr
     with pytest.raises(ImportError):
         exec("from fbl_pin import no_such_name", {})
 

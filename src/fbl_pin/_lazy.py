@@ -10,6 +10,7 @@ or Matplotlib through the package's ``__init__``.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import sys
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
@@ -40,6 +41,10 @@ def lazy_names(
     def __getattr__(name: str) -> Any:
         module = table.get(name)
         if module is None:
+            # A sub-module not imported yet (``fbl_pin.sim`` after ``import fbl_pin``), as
+            # an eager package would have it.
+            if not name.startswith("__") and importlib.util.find_spec(f"{package}.{name}"):
+                return importlib.import_module(f".{name}", package)
             raise AttributeError(f"module {package!r} has no attribute {name!r}")
         value = getattr(importlib.import_module(f".{module}", package), name)
         setattr(sys.modules[package], name, value)
