@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 import fbl_pin
-from fbl_pin import cli, controllers, sim
+from fbl_pin import cli, controllers, sim, toolchain
 from fbl_pin.symbolic import build_kernel
 from fbl_pin.symbolic import kernel_build as kb
 from fbl_pin.toolchain import build as toolchain_build
@@ -69,6 +69,9 @@ def test_import_fbl_pin_loads_no_sub_module_and_nothing_heavy() -> None:
 def test_a_name_imports_only_what_it_needs() -> None:
     # The numeric loop and its plant, without the compiled loop, MuJoCo or the neural laws.
     assert _loaded_heavy("from fbl_pin import simulate, Quintic, load_robot") == []
+    # A robot needs Pinocchio, not CasADi (which the symbolic laws load).
+    run = _fresh("import sys\nfrom fbl_pin import load_robot\nprint('casadi' in sys.modules)")
+    assert run.stdout.strip() == "False", run.stderr
     assert _loaded_heavy("from fbl_pin import MuJoCoPlant") == ["mujoco"]  # the check can fail
 
 
@@ -86,7 +89,9 @@ def _package_names(module: object) -> tuple[list[str], dict[str, str], dict[str,
     return list(module.__all__), dict(module._PUBLIC), typed  # type: ignore[attr-defined]
 
 
-@pytest.mark.parametrize("package", [fbl_pin, controllers, sim], ids=lambda m: m.__name__)
+@pytest.mark.parametrize(
+    "package", [fbl_pin, controllers, sim, toolchain], ids=lambda m: m.__name__
+)
 def test_every_public_name_is_listed_three_times_alike_and_resolves(package: object) -> None:
     public, table, typed = _package_names(package)
     assert sorted(public) == sorted(table), "each name of __all__ needs one _PUBLIC entry"
