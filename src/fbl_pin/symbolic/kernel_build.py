@@ -516,12 +516,16 @@ def _compile(
                 logs[unit] = build / f"{unit}.log"
                 with logs[unit].open("wb") as log:
                     try:
-                        process = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT)
+                        # Registered at once: a SIGTERM right after the start kills it too.
+                        running[unit] = (
+                            subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT),
+                            time.monotonic(),
+                            argv,
+                        )
                     except OSError as error:
                         raise _failure(
                             f"starting the compiler ({error})", argv, "", toolchain, failed_log
                         ) from error
-                running[unit] = (process, time.monotonic(), argv)
             time.sleep(0.2)
             for unit, (process, start, argv) in list(running.items()):
                 reaped = _reap(process)
