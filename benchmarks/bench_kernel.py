@@ -18,9 +18,11 @@ Prints
   ``baseline``; ``pch`` (``kernel.hpp`` -- Pinocchio's ``autodiff/casadi.hpp`` and
   ``multibody.hpp`` -- precompiled once, then used by every unit); ``time-report``
   (baseline with GCC's ``-ftime-report``: parse / template instantiation / code generation
-  per unit, written beside the table). Each variant is one cold build (3-5 CPU minutes).
+  per unit, written beside the table); ``low-memory`` (GCC's garbage collector run sooner,
+  ``--param ggc-min-expand=10 --param ggc-min-heapsize=65536``). Each variant is one cold
+  build (6 CPU minutes on a quiet machine); ``--only UNIT ...`` compiles some units only.
 
-Usage: python benchmarks/bench_kernel.py [--rebuild | --units {baseline,pch,time-report}]
+Usage: python benchmarks/bench_kernel.py [--rebuild | --units VARIANT [--only UNIT ...]]
 """
 
 from __future__ import annotations
@@ -204,6 +206,8 @@ def units(variant: str, only: list[str] | None = None) -> None:
     ]
     if variant == "time-report":
         flags.append("-ftime-report")
+    if variant == "low-memory":  # GCC collects its garbage sooner: less RAM, more CPU
+        flags += ["--param", "ggc-min-expand=10", "--param", "ggc-min-heapsize=65536"]
     parallel = kernel_build._parallel_jobs(len(kernel_build._UNITS))
     sources = kernel_build._read_sources()
     selected = [unit for unit in kernel_build._UNITS if not only or unit in only]
@@ -301,7 +305,7 @@ def main() -> None:
     )
     parser.add_argument(
         "--units",
-        choices=["baseline", "pch", "time-report"],
+        choices=["baseline", "pch", "time-report", "low-memory"],
         default=None,
         help="compile the kernel's units afresh with this variant; CPU, wall, RSS per unit",
     )
