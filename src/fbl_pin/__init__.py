@@ -5,93 +5,190 @@ notebook); the sub-packages :mod:`fbl_pin.codegen` and :mod:`fbl_pin.viz` hold t
 and the 3-D views. Everything else is an implementation detail. The layers, from the
 bottom: ``toolchain`` → ``symbolic`` → ``robot``, ``trajectory`` → ``neural`` →
 ``controllers`` → ``sim`` → ``learning`` → ``codegen`` → ``studies`` → ``cli``.
+
+The names are loaded lazily: ``import fbl_pin`` imports no sub-module, and the first use
+of a name (``fp.simulate``, ``from fbl_pin import Robot``) imports the module that defines
+it (:data:`_PUBLIC`), so that a command line or a script that needs Pinocchio does not
+pay for Matplotlib, SciPy or MuJoCo. A new public name is one entry in :data:`_PUBLIC`,
+one in ``__all__`` and one import under ``TYPE_CHECKING`` (for type checkers; a test
+checks that the three agree).
 """
 
-from importlib import import_module
-from importlib.metadata import PackageNotFoundError, version
-from typing import Any
+from __future__ import annotations
 
-from .controllers import (
-    LAWS,
-    PD,
-    ComputedTorque,
-    Controller,
-    FeedbackLinearization,
-    NeuralComputedTorque,
-    NeuroFeedbackLinearization,
-    OnlineNeuralComputedTorque,
-    SymbolicComputedTorque,
-    SymbolicLaw,
-    make_controller,
-)
-from .controllers.literal_nfl import LiteralNeuroFeedbackLinearization
-from .exceptions import (
-    CompilationError,
-    FblError,
-    InvalidArgument,
-    InvalidRobot,
-    KernelError,
-    MissingDependency,
-    NetworkMismatch,
-    NetworkNotFound,
-    RobotNotFound,
-    SchedulerUnreachable,
-    SimulationDiverged,
-    SingularDecoupling,
-)
-from .formulas import LieFormulas, casadi_to_sympy, lie_formulas, simplify_trig
-from .gains import Gains
-from .learning import (
-    OperatingEnvelope,
-    PlantData,
-    back_and_forth,
-    collect_plant_data,
-    nctc_data,
-    nfl_data,
-    train_nctc,
-    train_nfl,
-)
-from .learning.recipes import THESIS_RECIPE, THESIS_RECIPE_WITH_BIASES, train_literal_nfl
-from .lie import ControlAffineSystem, OutputLinearization
-from .neural import AffineNeuralModel, NeuralModel, load_network
-from .plotting import plot_comparison, plot_results
-from .results import Metrics, Results
-from .robot import MAX_JOINTS, Robot, load_robot, load_urdf
-from .sim import (
-    PLANTS,
-    ComputationDelay,
-    GearedDrive,
-    MassChange,
-    MuJoCoPlant,
-    PinocchioPlant,
-    Plant,
-    PlantChange,
-    PlantWrapper,
-    QuantisedEncoder,
-    TorqueDisturbance,
-    make_plant,
-    simulate,
-    simulate_compiled,
-    unmodelled_plant,
-)
-from .trajectory import Circle, Cubic, Quintic, Reference, Sinusoid, Trajectory
+from typing import TYPE_CHECKING
 
-#: Public names imported on first use: the studies layer (with its report, viz and storage
-#: dependencies) costs ~3 s to import, which ``import fbl_pin`` should not pay.
-_LAZY = {"Comparison": "fbl_pin.studies.compare", "compare": "fbl_pin.studies.compare"}
+from ._lazy import lazy_names
 
+#: Every public name and the module (relative to this package) that defines it.
+_PUBLIC: dict[str, str] = {
+    "LAWS": "controllers",
+    "MAX_JOINTS": "robot",
+    "PD": "controllers",
+    "PLANTS": "sim",
+    "AffineNeuralModel": "neural",
+    "Circle": "trajectory",
+    "CompilationError": "exceptions",
+    "ComputedTorque": "controllers",
+    "ControlAffineSystem": "lie",
+    "Controller": "controllers",
+    "Cubic": "trajectory",
+    "FblError": "exceptions",
+    "FeedbackLinearization": "controllers",
+    "Gains": "gains",
+    "InvalidArgument": "exceptions",
+    "InvalidRobot": "exceptions",
+    "KernelError": "exceptions",
+    "MassChange": "sim",
+    "Metrics": "results",
+    "MuJoCoPlant": "sim",
+    "NetworkMismatch": "exceptions",
+    "NetworkNotFound": "exceptions",
+    "NeuralComputedTorque": "controllers",
+    "NeuralModel": "neural",
+    "NeuroFeedbackLinearization": "controllers",
+    "OnlineNeuralComputedTorque": "controllers",
+    "OperatingEnvelope": "learning",
+    "OutputLinearization": "lie",
+    "PinocchioPlant": "sim",
+    "Plant": "sim",
+    "PlantChange": "sim",
+    "PlantData": "learning",
+    "Quintic": "trajectory",
+    "Reference": "trajectory",
+    "Results": "results",
+    "Robot": "robot",
+    "RobotNotFound": "exceptions",
+    "SchedulerUnreachable": "exceptions",
+    "SimulationDiverged": "exceptions",
+    "SingularDecoupling": "exceptions",
+    "Sinusoid": "trajectory",
+    "SymbolicComputedTorque": "controllers",
+    "SymbolicLaw": "controllers",
+    "TorqueDisturbance": "sim",
+    "Trajectory": "trajectory",
+    "back_and_forth": "learning",
+    "collect_plant_data": "learning",
+    "load_network": "neural",
+    "load_robot": "robot",
+    "load_urdf": "robot",
+    "make_controller": "controllers",
+    "make_plant": "sim",
+    "nctc_data": "learning",
+    "nfl_data": "learning",
+    "plot_comparison": "plotting",
+    "plot_results": "plotting",
+    "simulate": "sim",
+    "simulate_compiled": "sim",
+    "train_nctc": "learning",
+    "train_nfl": "learning",
+    "__version__": "_version",
+    "LiteralNeuroFeedbackLinearization": "controllers.literal_nfl",
+    "MissingDependency": "exceptions",
+    "LieFormulas": "formulas",
+    "casadi_to_sympy": "formulas",
+    "lie_formulas": "formulas",
+    "simplify_trig": "formulas",
+    "THESIS_RECIPE": "learning.recipes",
+    "THESIS_RECIPE_WITH_BIASES": "learning.recipes",
+    "train_literal_nfl": "learning.recipes",
+    "ComputationDelay": "sim",
+    "GearedDrive": "sim",
+    "PlantWrapper": "sim",
+    "QuantisedEncoder": "sim",
+    "unmodelled_plant": "sim",
+    "Comparison": "studies.compare",
+    "compare": "studies.compare",
+    "AdaptiveComputedTorque": "controllers",
+    "RobustComputedTorque": "controllers",
+    "NeuralAdaptiveController": "controllers",
+    "ParameterBounds": "controllers",
+    "StatefulLaw": "controllers",
+    "TaskSpaceControl": "controllers",
+    "NumericTaskSpaceControl": "controllers",
+    "OrientationTrajectory": "task_trajectory",
+    "PoseTrajectory": "task_trajectory",
+    "RestToRestCircle": "task_trajectory",
+    "rotation_vector": "rotations",
+}
 
-def __getattr__(name: str) -> Any:
-    """The public names of :data:`_LAZY`, imported when first asked for."""
-    if name in _LAZY:
-        return getattr(import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'fbl_pin' has no attribute {name!r}")
+if TYPE_CHECKING:
+    from ._version import __version__
+    from .controllers import (
+        LAWS,
+        PD,
+        AdaptiveComputedTorque,
+        ComputedTorque,
+        Controller,
+        FeedbackLinearization,
+        NeuralAdaptiveController,
+        NeuralComputedTorque,
+        NeuroFeedbackLinearization,
+        NumericTaskSpaceControl,
+        OnlineNeuralComputedTorque,
+        ParameterBounds,
+        RobustComputedTorque,
+        StatefulLaw,
+        SymbolicComputedTorque,
+        SymbolicLaw,
+        TaskSpaceControl,
+        make_controller,
+    )
+    from .controllers.literal_nfl import LiteralNeuroFeedbackLinearization
+    from .exceptions import (
+        CompilationError,
+        FblError,
+        InvalidArgument,
+        InvalidRobot,
+        KernelError,
+        MissingDependency,
+        NetworkMismatch,
+        NetworkNotFound,
+        RobotNotFound,
+        SchedulerUnreachable,
+        SimulationDiverged,
+        SingularDecoupling,
+    )
+    from .formulas import LieFormulas, casadi_to_sympy, lie_formulas, simplify_trig
+    from .gains import Gains
+    from .learning import (
+        OperatingEnvelope,
+        PlantData,
+        back_and_forth,
+        collect_plant_data,
+        nctc_data,
+        nfl_data,
+        train_nctc,
+        train_nfl,
+    )
+    from .learning.recipes import THESIS_RECIPE, THESIS_RECIPE_WITH_BIASES, train_literal_nfl
+    from .lie import ControlAffineSystem, OutputLinearization
+    from .neural import AffineNeuralModel, NeuralModel, load_network
+    from .plotting import plot_comparison, plot_results
+    from .results import Metrics, Results
+    from .robot import MAX_JOINTS, Robot, load_robot, load_urdf
+    from .rotations import rotation_vector
+    from .sim import (
+        PLANTS,
+        ComputationDelay,
+        GearedDrive,
+        MassChange,
+        MuJoCoPlant,
+        PinocchioPlant,
+        Plant,
+        PlantChange,
+        PlantWrapper,
+        QuantisedEncoder,
+        TorqueDisturbance,
+        make_plant,
+        simulate,
+        simulate_compiled,
+        unmodelled_plant,
+    )
+    from .studies.compare import Comparison, compare
+    from .task_trajectory import OrientationTrajectory, PoseTrajectory, RestToRestCircle
+    from .trajectory import Circle, Cubic, Quintic, Reference, Sinusoid, Trajectory
 
-
-try:
-    __version__ = version("fbl_pin")
-except PackageNotFoundError:  # running from a source tree that was not installed
-    __version__ = "0.0.0"
 
 __all__ = [
     "LAWS",
@@ -100,6 +197,7 @@ __all__ = [
     "PLANTS",
     "THESIS_RECIPE",
     "THESIS_RECIPE_WITH_BIASES",
+    "AdaptiveComputedTorque",
     "AffineNeuralModel",
     "Circle",
     "Comparison",
@@ -124,29 +222,38 @@ __all__ = [
     "MuJoCoPlant",
     "NetworkMismatch",
     "NetworkNotFound",
+    "NeuralAdaptiveController",
     "NeuralComputedTorque",
     "NeuralModel",
     "NeuroFeedbackLinearization",
+    "NumericTaskSpaceControl",
     "OnlineNeuralComputedTorque",
     "OperatingEnvelope",
+    "OrientationTrajectory",
     "OutputLinearization",
+    "ParameterBounds",
     "PinocchioPlant",
     "Plant",
     "PlantChange",
     "PlantData",
     "PlantWrapper",
+    "PoseTrajectory",
     "QuantisedEncoder",
     "Quintic",
     "Reference",
+    "RestToRestCircle",
     "Results",
     "Robot",
     "RobotNotFound",
+    "RobustComputedTorque",
     "SchedulerUnreachable",
     "SimulationDiverged",
     "SingularDecoupling",
     "Sinusoid",
+    "StatefulLaw",
     "SymbolicComputedTorque",
     "SymbolicLaw",
+    "TaskSpaceControl",
     "TorqueDisturbance",
     "Trajectory",
     "__version__",
@@ -164,6 +271,7 @@ __all__ = [
     "nfl_data",
     "plot_comparison",
     "plot_results",
+    "rotation_vector",
     "simplify_trig",
     "simulate",
     "simulate_compiled",
@@ -172,3 +280,5 @@ __all__ = [
     "train_nfl",
     "unmodelled_plant",
 ]
+
+__getattr__, __dir__ = lazy_names(__name__, _PUBLIC, __all__)

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, TypeAlias
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -18,24 +18,17 @@ from numpy.typing import ArrayLike, NDArray
 from .._validation import check_vector
 from ..exceptions import InvalidArgument, NetworkMismatch
 from ..gains import Gains
-from ..neural import AffineNeuralModel, NeuralModel, load_network
 from ..robot import Robot
-from .adaptive import AdaptiveComputedTorque
 from .base import Controller
-from .computed_torque import ComputedTorque, SymbolicComputedTorque
-from .feedback_linearization import FeedbackLinearization
-from .literal_nfl import LiteralNeuroFeedbackLinearization
-from .neural_computed_torque import NeuralComputedTorque
-from .neuro_feedback_linearization import NeuroFeedbackLinearization
-from .nn_adaptive import NeuralAdaptiveController
-from .online_retraining import OnlineNeuralComputedTorque
-from .pd import PD
-from .robust import RobustComputedTorque
-from .symbolic_law import symbolic_form
-from .task_space import NumericTaskSpaceControl, TaskSpaceControl
 
-#: What a law's network is: a NeuralModel (NCTC role) or an AffineNeuralModel (NFL role).
-Network = NeuralModel | AffineNeuralModel
+# Each builder imports its law's module when the law is built, so that reading LAWS (the
+# command line's choices) does not import every law and what it needs (SciPy for the
+# neural laws).
+if TYPE_CHECKING:
+    from ..neural import AffineNeuralModel, NeuralModel
+
+    #: What a law's network is: a NeuralModel (NCTC role) or an AffineNeuralModel (NFL role).
+    Network: TypeAlias = NeuralModel | AffineNeuralModel
 NetworkRole = Literal["nctc", "nfl", "nfl-literal"]
 
 
@@ -113,28 +106,44 @@ class Law:
 
 
 def _pd(gravity: bool) -> Callable[[LawRequest], Controller]:
-    return lambda r: PD(r.robot, r.gains, gravity_compensation=gravity)
+    def build(r: LawRequest) -> Controller:
+        from .pd import PD
+
+        return PD(r.robot, r.gains, gravity_compensation=gravity)
+
+    return build
 
 
 def _ctc(r: LawRequest) -> Controller:
+    from .computed_torque import ComputedTorque, SymbolicComputedTorque
+
     if r.compiled:
         return SymbolicComputedTorque(r.robot, r.gains, compiled=True)
     return ComputedTorque(r.robot, r.gains)
 
 
 def _fl(feedforward: bool) -> Callable[[LawRequest], Controller]:
-    return lambda r: FeedbackLinearization(
-        r.robot, r.gains, feedforward=feedforward, compiled=r.compiled is not False
-    )
+    def build(r: LawRequest) -> Controller:
+        from .feedback_linearization import FeedbackLinearization
+
+        return FeedbackLinearization(
+            r.robot, r.gains, feedforward=feedforward, compiled=r.compiled is not False
+        )
+
+    return build
 
 
 def _fl_task(r: LawRequest) -> Controller:
+    from .feedback_linearization import FeedbackLinearization
+
     frame = r.frame or r.robot.frame_names()[-1]
     legacy = r.output is None and r.posture is None and r.dls_damping is None
     if legacy and r.robot.nq <= 3:  # as many position components as joints: square FL
         return FeedbackLinearization(
             r.robot, r.gains, frame=frame, compiled=r.compiled is not False
         )
+    from .task_space import NumericTaskSpaceControl, TaskSpaceControl
+
     options: dict[str, Any] = {
         "frame": frame,
         "output": r.output or "position",
@@ -147,11 +156,17 @@ def _fl_task(r: LawRequest) -> Controller:
 
 
 def _nctc(r: LawRequest) -> Controller:
+    from ..neural import NeuralModel
+    from .neural_computed_torque import NeuralComputedTorque
+
     assert isinstance(r.network, NeuralModel)  # checked by make_controller
     return NeuralComputedTorque(r.network, r.gains, continuous=r.robot.continuous_joints)
 
 
 def _nctc_online(r: LawRequest) -> Controller:
+    from ..neural import NeuralModel
+    from .online_retraining import OnlineNeuralComputedTorque
+
     assert isinstance(r.network, NeuralModel)  # checked by make_controller
     if r.robot.has_continuous_joints:
         raise InvalidArgument(
@@ -164,6 +179,9 @@ def _nctc_online(r: LawRequest) -> Controller:
 
 def _nfl(feedforward: bool) -> Callable[[LawRequest], Controller]:
     def build(r: LawRequest) -> Controller:
+        from ..neural import AffineNeuralModel
+        from .neuro_feedback_linearization import NeuroFeedbackLinearization
+
         assert isinstance(r.network, AffineNeuralModel)  # checked by make_controller
         return NeuroFeedbackLinearization(
             r.network, r.gains, feedforward=feedforward, continuous=r.robot.continuous_joints
@@ -174,6 +192,8 @@ def _nfl(feedforward: bool) -> Callable[[LawRequest], Controller]:
 
 def _through_c(controller: Controller, compiled: bool | None) -> Controller:
     """``controller``, or its CasADi form evaluated through generated C when compiled."""
+    from .symbolic_law import symbolic_form
+
     if not compiled:
         return controller
     law = symbolic_form(controller)
@@ -181,18 +201,27 @@ def _through_c(controller: Controller, compiled: bool | None) -> Controller:
 
 
 def _adaptive(r: LawRequest) -> Controller:
+    from .adaptive import AdaptiveComputedTorque
+
     return _through_c(AdaptiveComputedTorque(r.robot, r.gains, dt=r.dt), r.compiled)
 
 
 def _robust(r: LawRequest) -> Controller:
+    from .robust import RobustComputedTorque
+
     return _through_c(RobustComputedTorque(r.robot, r.gains, dt=r.dt), r.compiled)
 
 
 def _nn_adaptive(r: LawRequest) -> Controller:
+    from .nn_adaptive import NeuralAdaptiveController
+
     return _through_c(NeuralAdaptiveController(r.robot, r.gains, dt=r.dt), r.compiled)
 
 
 def _nfl_literal(r: LawRequest) -> Controller:
+    from ..neural import NeuralModel
+    from .literal_nfl import LiteralNeuroFeedbackLinearization
+
     assert isinstance(r.network, NeuralModel)  # checked by make_controller
     return LiteralNeuroFeedbackLinearization(r.network, r.gains)
 
@@ -397,6 +426,8 @@ def make_controller(
 
 def _network(law: Law, robot: Robot, network: str | Path | Network | None) -> Network:
     """The checked network of a neural law, loaded from its file if given as a path."""
+    from ..neural import AffineNeuralModel, NeuralModel, load_network
+
     role = law.network
     assert role is not None  # make_controller asks only neural laws for a network
     if network is None:
