@@ -1,6 +1,7 @@
 """Studies built on the library: the thesis's chapter 5, Monte Carlo robustness, sweeps.
 
-A sweep (:class:`Sweep`, from a TOML file) runs on an executor (:class:`ThreadExecutor`,
+A sweep (:class:`Sweep` of closed-loop runs, or :class:`TrainingSweep` of network
+trainings, from a TOML file: :func:`load_spec`) runs on an executor (:class:`ThreadExecutor`,
 the zero-set-up default, or :class:`DaskExecutor`: worker processes or a cluster) and
 streams its rows into a Parquet dataset (:class:`SweepStore`).
 """
@@ -10,13 +11,16 @@ from .parquet_store import SweepStore, read_sweep
 from .reproduction import Reproduction, Row
 from .robustness import SWEEPABLE_LAWS, Robustness, mass_error_sweep
 from .sweep import SweepReport, run_sweep, sweep_summary
-from .sweep_spec import SWEEP_LAWS, RunParameters, Sweep, TrajectorySpec
+from .sweep_spec import SWEEP_LAWS, NetworkFile, RunParameters, Sweep, TrajectorySpec
+from .sweep_tasks import load_spec
+from .sweep_training import TrainingRun, TrainingSweep, training_recipes
 from .thesis import reproduce
 
 __all__ = [
     "SWEEPABLE_LAWS",
     "SWEEP_LAWS",
     "DaskExecutor",
+    "NetworkFile",
     "Reproduction",
     "Robustness",
     "Row",
@@ -26,10 +30,14 @@ __all__ = [
     "SweepReport",
     "SweepStore",
     "ThreadExecutor",
+    "TrainingRun",
+    "TrainingSweep",
     "TrajectorySpec",
+    "load_spec",
     "mass_error_sweep",
     "read_sweep",
     "reproduce",
     "run_sweep",
     "sweep_summary",
+    "training_recipes",
 ]

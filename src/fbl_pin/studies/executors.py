@@ -1,9 +1,10 @@
 """Where a sweep's chunks run: a thread pool in this process, or a Dask cluster.
 
-Both executors take ``(chunk, start, stop)`` tasks and yield ``(chunk, table)`` as chunks
+Both executors take ``(chunk, start, stop)`` tasks and yield ``(chunk, result)`` as chunks
 complete, in any order, with a bounded number of chunks in flight (the driver's memory
-does not grow with the sweep). The task is :func:`~.sweep_runs.run_chunk` on the
-:class:`~.sweep_spec.Sweep` itself: picklable data only.
+does not grow with the sweep). The task is :func:`~.sweep_tasks.run_task` on the spec
+itself (a :class:`~.sweep_spec.Sweep` or a :class:`~.sweep_training.TrainingSweep`):
+picklable data only; networks travel inside the spec as the bytes of their files.
 """
 
 from __future__ import annotations
@@ -13,11 +14,8 @@ from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from typing import Any
 
-import pyarrow as pa
-
 from ..exceptions import InvalidArgument, SchedulerUnreachable
-from .sweep_runs import run_chunk
-from .sweep_spec import Sweep
+from .sweep_tasks import ChunkResult, SweepSpec, run_task
 
 #: Seconds to wait for a scheduler to answer.
 CONNECT_TIMEOUT = 5.0
@@ -42,9 +40,9 @@ class ThreadExecutor:
             raise InvalidArgument(f"workers must be a positive integer; got {workers!r}")
         self.workers = workers or os.cpu_count() or 1
 
-    def run(self, spec: Sweep, tasks: Iterable[Task]) -> Iterator[tuple[int, pa.Table]]:
-        """Run ``tasks``; yield ``(chunk, table)`` as each completes."""
-        pending: dict[Future[pa.Table], int] = {}
+    def run(self, spec: SweepSpec, tasks: Iterable[Task]) -> Iterator[tuple[int, ChunkResult]]:
+        """Run ``tasks``; yield ``(chunk, result)`` as each completes."""
+        pending: dict[Future[ChunkResult], int] = {}
         queue = iter(tasks)
         with ThreadPoolExecutor(max_workers=self.workers) as pool:
 
@@ -54,7 +52,7 @@ class ThreadExecutor:
                     if task is None:
                         return
                     chunk, start, stop = task
-                    pending[pool.submit(run_chunk, spec, start, stop)] = chunk
+                    pending[pool.submit(run_task, spec, start, stop)] = chunk
 
             fill()
             while pending:
@@ -132,8 +130,8 @@ class DaskExecutor:
         info = self.client.scheduler_info()
         return max(1, sum(int(w.get("nthreads", 1)) for w in info.get("workers", {}).values()))
 
-    def run(self, spec: Sweep, tasks: Iterable[Task]) -> Iterator[tuple[int, pa.Table]]:
-        """Run ``tasks`` (one Dask task per chunk); yield ``(chunk, table)`` as they end.
+    def run(self, spec: SweepSpec, tasks: Iterable[Task]) -> Iterator[tuple[int, ChunkResult]]:
+        """Run ``tasks`` (one Dask task per chunk); yield ``(chunk, result)`` as they end.
 
         A chunk's task key is fixed by the spec and the chunk, so a task the scheduler
         reruns after a worker died is the same task: it completes once.
@@ -152,7 +150,7 @@ class DaskExecutor:
                 return False
             chunk, start, stop = task
             key = f"fbl-sweep-{digest}-{chunk:05d}"
-            future = self.client.submit(run_chunk, spec, start, stop, key=key, pure=False)
+            future = self.client.submit(run_task, spec, start, stop, key=key, pure=False)
             chunks[key] = chunk
             completed.add(future)
             return True
@@ -161,10 +159,10 @@ class DaskExecutor:
             if not submit():
                 break
         for future in completed:
-            table = future.result()
+            result = future.result()
             chunk = chunks.pop(str(future.key))
             future.release()
-            yield chunk, table
+            yield chunk, result
             submit()
 
     def close(self) -> None:

@@ -2,9 +2,12 @@
 
 Layout::
 
-    DIR/_manifest.json                       the spec and its digest
+    DIR/_manifest.json                       the spec, its digest, kind and columns
     DIR/controller=ctc/chunk-00000.parquet   rows of chunk 0 run by "ctc"
     DIR/_done/chunk-00000                    chunk 0 is complete (all its files written)
+
+A training sweep is partitioned by role (``DIR/role=nctc/...``) and keeps its trained
+networks in ``DIR/networks/`` (written before the chunk is marked done).
 
 Every file is written under a temporary name (starting with ``.``) and renamed into place,
 so a reader never sees half a file, and :mod:`pyarrow.dataset` skips the files starting
@@ -27,8 +30,7 @@ import pyarrow.parquet as pq
 
 from .._files import output_folder
 from ..exceptions import InvalidArgument
-from .sweep_runs import chunk_schema
-from .sweep_spec import Sweep, TrajectorySpec
+from .sweep_tasks import SweepSpec, partition_of, task_schema
 
 MANIFEST = "_manifest.json"
 DONE = "_done"
@@ -54,7 +56,7 @@ class SweepStore:
     ----------
     folder : str or pathlib.Path
         Output folder; created if missing.
-    spec : Sweep
+    spec : Sweep or TrainingSweep
         The sweep whose rows the folder holds.
     resume : bool
         Continue a sweep already in the folder (its manifest must name the same spec);
@@ -67,11 +69,18 @@ class SweepStore:
         data without ``resume``, or files that are not a sweep's.
     """
 
-    def __init__(self, folder: str | Path, spec: Sweep, *, resume: bool = False):
+    def __init__(self, folder: str | Path, spec: SweepSpec, *, resume: bool = False):
         self.folder = output_folder(folder)
         self.spec = spec
+        self.partition = partition_of(spec)
         if not check_folder(self.folder, spec, resume=resume):
-            document = {"digest": spec.digest(), "spec": spec.to_dict()}
+            document = {
+                "digest": spec.digest(),
+                "kind": "training" if self.partition == "role" else "runs",
+                "partition": self.partition,
+                "columns": task_schema(spec).names,
+                "spec": spec.to_dict(),
+            }
             _replace(self.folder / MANIFEST, (json.dumps(document, indent=2) + "\n").encode())
         (self.folder / DONE).mkdir(exist_ok=True)
 
@@ -83,12 +92,24 @@ class SweepStore:
                 chunks.add(int(path.name.removeprefix("chunk-")))
         return chunks
 
-    def write(self, chunk: int, table: pa.Table) -> None:
-        """Write the rows of ``chunk`` (one file per controller), then mark it done."""
-        controllers = table.column("controller")
+    def write(self, chunk: int, table: pa.Table, files: dict[str, bytes] | None = None) -> None:
+        """Write ``files``, the rows of ``chunk`` (one file per partition), mark it done.
+
+        ``files`` maps paths relative to the folder (``networks/NAME.npz``, names the
+        task built from ``[a-z0-9_-]``) to their bytes; a path that leaves the folder is
+        refused.
+        """
+        for relative, data in (files or {}).items():
+            target = (self.folder / relative).resolve()
+            if self.folder.resolve() not in target.parents or relative.startswith("_"):
+                raise InvalidArgument(f"a task returned a file outside {self.folder}: {relative!r}")
+            target.parent.mkdir(parents=True, exist_ok=True)
+            _replace(target, data)
+        key = self.partition
+        controllers = table.column(key)
         for name in sorted(set(controllers.to_pylist())):
-            rows = table.filter(pc.equal(controllers, name)).drop_columns(["controller"])
-            part = self.folder / f"controller={name}"
+            rows = table.filter(pc.equal(controllers, name)).drop_columns([key])
+            part = self.folder / f"{key}={name}"
             part.mkdir(exist_ok=True)
             _replace(part / f"chunk-{chunk:05d}.parquet", table=rows)
         _replace(self.folder / DONE / f"chunk-{chunk:05d}")
@@ -98,7 +119,7 @@ class SweepStore:
         return read_sweep(self.folder)
 
 
-def check_folder(folder: str | Path, spec: Sweep, *, resume: bool = False) -> bool:
+def check_folder(folder: str | Path, spec: SweepSpec, *, resume: bool = False) -> bool:
     """Refuse an output folder that ``spec`` cannot write into (nothing is written).
 
     Returns
@@ -152,31 +173,45 @@ def read_sweep(folder: str | Path) -> pa.Table:
         If ``folder`` holds no sweep.
     """
     folder = Path(folder)
-    if not (folder / MANIFEST).is_file():
-        raise InvalidArgument(f"{folder} holds no sweep (no {MANIFEST})")
-    files = sorted(folder.glob("controller=*/chunk-*.parquet"))
+    manifest = read_manifest(folder)
+    key = manifest["partition"]
+    files = sorted(folder.glob(f"{key}=*/chunk-*.parquet"))
     if not files:
         raise InvalidArgument(f"{folder} holds no rows yet")
     dataset = ds.dataset(
         [str(f) for f in files],
         format="parquet",
-        partitioning=ds.partitioning(pa.schema([("controller", pa.string())]), flavor="hive"),
+        partitioning=ds.partitioning(pa.schema([(key, pa.string())]), flavor="hive"),
         partition_base_dir=str(folder),
     )
     table = dataset.to_table()
-    order = [name for name in _column_order(folder) if name in table.column_names]
+    order = [name for name in manifest["columns"] if name in table.column_names]
     return table.select(order).sort_by("run")
 
 
-def _column_order(folder: Path) -> list[str]:
-    spec = json.loads((folder / MANIFEST).read_text())["spec"]
-    return list(chunk_schema(_spec_from_dict(spec)).names)
+def read_manifest(folder: str | Path) -> dict[str, Any]:
+    """The manifest of the sweep in ``folder``: digest, kind, partition, columns, spec.
 
-
-def _spec_from_dict(document: dict[str, Any]) -> Sweep:
-    values = dict(document)
-    values["trajectory"] = TrajectorySpec(**values["trajectory"])
-    for key in ("controllers", "robots", "natural_frequency", "payload", "velocity_noise"):
-        values[key] = tuple(values[key])
-    values["mass_grid"] = tuple(values["mass_grid"])
-    return Sweep(**values)
+    Raises
+    ------
+    InvalidArgument
+        If ``folder`` holds no sweep, or its manifest is not one.
+    """
+    path = Path(folder) / MANIFEST
+    if not path.is_file():
+        raise InvalidArgument(f"{folder} holds no sweep (no {MANIFEST})")
+    try:
+        document = json.loads(path.read_text())
+    except (ValueError, UnicodeDecodeError) as error:
+        raise InvalidArgument(f"{path} is not a sweep manifest ({error})") from None
+    if (
+        not isinstance(document, dict)
+        or document.get("partition") not in ("controller", "role")
+        or not isinstance(document.get("columns"), list)
+        or not all(isinstance(c, str) for c in document["columns"])
+    ):
+        raise InvalidArgument(
+            f"{path} is not a sweep manifest of this version (no partition or columns); "
+            "run the sweep again into a new folder"
+        )
+    return document

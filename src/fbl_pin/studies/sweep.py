@@ -1,13 +1,15 @@
-"""Sweeps: a :class:`~.sweep_spec.Sweep` run chunk by chunk into a Parquet dataset.
+"""Sweeps: a spec run chunk by chunk into a Parquet dataset.
 
-:func:`run_sweep` splits the runs into chunks, hands them to an executor (a thread pool
-here, the default; or Dask, :class:`~.executors.DaskExecutor`) and writes each chunk's rows
-as soon as it completes (:class:`~.parquet_store.SweepStore`): the driver holds a bounded
-number of chunks, whatever the size of the sweep. Rerun with ``resume=True`` after an
-interruption, it runs only the chunks not yet written. The table is the same whatever the
-executor, the worker count and the chunk size (each run's parameters depend only on the
-spec and its index). :func:`sweep_summary` reads the dataset back into a
-:class:`~.robustness.Robustness` (ranking table, heatmaps).
+A spec is a :class:`~.sweep_spec.Sweep` (closed-loop runs) or a
+:class:`~.sweep_training.TrainingSweep` (network trainings). :func:`run_sweep` splits the
+runs into chunks, hands them to an executor (a thread pool here, the default; or Dask,
+:class:`~.executors.DaskExecutor`) and writes each chunk's rows as soon as it completes
+(:class:`~.parquet_store.SweepStore`): the driver holds a bounded number of chunks,
+whatever the size of the sweep. Rerun with ``resume=True`` after an interruption, it runs
+only the chunks not yet written. The table is the same whatever the executor, the worker
+count and the chunk size (each run's parameters depend only on the spec and its index).
+:func:`sweep_summary` reads the dataset back into a :class:`~.robustness.Robustness`
+(ranking table, heatmaps).
 """
 
 from __future__ import annotations
@@ -25,21 +27,20 @@ from numpy.typing import NDArray
 from tqdm import tqdm
 
 from ..exceptions import InvalidArgument
-from ..robot import load_robot
 from .executors import Task, ThreadExecutor
-from .parquet_store import SweepStore, read_sweep
+from .parquet_store import SweepStore, read_manifest, read_sweep
 from .robustness import Robustness
-from .sweep_spec import Sweep
+from .sweep_tasks import ChunkResult, SweepSpec, check_spec, default_chunk_size
 
-#: Runs per chunk (one task) by default.
+#: Closed-loop runs per chunk (one task) by default (a training sweep: one training).
 DEFAULT_CHUNK_SIZE = 200
 
 
 class Executor(Protocol):
     """What :func:`run_sweep` needs of an executor."""
 
-    def run(self, spec: Sweep, tasks: Iterable[Task]) -> Iterator[tuple[int, pa.Table]]:
-        """Yield ``(chunk, table)`` for every task, as each completes."""
+    def run(self, spec: SweepSpec, tasks: Iterable[Task]) -> Iterator[tuple[int, ChunkResult]]:
+        """Yield ``(chunk, result)`` for every task, as each completes."""
         ...
 
 
@@ -76,11 +77,11 @@ class SweepReport:
 
 
 def run_sweep(
-    spec: Sweep,
+    spec: SweepSpec,
     out: str | Path,
     *,
     executor: Executor | None = None,
-    chunk_size: int = DEFAULT_CHUNK_SIZE,
+    chunk_size: int | None = None,
     resume: bool = False,
     progress: bool = True,
     max_chunks: int | None = None,
@@ -90,14 +91,15 @@ def run_sweep(
 
     Parameters
     ----------
-    spec : Sweep
-        The sweep.
+    spec : Sweep or TrainingSweep
+        The sweep: closed-loop runs, or network trainings.
     out : str or pathlib.Path
         Output folder (see :mod:`~.parquet_store` for its layout).
     executor : ThreadExecutor or DaskExecutor, optional
         Where the chunks run; a thread pool on every core by default.
-    chunk_size : int
-        Runs per chunk (one task, one file per controller).
+    chunk_size : int, optional
+        Runs per chunk (one task, one file per partition); 200 closed-loop runs or one
+        training by default.
     resume : bool
         Finish a sweep already in ``out`` (same spec), skipping its complete chunks.
     progress : bool
@@ -116,11 +118,13 @@ def run_sweep(
     ------
     InvalidArgument
         For a bad chunk size, or an output folder holding another sweep (or this one
-        without ``resume``).
+        without ``resume``), or what :func:`~.sweep_tasks.check_spec` refuses.
     """
+    if chunk_size is None:
+        chunk_size = default_chunk_size(spec)
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
         raise InvalidArgument(f"chunk_size must be a positive integer; got {chunk_size!r}")
-    check_robots(spec)
+    check_spec(spec)
     store = SweepStore(out, spec, resume=resume)
     chunks = list(spec.iter_chunks(chunk_size))
     done = store.done()
@@ -140,10 +144,10 @@ def run_sweep(
     start_time = time.perf_counter()
     written = 0
     try:
-        for chunk, table in runner.run(spec, todo):
-            store.write(chunk, table)
+        for chunk, result in runner.run(spec, todo):
+            store.write(chunk, result.table, result.files)
             written += 1
-            bar.update(table.num_rows)
+            bar.update(result.table.num_rows)
             if on_chunk is not None:
                 on_chunk(chunk)
     finally:
@@ -152,27 +156,6 @@ def run_sweep(
             runner.close()
     seconds = time.perf_counter() - start_time
     return SweepReport(store.folder, spec.total_runs, len(chunks), written, len(done), seconds)
-
-
-def check_robots(spec: Sweep) -> None:
-    """Load every robot of ``spec`` once here, before any worker does.
-
-    Raises
-    ------
-    RobotNotFound
-        If a robot name or path does not resolve.
-    InvalidArgument
-        If a robot has more joints than ``max_links``, or lacks the payload frame.
-    """
-    for name in spec.robots:
-        robot = load_robot(name)
-        if robot.nq > spec.max_links:
-            raise InvalidArgument(
-                f"robots: {name!r} has {robot.nq} joints; the sweep draws mass errors for "
-                f"max_links = {spec.max_links}"
-            )
-        if spec.payload_frame is not None and any(spec.payload):
-            robot.frame_id(spec.payload_frame)  # raises, naming the frame
 
 
 def sweep_summary(folder: str | Path, *, grid_points: int = 11) -> Robustness:
@@ -187,8 +170,12 @@ def sweep_summary(folder: str | Path, *, grid_points: int = 11) -> Robustness:
     Raises
     ------
     InvalidArgument
-        If ``folder`` holds no sweep or no rows.
+        If ``folder`` holds no sweep of runs, or no rows.
     """
+    if read_manifest(folder)["partition"] != "controller":
+        raise InvalidArgument(
+            f"{folder} holds a training sweep; its table (read_sweep) is the summary"
+        )
     table = read_sweep(folder)
     names = sorted(set(table.column("controller").to_pylist()))
     links = [c for c in table.column_names if c.startswith("max_error_")]

@@ -13,7 +13,7 @@ The TOML file::
     runs = 20                       # random draws per grid cell
     seed = 0
     dt = 0.001                      # sample time [s]
-    controllers = ["ctc", "pd"]     # registry names with a CasADi form, no network (v1)
+    controllers = ["ctc", "nctc"]   # joint-space registry names (SWEEP_LAWS)
     robots = ["two_link"]
     natural_frequency = [10.0]      # ω_n of the outer loop [rad/s]; a number or a list
     mass_error = 0.5                # δ_max: uniform in [−δ_max, δ_max] per link; or
@@ -27,10 +27,20 @@ The TOML file::
     start = 0.0                     # [rad]
     goal = 1.0                      # [rad]
     duration = 2.0                  # [s]
+
+    [networks]                      # the trained network of each role a law needs
+    nctc = "nets/nctc.npz"          # files of `fbl-pin train`, relative to the spec file
+    nfl = "nets/nfl.npz"
+
+A network travels to the workers as the bytes of its file (never as a pickled model or a
+compiled library); each worker writes them to a file named by their SHA-256 and loads it
+there. The SHA-256 of each network enters the spec's digest: a dataset written with one
+network is refused to a resume with another.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -46,17 +56,19 @@ from numpy.typing import NDArray
 
 from ..controllers import get_law, law_names
 from ..exceptions import InvalidArgument
+from ..neural.serialization import MAX_FILE_BYTES
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-#: Laws a sweep can run in this version: a fixed CasADi form, joint space and no network
-#: (neural laws would need their network shipped to the workers as file bytes).
-SWEEP_LAWS: tuple[str, ...] = tuple(
-    name for name in law_names(casadi_form=True, task_space=False) if get_law(name).network is None
-)
+#: Laws a sweep can run: every joint-space law (the sweep's reference is a joint quintic).
+#: Laws with a CasADi form run in the compiled closed loop; the others (``nctc-online``,
+#: which learns while it runs) in the Python loop, :func:`fbl_pin.simulate`.
+SWEEP_LAWS: tuple[str, ...] = tuple(law_names(task_space=False))
+#: Roles of the networks a sweep can ship (``[networks]`` keys).
+NETWORK_ROLES: tuple[str, ...] = ("nctc", "nfl")
 
 _KEYS = (
     "runs",
@@ -70,6 +82,7 @@ _KEYS = (
     "payload_frame",
     "velocity_noise",
     "trajectory",
+    "networks",
 )
 _TRAJECTORY_KEYS = ("kind", "start", "goal", "duration")
 
@@ -89,6 +102,67 @@ class TrajectorySpec:
     start: float = 0.0
     goal: float = 1.0
     duration: float = 2.0
+
+
+@dataclass(frozen=True)
+class NetworkFile:
+    """A trained network as the bytes of its file: what travels to the workers.
+
+    Attributes
+    ----------
+    role : {"nctc", "nfl"}
+        The role of the network (the laws that use it, see the law registry).
+    data : bytes
+        The ``.npz`` file written by :func:`fbl_pin.neural.save_model` or
+        :func:`~fbl_pin.neural.save_affine_model` (``fbl-pin train --out``).
+    name : str
+        Where the bytes came from (for messages only; not part of the spec's identity).
+    """
+
+    role: str
+    data: bytes = field(repr=False)
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        if self.role not in NETWORK_ROLES:
+            raise InvalidArgument(
+                f"networks: unknown role {self.role!r}; expected one of {list(NETWORK_ROLES)}"
+            )
+        if not isinstance(self.data, bytes) or not self.data:
+            raise InvalidArgument(f"networks.{self.role}: expected the bytes of a network file")
+        if len(self.data) > MAX_FILE_BYTES:
+            raise InvalidArgument(
+                f"networks.{self.role}: {self.name or 'the file'} holds {len(self.data):,} "
+                f"bytes; a network file holds at most {MAX_FILE_BYTES:,}"
+            )
+
+    @classmethod
+    def from_path(cls, role: str, path: str | Path) -> NetworkFile:
+        """The network file at ``path`` for ``role``.
+
+        Raises
+        ------
+        InvalidArgument
+            If there is no file at ``path`` or it is too large.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise InvalidArgument(
+                f"networks.{role}: no network file at {path}; write one with "
+                f"`fbl-pin train --role {role} --out {path}`"
+            )
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise InvalidArgument(
+                f"networks.{role}: {path} holds {size:,} bytes; a network file holds at most "
+                f"{MAX_FILE_BYTES:,}"
+            )
+        return cls(role, path.read_bytes(), str(path))
+
+    @property
+    def sha256(self) -> str:
+        """SHA-256 of the file's bytes (hex): the network's identity in the spec digest."""
+        return hashlib.sha256(self.data).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -154,6 +228,8 @@ class Sweep:
         The reference.
     max_links : int
         Mass errors drawn per run (the largest robot's joint count is enough; 6 by default).
+    networks : tuple of NetworkFile
+        The trained network of each role the neural laws of ``controllers`` need.
     """
 
     controllers: tuple[str, ...] = ("ctc",)
@@ -169,6 +245,7 @@ class Sweep:
     payload_frame: str | None = None
     trajectory: TrajectorySpec = field(default_factory=TrajectorySpec)
     max_links: int = 6
+    networks: tuple[NetworkFile, ...] = ()
 
     def __post_init__(self) -> None:
         _check_int("runs", self.runs, 1)
@@ -181,8 +258,9 @@ class Sweep:
             if name not in SWEEP_LAWS:
                 raise InvalidArgument(
                     f"controllers: cannot sweep {name!r}; choose from {list(SWEEP_LAWS)} "
-                    "(laws with a CasADi form and no network)"
+                    "(the joint-space laws)"
                 )
+        self._check_networks()
         if not self.robots or not all(isinstance(r, str) and r for r in self.robots):
             raise InvalidArgument(f"robots: give robot names; got {list(self.robots)!r}")
         for key in ("natural_frequency", "payload", "velocity_noise"):
@@ -212,6 +290,34 @@ class Sweep:
                 f"of dt = {self.dt!r} s"
             )
 
+    def _check_networks(self) -> None:
+        roles = [network.role for network in self.networks]
+        if not all(isinstance(network, NetworkFile) for network in self.networks):
+            raise InvalidArgument("networks: expected NetworkFile entries")
+        if len(set(roles)) != len(roles):
+            raise InvalidArgument(f"networks: one network per role; got roles {roles}")
+        needed = {get_law(name).network for name in self.controllers} - {None}
+        for name in self.controllers:
+            role = get_law(name).network
+            if role is not None and role not in roles:
+                raise InvalidArgument(
+                    f"controllers: {name!r} needs a trained {role!r} network; add "
+                    f'[networks] {role} = "PATH" (a file of `fbl-pin train --role {role}`)'
+                )
+        for role in roles:
+            if role not in needed:
+                raise InvalidArgument(
+                    f"networks.{role}: no controller of the sweep uses an {role!r} network; "
+                    "drop it (it would change the spec's digest for nothing)"
+                )
+
+    def network(self, role: str) -> NetworkFile:
+        """The network of ``role``."""
+        for network in self.networks:
+            if network.role == role:
+                return network
+        raise InvalidArgument(f"the sweep holds no {role!r} network")
+
     # -- construction ---------------------------------------------------------------------
 
     @classmethod
@@ -227,15 +333,17 @@ class Sweep:
             If the file cannot be read.
         """
         path = Path(path)
-        try:
-            document = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as error:
-            raise InvalidArgument(f"{path}: not valid TOML: {error}") from None
-        return cls.from_mapping(document, source=str(path))
+        return cls.from_mapping(read_toml(path), source=str(path), base=path.parent)
 
     @classmethod
-    def from_mapping(cls, document: Mapping[str, Any], *, source: str = "sweep") -> Sweep:
-        """A sweep from the parsed TOML document (a mapping of the module notes' keys)."""
+    def from_mapping(
+        cls, document: Mapping[str, Any], *, source: str = "sweep", base: Path | None = None
+    ) -> Sweep:
+        """A sweep from the parsed TOML document (a mapping of the module notes' keys).
+
+        Network paths are relative to ``base`` (the spec file's folder; the current folder
+        if ``None``).
+        """
         unknown = [key for key in document if key not in _KEYS]
         if unknown:
             key = unknown[0]
@@ -264,6 +372,8 @@ class Sweep:
             kwargs.update(_mass_error(document["mass_error"]))
         if "trajectory" in document:
             kwargs["trajectory"] = _trajectory(document["trajectory"])
+        if "networks" in document:
+            kwargs["networks"] = _networks(document["networks"], base or Path())
         return cls(**kwargs)
 
     # -- enumeration ----------------------------------------------------------------------
@@ -335,13 +445,53 @@ class Sweep:
     # -- identity -------------------------------------------------------------------------
 
     def to_dict(self) -> dict[str, Any]:
-        """The spec as JSON-ready data (lists for tuples)."""
-        return json.loads(json.dumps(asdict(self)))
+        """The spec as JSON-ready data (lists for tuples; a network as its role and SHA-256)."""
+        document = asdict(
+            dataclasses.replace(self, networks=()),
+        )
+        document["networks"] = [
+            {"role": network.role, "sha256": network.sha256} for network in self.networks
+        ]
+        return json.loads(json.dumps(document))
 
     def digest(self) -> str:
         """SHA-256 of the canonical JSON of the spec: equal specs, equal digests."""
         text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """The parsed TOML document at ``path``.
+
+    Raises
+    ------
+    InvalidArgument
+        If the file is not TOML.
+    OSError
+        If it cannot be read.
+    """
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as error:
+        raise InvalidArgument(f"{path}: not valid TOML: {error}") from None
+    except UnicodeDecodeError as error:
+        raise InvalidArgument(f"{path}: not a UTF-8 text file ({error})") from None
+
+
+def _networks(value: Any, base: Path) -> tuple[NetworkFile, ...]:
+    if not isinstance(value, dict):
+        raise InvalidArgument(f"networks: expected a table of role = PATH; got {value!r}")
+    out = []
+    for role, path in value.items():
+        if role not in NETWORK_ROLES:
+            raise InvalidArgument(
+                f"networks: unknown role {role!r} (= {path!r}); expected one of "
+                f"{list(NETWORK_ROLES)}"
+            )
+        if not isinstance(path, str) or not path:
+            raise InvalidArgument(f"networks.{role}: expected a file path; got {path!r}")
+        out.append(NetworkFile.from_path(role, base / path))
+    return tuple(out)
 
 
 def _check_int(key: str, value: Any, minimum: int) -> int:
