@@ -40,7 +40,6 @@ network is refused to a resume with another.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import itertools
 import json
@@ -446,9 +445,7 @@ class Sweep:
 
     def to_dict(self) -> dict[str, Any]:
         """The spec as JSON-ready data (lists for tuples; a network as its role and SHA-256)."""
-        document = asdict(
-            dataclasses.replace(self, networks=()),
-        )
+        document = asdict(self)
         document["networks"] = [
             {"role": network.role, "sha256": network.sha256} for network in self.networks
         ]
