@@ -91,3 +91,94 @@ def test_bad_sweeps(two_link):
         mass_error_sweep(two_link, ctc, max_relative_error=1.2)
     with pytest.raises(InvalidArgument, match="at least one controller"):
         mass_error_sweep(two_link, {})
+
+
+def test_the_study_is_a_sweep_read_back_from_parquet(two_link, sweep, tmp_path):
+    from fbl_pin.studies import DaskExecutor, read_sweep
+
+    controllers = {
+        "pd": PD(two_link),
+        "ctc": ComputedTorque(two_link),
+        "fl-thesis": FeedbackLinearization(two_link, feedforward=False),
+    }
+    # The same study on a LocalCluster of 2 worker processes: the same numbers, bit for
+    # bit (each run's draws depend on the seed and its index only).
+    with DaskExecutor(workers=2) as executor:
+        dask = mass_error_sweep(
+            two_link,
+            controllers,
+            runs=60,
+            grid_points=5,
+            seed=3,
+            progress=False,
+            executor=executor,
+            out=tmp_path,
+        )
+    np.testing.assert_array_equal(dask.mass_errors, sweep.mass_errors)
+    for name in controllers:
+        np.testing.assert_array_equal(dask.max_errors[name], sweep.max_errors[name])
+        np.testing.assert_array_equal(dask.heatmaps[name], sweep.heatmaps[name])
+    assert dask.table() == sweep.table()
+    # The summary is the Parquet rows: one per run, every controller on the same draws.
+    rows = read_sweep(tmp_path / "runs").to_pylist()
+    assert len(rows) == 3 * 60
+    ctc = [r for r in rows if r["controller"] == "ctc"]
+    assert [r["worst"] for r in ctc] == list(sweep.max_errors["ctc"].max(axis=1))
+    grid = read_sweep(tmp_path / "grid").to_pylist()
+    assert len(grid) == 3 * 25
+    np.testing.assert_array_equal(sweep.grid, np.linspace(-0.5, 0.5, 5))
+    with pytest.raises(InvalidArgument, match="--resume"):
+        mass_error_sweep(two_link, controllers, runs=60, grid_points=5, seed=3, out=tmp_path)
+
+
+def test_a_neural_law_travels_as_its_network_file(two_link, thesis_quintic):
+    from fbl_pin import make_controller
+    from fbl_pin.learning import train_nctc
+
+    network, _ = train_nctc(two_link, seed=0, samples=1000, iterations=30)
+    nctc = make_controller("nctc", two_link, network=network)
+    study = mass_error_sweep(two_link, {"nctc": nctc}, runs=3, grid_points=0, progress=False)
+    plant = two_link.with_mass_scale(1.0 + study.mass_errors[1])
+    python = simulate(plant, nctc, thesis_quintic)
+    # The workers' network (rebuilt from the file bytes) is the trained one: the compiled
+    # loop agrees with the Python loop of the in-memory network to round-off.
+    np.testing.assert_allclose(study.max_errors["nctc"][1], python.metrics.max_abs_error, rtol=1e-9)
+
+
+def test_only_registry_laws_on_a_reloadable_robot(two_link):
+    from fbl_pin import Gains, Quintic
+
+    with pytest.raises(InvalidArgument, match="edited inertias"):
+        mass_error_sweep(
+            two_link.with_mass_scale([1.2, 1.0]), {"ctc": ComputedTorque(two_link)}, runs=2
+        )
+    wrong_model = ComputedTorque(two_link.with_mass_scale([1.2, 1.0]))
+    with pytest.raises(InvalidArgument, match=r"controllers\['ctc'\]"):
+        mass_error_sweep(two_link, {"ctc": wrong_model}, runs=2)
+    stiff = ComputedTorque(two_link, Gains.from_natural_frequency(2, 20.0))
+    with pytest.raises(InvalidArgument, match="default gains"):
+        mass_error_sweep(two_link, {"ctc": stiff}, runs=2)
+    with pytest.raises(InvalidArgument, match=r"controllers\['pd'\]"):
+        mass_error_sweep(two_link, {"pd": ComputedTorque(two_link)}, runs=2)
+    with pytest.raises(InvalidArgument, match="trajectory"):
+        mass_error_sweep(
+            two_link,
+            {"ctc": ComputedTorque(two_link)},
+            runs=2,
+            trajectory=Quintic([0.0, 0.2], [1.0, 1.0], 2.0),
+        )
+
+
+def test_cli_resumes_the_same_study(tmp_path, capsys):
+    out = tmp_path / "robustness"
+    arguments = ["robustness", "--controllers", "ctc", "--runs", "10", "--grid", "0"]
+    assert main([*arguments, "--out", str(out)]) == 0
+    first = json.loads((out / "robustness.json").read_text())["ranking"]
+    assert main([*arguments, "--out", str(out)]) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert main([*arguments, "--out", str(out), "--resume"]) == 0
+    assert json.loads((out / "robustness.json").read_text())["ranking"] == first
+    # Another study (more runs) is refused, even with --resume.
+    other = ["robustness", "--controllers", "ctc", "--runs", "12", "--grid", "0"]
+    assert main([*other, "--out", str(out), "--resume"]) == 2
+    assert "another sweep" in capsys.readouterr().err

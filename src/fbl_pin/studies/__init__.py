@@ -9,8 +9,9 @@ streams its rows into a Parquet dataset (:class:`SweepStore`).
 from .executors import DaskExecutor, SchedulerUnreachable, ThreadExecutor
 from .parquet_store import SweepStore, read_sweep
 from .reproduction import Reproduction, Row
-from .robustness import SWEEPABLE_LAWS, Robustness, mass_error_sweep
-from .sweep import SweepReport, run_sweep, sweep_summary
+from .robustness import SWEEPABLE_LAWS, mass_error_sweep, robustness_sweeps
+from .sweep import SweepReport, run_sweep
+from .sweep_ranking import Robustness, robustness_summary, sweep_summary
 from .sweep_spec import SWEEP_LAWS, NetworkFile, RunParameters, Sweep, TrajectorySpec
 from .sweep_tasks import load_spec
 from .sweep_training import TrainingRun, TrainingSweep, training_recipes
@@ -37,6 +38,8 @@ __all__ = [
     "mass_error_sweep",
     "read_sweep",
     "reproduce",
+    "robustness_summary",
+    "robustness_sweeps",
     "run_sweep",
     "sweep_summary",
     "training_recipes",

@@ -5,161 +5,116 @@ while the plant's body masses are off by a relative error δ_i on each link, dra
 uniformly in [−δ_max, δ_max] (the thesis cites tracking under parametric errors up to
 50 %), optionally with velocity measurement noise. Every run is the thesis's 2 s quintic at
 1 ms with zero-order hold, through the compiled closed loop
-(:func:`fbl_pin.sim.compiled_closed_loop`): one C library per controller, the plant's inertial
-parameters an input, runs spread over threads (the C call releases the GIL).
+(:func:`fbl_pin.sim.compiled_closed_loop`; the Python loop for a law without CasADi form).
+
+The study is two sweeps (:func:`robustness_sweeps`): ``runs`` random draws of the mass
+errors (the ranking), and a (δ1, δ2) grid of them (the heatmaps). They run on a sweep
+executor -- the thread pool of this process by default (zero set-up; the C call releases
+the GIL), or Dask worker processes or a cluster (:class:`~.executors.DaskExecutor`) -- into
+Parquet datasets, and the summary (:class:`~.sweep_ranking.Robustness`) is read from them.
+Run ``i``'s mass errors and noise seed come from ``numpy.random.default_rng([seed, i])``:
+they depend on the seed and the run only, not on the executor, the worker count or the
+chunk size.
 """
 
 from __future__ import annotations
 
-import os
+import dataclasses
+import tempfile
 from collections.abc import Mapping
-from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-from matplotlib.colors import LogNorm
-from matplotlib.figure import Figure
-from numpy.typing import NDArray
-from tqdm import tqdm
 
-from .._files import atomic_write, finite_or_none, json_text, output_folder
 from .._validation import check_positive
-from ..controllers import Controller, law_names
+from ..controllers import Controller, get_law, law_names, make_controller
 from ..exceptions import InvalidArgument
-from ..robot import Robot
-from ..sim import CompiledClosedLoop, compiled_closed_loop
-from ..sim.setup import nominal_setup, velocity_noise_draw
+from ..gains import DEFAULT_NATURAL_FREQUENCY
+from ..neural import AffineNeuralModel, NeuralModel
+from ..robot import Robot, load_robot
 from ..symbolic import dynamic_parameters
 from ..trajectory import Quintic, Trajectory
+from .executors import ThreadExecutor
+from .sweep import Executor, run_sweep
+from .sweep_ranking import Robustness, robustness_summary
+from .sweep_spec import NetworkFile, Sweep, TrajectorySpec
+from .sweep_training import network_bytes
 
-#: Laws the sweep can run: a fixed CasADi form (the compiled loop) and a joint-space output
-#: (the sweep's reference is a joint quintic).
-SWEEPABLE_LAWS: tuple[str, ...] = tuple(law_names(casadi_form=True, task_space=False))
+#: Laws the study can run: the joint-space laws (the study's reference is a joint quintic).
+SWEEPABLE_LAWS: tuple[str, ...] = tuple(law_names(task_space=False))
+
+#: Sub-folders of a study's output folder holding its two datasets.
+RUNS_DATASET, GRID_DATASET = "runs", "grid"
+
+__all__ = [
+    "GRID_DATASET",
+    "RUNS_DATASET",
+    "SWEEPABLE_LAWS",
+    "Robustness",
+    "mass_error_sweep",
+    "robustness_sweeps",
+]
 
 
-@dataclass
-class Robustness:
-    """Results of :func:`mass_error_sweep`.
+def robustness_sweeps(
+    robot: str,
+    controllers: tuple[str, ...],
+    *,
+    runs: int = 1000,
+    max_relative_error: float = 0.5,
+    velocity_noise: float = 0.0,
+    grid_points: int = 11,
+    trajectory: TrajectorySpec | None = None,
+    dt: float = 1e-3,
+    seed: int = 0,
+    networks: tuple[NetworkFile, ...] = (),
+    n_joints: int = 2,
+) -> tuple[Sweep, Sweep | None]:
+    """The robustness study as two sweeps: random mass errors, and the (δ1, δ2) grid.
 
-    Attributes
+    Parameters
     ----------
-    mass_errors : numpy.ndarray, shape (runs, n)
-        Relative mass error δ of each link in each random run (plant = nominal · (1 + δ)).
-    max_errors : dict of str to numpy.ndarray, shape (runs, n)
-        max_t |e| of each joint in each run [rad]; ``inf`` where the run diverged.
-    grid : numpy.ndarray, shape (g,)
-        Mass errors of the first two links on the heatmap grid.
-    heatmaps : dict of str to numpy.ndarray, shape (g, g)
-        Worst joint's max |e| over the grid [rad]; rows: δ of link 1, columns: link 2.
-    settings : dict
-        Runs, δ_max, noise, seed, robot.
+    robot : str
+        Robot name or URDF path.
+    controllers : tuple of str
+        Laws (:data:`SWEEPABLE_LAWS`), each at its default gains (ω_n = 10 rad/s).
+    runs, max_relative_error, velocity_noise, grid_points, dt, seed
+        As :func:`mass_error_sweep`.
+    trajectory : TrajectorySpec, optional
+        The reference; the thesis's quintic (0 → 1 rad in 2 s) by default.
+    networks : tuple of NetworkFile
+        The networks of the neural laws.
+    n_joints : int
+        Joints of the robot (no grid below two).
+
+    Returns
+    -------
+    runs : Sweep
+        ``runs`` random draws, δ_i uniform in [−δ_max, δ_max].
+    grid : Sweep or None
+        One run per cell of ``linspace(−δ_max, δ_max, grid_points)`` for links 1 and 2
+        (the other links keep their mass); ``None`` without a grid.
     """
-
-    mass_errors: NDArray[np.float64]
-    max_errors: dict[str, NDArray[np.float64]]
-    grid: NDArray[np.float64]
-    heatmaps: dict[str, NDArray[np.float64]]
-    settings: dict[str, Any]
-
-    def table(self) -> list[dict[str, Any]]:
-        """One row per controller, best first (ranked by the 95th percentile)."""
-        rows = []
-        for name, errors in self.max_errors.items():
-            worst = errors.max(axis=1)  # inf where the run diverged
-            # "higher" picks an actual run: diverged runs make a statistic inf, never NaN.
-            rows.append(
-                {
-                    "controller": name,
-                    "median": float(np.percentile(worst, 50, method="higher")),
-                    "p95": float(np.percentile(worst, 95, method="higher")),
-                    "max": float(worst.max()),
-                    "diverged": int(np.count_nonzero(~np.isfinite(worst))),
-                }
-            )
-        rows.sort(key=lambda row: (row["p95"], row["max"]))
-        for rank, row in enumerate(rows, start=1):
-            row["rank"] = rank
-        return rows
-
-    def markdown(self) -> str:
-        """The ranking table as GitHub markdown (worst joint's max error [rad])."""
-        lines = [
-            "| rank | controller | median [rad] | 95 % [rad] | max [rad] | diverged |",
-            "|---:|---|---:|---:|---:|---:|",
-        ]
-        lines += [
-            f"| {r['rank']} | {r['controller']} | {r['median']:.3g} | {r['p95']:.3g} | "
-            f"{r['max']:.3g} | {r['diverged']} |"
-            for r in self.table()
-        ]
-        return "\n".join(lines)
-
-    def heatmap_figure(self) -> Figure:
-        """One panel per controller: worst max |e| over the (δ1, δ2) grid, log colour."""
-        names = list(self.heatmaps)
-        figure = Figure(figsize=(3.4 * max(len(names), 1) + 1.0, 3.4), layout="constrained")
-        if not names:  # a one-joint arm, or a sweep without grid
-            figure.text(0.5, 0.5, "no (δ1, δ2) grid in this sweep", ha="center")
-            return figure
-        axes = figure.subplots(1, len(names), squeeze=False)[0]
-        values = np.concatenate([m[np.isfinite(m)].ravel() for m in self.heatmaps.values()])
-        if values.size == 0:  # every grid run diverged: all cells stay blank
-            values = np.array([1e-7, 1.0])
-        norm = LogNorm(vmin=max(float(values.min()), 1e-7), vmax=max(float(values.max()), 1e-6))
-        extent = (100 * self.grid[0], 100 * self.grid[-1], 100 * self.grid[0], 100 * self.grid[-1])
-        image = None
-        for axis, name in zip(axes, names, strict=True):
-            image = axis.imshow(
-                self.heatmaps[name],
-                origin="lower",
-                extent=extent,
-                norm=norm,
-                cmap="viridis",
-                aspect="equal",
-            )
-            axis.set_title(name)
-            axis.set_xlabel("link 2 mass error [%]")
-            axis.set_ylabel("link 1 mass error [%]")
-        if image is not None:
-            figure.colorbar(image, ax=list(axes), label="max |e|, worst joint [rad]")
-        return figure
-
-    def save(self, folder: str | Path) -> Path:
-        """Write ``robustness.md``, ``robustness.json`` and ``robustness.png``.
-
-        ``robustness.json`` holds ``{"settings": ..., "ranking": [...]}`` (the rows of
-        :meth:`table`) and is standard JSON: a statistic that is infinite because runs
-        diverged (``median``, ``p95`` or ``max`` of a controller with diverged runs) is
-        written as ``null``, and the row's ``diverged`` count says how many runs diverged.
-        ``robustness.md`` shows such a statistic as ``inf``. The text files are written
-        atomically (a temporary file renamed into place).
-
-        Parameters
-        ----------
-        folder : str or pathlib.Path
-            Folder to write; created if missing.
-
-        Returns
-        -------
-        pathlib.Path
-            The folder.
-
-        Raises
-        ------
-        InvalidArgument
-            If a setting cannot be written as JSON (e.g. it is NaN or infinite).
-        """
-        folder = Path(folder)
-        document = {"settings": self.settings, "ranking": finite_or_none(self.table())}
-        text = json_text(document, indent=2) + "\n"
-        output_folder(folder)
-        markdown = self.markdown() + "\n"
-        atomic_write(folder / "robustness.md", lambda f: f.write(markdown.encode()))
-        atomic_write(folder / "robustness.json", lambda f: f.write(text.encode()))
-        self.heatmap_figure().savefig(folder / "robustness.png", dpi=110)
-        return folder
+    random = Sweep(
+        controllers=tuple(controllers),
+        robots=(robot,),
+        natural_frequency=(DEFAULT_NATURAL_FREQUENCY,),
+        velocity_noise=(velocity_noise,),
+        mass_error=max_relative_error,
+        runs=runs,
+        seed=seed,
+        dt=dt,
+        trajectory=trajectory or TrajectorySpec(),
+        networks=networks,
+        max_links=max(n_joints, 2),
+    )
+    if grid_points <= 0 or n_joints < 2:
+        return random, None
+    axis = np.linspace(-max_relative_error, max_relative_error, grid_points)
+    grid = dataclasses.replace(
+        random, mass_error=0.0, mass_grid=tuple(float(v) for v in axis), runs=1
+    )
+    return random, grid
 
 
 def mass_error_sweep(
@@ -175,16 +130,22 @@ def mass_error_sweep(
     seed: int = 0,
     workers: int | None = None,
     progress: bool = True,
+    executor: Executor | None = None,
+    out: str | Path | None = None,
+    resume: bool = False,
 ) -> Robustness:
     """Run every controller on plants with random mass errors, and on a grid of them.
 
     Parameters
     ----------
     plant : Robot
-        The nominal arm; each run's plant is ``plant.with_mass_scale(1 + δ)``.
+        The nominal arm, as :func:`~fbl_pin.load_robot` loads it (every worker reloads it
+        by name); each run's plant is ``plant.with_mass_scale(1 + δ)``.
     controllers : mapping of str to Controller
-        Laws built on the nominal model (each must have a CasADi form, see
-        :meth:`~fbl_pin.Controller.symbolic`).
+        Registry name of each law (:data:`SWEEPABLE_LAWS`) to the law built on the
+        nominal model with its default gains (``make_controller(name, plant,
+        network=...)``); a neural law's network is shipped to the workers as the bytes of
+        its file.
     runs : int
         Random runs per controller.
     max_relative_error : float
@@ -193,18 +154,33 @@ def mass_error_sweep(
         Standard deviation of the velocity measurement noise [rad/s].
     grid_points : int
         Points per axis of the (δ1, δ2) heatmap grid (0 to skip it).
-    trajectory : Trajectory, optional
-        Reference; the thesis's quintic (0 → 1 rad in 2 s on every joint) by default.
+    trajectory : Quintic, optional
+        Reference: a quintic with one start and one goal for every joint, from rest at
+        t = 0; the thesis's quintic (0 → 1 rad in 2 s on every joint) by default.
     dt : float
         Sample time [s].
     seed : int
         Seed of the mass errors and of the noise: the same seed gives the same numbers.
     workers : int, optional
-        Threads running the compiled loops; the number of cores by default.
+        Threads of the default executor; the number of cores by default.
     progress : bool
-        Show a progress bar.
+        Show a progress bar (runs per second).
+    executor : ThreadExecutor or DaskExecutor, optional
+        Where the runs go; a thread pool of ``workers`` threads by default.
+    out : str or pathlib.Path, optional
+        Folder of the two Parquet datasets (``runs/``, ``grid/``); a temporary folder,
+        removed afterwards, by default.
+    resume : bool
+        Finish the study already in ``out`` (same spec) instead of refusing it.
+
+    Raises
+    ------
+    InvalidArgument
+        For bad numbers, a controller that is not its registry law on ``plant`` at default
+        gains, a robot that its name does not reload, or a trajectory that is not such a
+        quintic.
     """
-    if not isinstance(runs, int) or runs < 1:
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise InvalidArgument(f"runs must be a positive integer; got {runs!r}")
     if not controllers:
         raise InvalidArgument("controllers must name at least one controller")
@@ -214,71 +190,28 @@ def mass_error_sweep(
             f"max_relative_error must be below 1 (no negative mass); got {delta_max}"
         )
     noise_std = check_positive("velocity_noise", velocity_noise, allow_zero=True)
-    if workers is not None and (not isinstance(workers, int) or workers < 1):
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
+    ):
         raise InvalidArgument(f"workers must be a positive integer; got {workers!r}")
-    n = plant.nq
-    reference = trajectory or Quintic(np.zeros(n), np.ones(n), 2.0)
-    # Every run has the nominal run's checked set-up (sizes, time grid, start state); only
-    # the plant's parameters and the noise change between runs.
-    setup = nominal_setup(plant, next(iter(controllers.values())), reference, dt)
-    samples, dt = setup.samples, setup.dt
-    ref = reference.sample(setup.time)
-    rng = np.random.default_rng(seed)
-    mass_errors = rng.uniform(-delta_max, delta_max, (runs, n))
-    grid = (
-        np.linspace(-delta_max, delta_max, grid_points)
-        if grid_points > 0 and n >= 2
-        else np.zeros(0)
+    if isinstance(grid_points, bool) or not isinstance(grid_points, int) or grid_points < 0:
+        raise InvalidArgument(f"grid_points must be a non-negative integer; got {grid_points!r}")
+    robot_name = _reloadable_name(plant)
+    networks = _check_controllers(plant, controllers, dt)
+    reference = _trajectory_spec(trajectory, plant.nq)
+    random, grid = robustness_sweeps(
+        robot_name,
+        tuple(controllers),
+        runs=runs,
+        max_relative_error=delta_max,
+        velocity_noise=noise_std,
+        grid_points=grid_points,
+        trajectory=reference,
+        dt=dt,
+        seed=seed,
+        networks=networks,
+        n_joints=plant.nq,
     )
-    grid_errors = np.zeros((grid.size**2, n))  # links beyond the second keep their mass
-    if grid.size:
-        first, second = np.meshgrid(grid, grid, indexing="ij")
-        grid_errors[:, 0], grid_errors[:, 1] = first.ravel(), second.ravel()
-    scenarios = np.vstack([mass_errors, grid_errors])
-    noise_seeds = rng.integers(0, 2**63, scenarios.shape[0])
-    # A density change scales all ten dynamic parameters of a body (m, m c, I) alike, so
-    # the plant of δ has exactly the parameters of plant.with_mass_scale(1 + δ).
-    params = dynamic_parameters(plant.model) * np.repeat(1.0 + scenarios, 10, axis=1)
-    q0 = setup.q0
-    workers = workers or os.cpu_count() or 1
-    max_errors: dict[str, NDArray[np.float64]] = {}
-    heatmaps: dict[str, NDArray[np.float64]] = {}
-    bar = tqdm(
-        total=len(controllers) * scenarios.shape[0],
-        desc="robustness",
-        unit="run",
-        disable=not progress,
-    )
-
-    for name, controller in controllers.items():
-        loop = compiled_closed_loop(controller, plant)
-
-        def one(index: int, loop: CompiledClosedLoop = loop) -> NDArray[np.float64]:
-            noise = velocity_noise_draw(noise_std, int(noise_seeds[index]), (samples + 1, n))
-            run = loop.run(
-                q0,
-                setup.v0,
-                ref.position,
-                ref.velocity,
-                ref.acceleration,
-                dt,
-                plant_params=params[index],
-                noise=noise,
-            )
-            if run.status != 0:
-                return np.full(n, np.inf)
-            return np.abs(ref.position - run.y).max(axis=0)
-
-        with ThreadPoolExecutor(max_workers=workers) as pool:
-            errors = []
-            for result in pool.map(one, range(scenarios.shape[0])):
-                errors.append(result)
-                bar.update()
-        errors_array = np.array(errors)
-        max_errors[name] = errors_array[:runs]
-        if grid.size:
-            heatmaps[name] = errors_array[runs:].max(axis=1).reshape(grid.size, grid.size)
-    bar.close()
     settings = {
         "robot": plant.name,
         "runs": runs,
@@ -288,4 +221,111 @@ def mass_error_sweep(
         "dt": dt,
         "duration": reference.duration,
     }
-    return Robustness(mass_errors, max_errors, grid, heatmaps, settings)
+    temporary = tempfile.TemporaryDirectory(prefix="fbl_pin-robustness-") if out is None else None
+    folder = Path(temporary.name if temporary is not None else out)  # type: ignore[arg-type]
+    try:
+        threads: ThreadExecutor | None = None
+        runner: Executor
+        if executor is None:  # the zero-set-up default: threads of this process
+            runner = threads = ThreadExecutor(workers)
+        else:
+            runner = executor
+        try:
+            for spec, name in ((random, RUNS_DATASET), (grid, GRID_DATASET)):
+                if spec is not None:
+                    run_sweep(
+                        spec, folder / name, executor=runner, resume=resume, progress=progress
+                    )
+        finally:
+            if threads is not None:
+                threads.close()
+        return robustness_summary(
+            folder / RUNS_DATASET, None if grid is None else folder / GRID_DATASET, settings
+        )
+    finally:
+        if temporary is not None:
+            temporary.cleanup()
+
+
+def _reloadable_name(plant: Robot) -> str:
+    """The name or path that :func:`~fbl_pin.load_robot` turns back into ``plant``.
+
+    Raises
+    ------
+    InvalidArgument
+        If neither the robot's source nor its name reloads the same arm (an edited robot:
+        save it as a URDF and load that).
+    """
+    if not isinstance(plant, Robot):
+        raise InvalidArgument(f"plant must be a fbl_pin.Robot; got {type(plant).__name__}")
+    params = dynamic_parameters(plant.model)
+    for candidate in dict.fromkeys((str(plant.source), plant.name)):
+        try:
+            loaded = load_robot(candidate)
+        except Exception:
+            continue
+        if loaded.kinematic_signature() == plant.kinematic_signature() and np.array_equal(
+            dynamic_parameters(loaded.model), params
+        ):
+            return candidate
+    raise InvalidArgument(
+        f"plant: robot {plant.name!r} is not what load_robot({str(plant.source)!r}) loads "
+        "(edited inertias?); the study's workers rebuild the robot from its name: write "
+        "the edited robot to a URDF file and load that"
+    )
+
+
+def _check_controllers(
+    plant: Robot, controllers: Mapping[str, Controller], dt: float
+) -> tuple[NetworkFile, ...]:
+    """The networks of the neural laws, after checking each controller is its law.
+
+    Each controller must be what ``make_controller(name, plant, network=...)`` builds: the
+    two give the same torque (to 1e-9 relative) at three seeded random states.
+    """
+    networks: dict[str, NetworkFile] = {}
+    rng = np.random.default_rng(0)
+    n = plant.nq
+    for name, controller in controllers.items():
+        if name not in SWEEPABLE_LAWS:
+            raise InvalidArgument(
+                f"controllers: cannot sweep {name!r}; choose from {list(SWEEPABLE_LAWS)}"
+            )
+        role = get_law(name).network
+        network = getattr(controller, "model", None) if role is not None else None
+        rebuilt = make_controller(name, plant, network=network, dt=dt)
+        if type(rebuilt) is not type(controller):
+            raise InvalidArgument(
+                f"controllers[{name!r}]: a {type(controller).__name__}, not the registry's "
+                f"{name!r} law ({type(rebuilt).__name__})"
+            )
+        for _ in range(3):
+            q, v, y, dy, ddy = (rng.uniform(-1.0, 1.0, n) for _ in range(5))
+            expected = rebuilt.compute(q, v, y, dy, ddy)
+            got = controller.compute(q, v, y, dy, ddy)
+            if not np.allclose(got, expected, rtol=1e-9, atol=1e-9):
+                raise InvalidArgument(
+                    f"controllers[{name!r}]: not the registry's {name!r} law on the plant's "
+                    "model at default gains (another model or other gains give other "
+                    "torques); the study rebuilds each law by name in its workers"
+                )
+        controller.reset()
+        if role is not None and role not in networks:
+            if not isinstance(network, NeuralModel | AffineNeuralModel):
+                raise InvalidArgument(f"controllers[{name!r}]: holds no trained network")
+            networks[role] = NetworkFile(role, network_bytes(network, plant.name, n), role)
+    return tuple(networks.values())
+
+
+def _trajectory_spec(trajectory: Trajectory | None, n: int) -> TrajectorySpec:
+    if trajectory is None:
+        return TrajectorySpec()
+    if isinstance(trajectory, Quintic):
+        start, goal = trajectory.start, trajectory.goal
+        if start.shape == (n,) and np.all(start == start[0]) and np.all(goal == goal[0]):
+            return TrajectorySpec(float(start[0]), float(goal[0]), float(trajectory.duration))
+    raise InvalidArgument(
+        "trajectory: the study's runs follow a quintic with one start and one goal for "
+        f"every joint (Quintic(start * ones({n}), goal * ones({n}), duration)); got "
+        f"{trajectory!r}"
+    )

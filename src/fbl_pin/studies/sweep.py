@@ -8,8 +8,8 @@ runs into chunks, hands them to an executor (a thread pool here, the default; or
 whatever the size of the sweep. Rerun with ``resume=True`` after an interruption, it runs
 only the chunks not yet written. The table is the same whatever the executor, the worker
 count and the chunk size (each run's parameters depend only on the spec and its index).
-:func:`sweep_summary` reads the dataset back into a :class:`~.robustness.Robustness`
-(ranking table, heatmaps).
+:func:`~.sweep_ranking.sweep_summary` reads the dataset back into a
+:class:`~.sweep_ranking.Robustness` (ranking table, heatmaps).
 """
 
 from __future__ import annotations
@@ -20,16 +20,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
-import numpy as np
 import pyarrow as pa
-import pyarrow.compute as pc
-from numpy.typing import NDArray
 from tqdm import tqdm
 
 from ..exceptions import InvalidArgument
 from .executors import Task, ThreadExecutor
-from .parquet_store import SweepStore, read_manifest, read_sweep
-from .robustness import Robustness
+from .parquet_store import SweepStore
 from .sweep_tasks import ChunkResult, SweepSpec, check_spec, default_chunk_size
 
 #: Closed-loop runs per chunk (one task) by default (a training sweep: one training).
@@ -156,81 +152,6 @@ def run_sweep(
             runner.close()
     seconds = time.perf_counter() - start_time
     return SweepReport(store.folder, spec.total_runs, len(chunks), written, len(done), seconds)
-
-
-def sweep_summary(folder: str | Path, *, grid_points: int = 11) -> Robustness:
-    """The ranking table and heatmaps of the sweep in ``folder``, from its Parquet data.
-
-    The ranking is over every run of a controller (all robots, gains, payloads, noise);
-    the heatmap of a controller is the largest ``worst`` error [rad] of its runs in each
-    (δ1, δ2) cell: one cell per value of a mass grid (up to 25 values), else a
-    ``grid_points`` × ``grid_points`` binning of the first two links' random mass errors
-    (blank where no run fell).
-
-    Raises
-    ------
-    InvalidArgument
-        If ``folder`` holds no sweep of runs, or no rows.
-    """
-    if read_manifest(folder)["partition"] != "controller":
-        raise InvalidArgument(
-            f"{folder} holds a training sweep; its table (read_sweep) is the summary"
-        )
-    table = read_sweep(folder)
-    names = sorted(set(table.column("controller").to_pylist()))
-    links = [c for c in table.column_names if c.startswith("max_error_")]
-    mass = [c for c in table.column_names if c.startswith("mass_error_")]
-    max_errors: dict[str, NDArray[np.float64]] = {}
-    heatmaps: dict[str, NDArray[np.float64]] = {}
-    first = np.asarray(table.column("mass_error_1").to_numpy(zero_copy_only=False), float)
-    have_two = "mass_error_2" in table.column_names and table.column("mass_error_2").null_count < (
-        table.num_rows
-    )
-    edges: NDArray[np.float64] | None = None
-    if have_two and grid_points > 0:
-        second = table.column("mass_error_2").to_numpy(zero_copy_only=False).astype(float)
-        both = np.concatenate([first, second])
-        values = np.unique(both[np.isfinite(both)])
-        if values.size <= 25:  # a mass grid: one cell per grid value
-            grid = values
-        else:  # random draws: grid_points bins between the extremes
-            low, high = float(values[0]), float(values[-1])
-            edges = np.linspace(low, high, grid_points + 1)
-            grid = 0.5 * (edges[:-1] + edges[1:])
-    else:
-        grid = np.zeros(0)
-
-    def cell(delta: NDArray[np.float64]) -> NDArray[np.intp]:
-        if edges is None:
-            return np.searchsorted(grid, delta)
-        return np.clip(np.searchsorted(edges, delta, side="right") - 1, 0, grid.size - 1)
-
-    for name in names:
-        rows = table.filter(pc.equal(table.column("controller"), name))
-        errors = np.column_stack(
-            [rows.column(c).to_numpy(zero_copy_only=False).astype(float) for c in links]
-        )
-        errors = errors[:, ~np.all(np.isnan(errors), axis=0)]
-        max_errors[name] = errors
-        if grid.size:
-            d1 = rows.column("mass_error_1").to_numpy(zero_copy_only=False).astype(float)
-            d2 = rows.column("mass_error_2").to_numpy(zero_copy_only=False).astype(float)
-            worst = rows.column("worst").to_numpy()
-            i, j = cell(d1), cell(d2)
-            cells = np.full((grid.size, grid.size), -np.inf)
-            np.maximum.at(cells, (i, j), worst)
-            cells[cells == -np.inf] = np.nan
-            heatmaps[name] = cells
-    mass_errors = np.column_stack(
-        [table.column(c).to_numpy(zero_copy_only=False).astype(float) for c in mass]
-    )
-    settings = {
-        "folder": str(folder),
-        "runs": table.num_rows,
-        "controllers": names,
-        "robots": sorted(set(table.column("robot").to_pylist())),
-    }
-    return Robustness(mass_errors, max_errors, grid, heatmaps, settings)
 
 
 def table_rows(table: pa.Table) -> list[dict[str, object]]:

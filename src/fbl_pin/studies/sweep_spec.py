@@ -303,10 +303,10 @@ class Sweep:
                     f"controllers: {name!r} needs a trained {role!r} network; add "
                     f'[networks] {role} = "PATH" (a file of `fbl-pin train --role {role}`)'
                 )
-        for role in roles:
-            if role not in needed:
+        for shipped in roles:
+            if shipped not in needed:
                 raise InvalidArgument(
-                    f"networks.{role}: no controller of the sweep uses an {role!r} network; "
+                    f"networks.{shipped}: no controller of the sweep uses an {shipped!r} network; "
                     "drop it (it would change the spec's digest for nothing)"
                 )
 
