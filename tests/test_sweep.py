@@ -180,11 +180,18 @@ def test_a_row_is_simulate_compiled(tmp_path):
         payload=(0.0, 0.3),
         velocity_noise=(0.02,),
         mass_error=0.4,
-        trajectory=TrajectorySpec(start=0.1, goal=0.9, duration=0.5),
+        trajectory=(
+            TrajectorySpec(start=0.1, goal=0.9, duration=0.5),
+            TrajectorySpec(start=0.0, goal=-0.5, duration=0.3),
+        ),
     )
     run_sweep(spec, tmp_path, executor=ThreadExecutor(2), chunk_size=4, progress=False)
     rows = read_sweep(tmp_path).to_pylist()
-    assert len(rows) == spec.total_runs == 12
+    assert len(rows) == spec.total_runs == 24
+    assert {(r["trajectory_goal"], r["trajectory_duration"]) for r in rows} == {
+        (0.9, 0.5),
+        (-0.5, 0.3),
+    }
     robot = load_robot("two_link")
     for row in rows:
         params = spec.run(row["run"])
@@ -195,7 +202,7 @@ def test_a_row_is_simulate_compiled(tmp_path):
         results = simulate_compiled(
             plant_of(spec, robot, params),
             controller,
-            sweep_trajectory(spec, 2),
+            sweep_trajectory(spec, 2, params.trajectory),
             dt=spec.dt,
             velocity_noise=row["velocity_noise"],
             seed=row["noise_seed"],
@@ -285,6 +292,22 @@ def test_bad_spec_names_key_and_value(tmp_path, text, words):
         Sweep.from_toml(path)
     for word in words:
         assert word in str(error.value)
+
+
+def test_a_grid_of_trajectories_from_toml(tmp_path):
+    path = tmp_path / "grid.toml"
+    path.write_text(
+        SPEC.replace("[trajectory]\nduration = 0.5", "[[trajectory]]\nduration = 0.5\n")
+        + "[[trajectory]]\ngoal = 0.5\nduration = 1.0\n"
+    )
+    spec = Sweep.from_toml(path)
+    assert spec.trajectories == (
+        TrajectorySpec(duration=0.5),
+        TrajectorySpec(goal=0.5, duration=1.0),
+    )
+    assert spec.total_runs == 2 * 2 * 20
+    assert spec.run(20).trajectory == TrajectorySpec(goal=0.5, duration=1.0)  # ctc, 2nd ref
+    assert spec.run(20).mass_error == spec.run(0).mass_error  # the same draws
 
 
 def test_unreachable_scheduler_fails_fast():

@@ -34,7 +34,7 @@ from ..sim import CompiledClosedLoop, compiled_closed_loop, simulate
 from ..sim.setup import nominal_setup, velocity_noise_draw
 from ..symbolic import dynamic_parameters
 from ..trajectory import Quintic, Trajectory
-from .sweep_spec import NetworkFile, RunParameters, Sweep
+from .sweep_spec import NetworkFile, RunParameters, Sweep, TrajectorySpec
 
 
 @dataclass
@@ -91,9 +91,9 @@ def law_network(spec: Sweep, controller_name: str) -> Path | None:
     return None if role is None else network_path(spec.network(role))
 
 
-def sweep_trajectory(spec: Sweep, nq: int) -> Trajectory:
-    """The reference of the sweep's runs for an arm of ``nq`` joints."""
-    t = spec.trajectory
+def sweep_trajectory(spec: Sweep, nq: int, trajectory: TrajectorySpec | None = None) -> Trajectory:
+    """A reference of the sweep (its first by default) for an arm of ``nq`` joints."""
+    t = spec.trajectories[0] if trajectory is None else trajectory
     return Quintic(np.full(nq, t.start), np.full(nq, t.goal), t.duration)
 
 
@@ -105,8 +105,7 @@ def plant_of(spec: Sweep, robot: Robot, run: RunParameters) -> Robot:
     return plant
 
 
-def _prepared(spec: Sweep, controller_name: str, robot_name: str) -> _Prepared:
-    t = spec.trajectory
+def _prepared(spec: Sweep, controller_name: str, robot_name: str, t: TrajectorySpec) -> _Prepared:
     role = get_law(controller_name).network
     network_key = "" if role is None else spec.network(role).sha256
     key = (controller_name, robot_name, spec.dt, (t.start, t.goal, t.duration), network_key)
@@ -119,7 +118,7 @@ def _prepared(spec: Sweep, controller_name: str, robot_name: str) -> _Prepared:
     controller = make_controller(controller_name, robot, network=network, dt=spec.dt)
     casadi_form = get_law(controller_name).casadi_form
     loop = compiled_closed_loop(controller, robot) if casadi_form else None
-    reference = sweep_trajectory(spec, robot.nq)
+    reference = sweep_trajectory(spec, robot.nq, t)
     setup = nominal_setup(robot, controller, reference, spec.dt)
     prepared = _Prepared(
         robot,
@@ -152,7 +151,7 @@ def _payload_change(spec: Sweep, prepared: _Prepared, payload: float) -> NDArray
 
 def run_metrics(spec: Sweep, run: RunParameters) -> tuple[NDArray[np.float64], bool]:
     """Run one run: max_t |e| of each joint [rad] (``inf`` if diverged), and diverged."""
-    p = _prepared(spec, run.controller, run.robot)
+    p = _prepared(spec, run.controller, run.robot, run.trajectory)
     n = p.robot.nq
     if p.loop is None:
         return _python_loop_metrics(spec, p, run)
@@ -191,7 +190,7 @@ def _python_loop_metrics(
         results = simulate(
             plant_of(spec, p.robot, run),
             controller,
-            sweep_trajectory(spec, p.robot.nq),
+            sweep_trajectory(spec, p.robot.nq, run.trajectory),
             dt=spec.dt,
             velocity_noise=run.velocity_noise,
             seed=run.noise_seed,
@@ -213,6 +212,9 @@ def chunk_schema(spec: Sweep) -> pa.Schema:
             ("natural_frequency", pa.float64()),
             ("payload", pa.float64()),
             ("velocity_noise", pa.float64()),
+            ("trajectory_start", pa.float64()),
+            ("trajectory_goal", pa.float64()),
+            ("trajectory_duration", pa.float64()),
             *[(f"mass_error_{k + 1}", pa.float64()) for k in range(links)],
             ("noise_seed", pa.uint64()),
             *[(f"max_error_{k + 1}", pa.float64()) for k in range(links)],
@@ -252,6 +254,9 @@ def run_chunk(spec: Sweep, start: int, stop: int) -> pa.Table:
         columns["payload"].append(run.payload)
         columns["velocity_noise"].append(run.velocity_noise)
         columns["noise_seed"].append(run.noise_seed)
+        columns["trajectory_start"].append(run.trajectory.start)
+        columns["trajectory_goal"].append(run.trajectory.goal)
+        columns["trajectory_duration"].append(run.trajectory.duration)
         for k in range(spec.max_links):
             columns[f"mass_error_{k + 1}"].append(run.mass_error[k] if k < n else None)
             columns[f"max_error_{k + 1}"].append(float(errors[k]) if k < n else None)

@@ -28,6 +28,9 @@ The TOML file::
     goal = 1.0                      # [rad]
     duration = 2.0                  # [s]
 
+A grid of trajectories is an array of tables, ``[[trajectory]]`` once per reference (the
+grid's innermost parameter but the mass grid).
+
     [networks]                      # the trained network of each role a law needs
     nctc = "nets/nctc.npz"          # files of `fbl-pin train`, relative to the spec file
     nfl = "nets/nfl.npz"
@@ -187,6 +190,8 @@ class RunParameters:
         ``nq`` entries of the robot are used (the draw has ``max_links`` of them).
     noise_seed : int
         Seed of the velocity noise of this run.
+    trajectory : TrajectorySpec
+        The reference of this run.
     """
 
     run: int
@@ -198,6 +203,7 @@ class RunParameters:
     velocity_noise: float
     mass_error: tuple[float, ...]
     noise_seed: int
+    trajectory: TrajectorySpec = field(default_factory=TrajectorySpec)
 
 
 @dataclass(frozen=True)
@@ -223,8 +229,8 @@ class Sweep:
         Sample time [s].
     payload_frame : str or None
         Frame carrying the payload; the robot's last frame if ``None``.
-    trajectory : TrajectorySpec
-        The reference.
+    trajectory : TrajectorySpec or tuple of TrajectorySpec
+        The reference, or a grid of references.
     max_links : int
         Mass errors drawn per run (the largest robot's joint count is enough; 6 by default).
     networks : tuple of NetworkFile
@@ -242,15 +248,15 @@ class Sweep:
     seed: int = 0
     dt: float = 1e-3
     payload_frame: str | None = None
-    trajectory: TrajectorySpec = field(default_factory=TrajectorySpec)
+    trajectory: TrajectorySpec | tuple[TrajectorySpec, ...] = field(default_factory=TrajectorySpec)
     max_links: int = 6
     networks: tuple[NetworkFile, ...] = ()
 
     def __post_init__(self) -> None:
-        _check_int("runs", self.runs, 1)
-        _check_int("seed", self.seed, 0)
-        _check_int("max_links", self.max_links, 1)
-        _check_number("dt", self.dt, positive=True)
+        check_int("runs", self.runs, 1)
+        check_int("seed", self.seed, 0)
+        check_int("max_links", self.max_links, 1)
+        check_number("dt", self.dt, positive=True)
         if not self.controllers:
             raise InvalidArgument("controllers: give at least one controller")
         for name in self.controllers:
@@ -267,8 +273,8 @@ class Sweep:
             if not values:
                 raise InvalidArgument(f"{key}: give at least one value")
             for value in values:
-                _check_number(key, value, positive=key == "natural_frequency")
-        _check_number("mass_error", self.mass_error)
+                check_number(key, value, positive=key == "natural_frequency")
+        check_number("mass_error", self.mass_error)
         for value in (self.mass_error, *self.mass_grid):
             if not -1.0 < value < 1.0 or (value < 0 and not self.mass_grid):
                 raise InvalidArgument(
@@ -279,15 +285,27 @@ class Sweep:
             raise InvalidArgument(
                 f"payload_frame: expected a frame name; got {self.payload_frame!r}"
             )
-        trajectory = self.trajectory
-        _check_number("trajectory.start", trajectory.start)
-        _check_number("trajectory.goal", trajectory.goal)
-        _check_number("trajectory.duration", trajectory.duration, positive=True)
-        if trajectory.duration < 2 * self.dt:
+        if not self.trajectories or not all(
+            isinstance(t, TrajectorySpec) for t in self.trajectories
+        ):
             raise InvalidArgument(
-                f"trajectory.duration: {trajectory.duration!r} s is shorter than two samples "
-                f"of dt = {self.dt!r} s"
+                f"trajectory: expected one or more TrajectorySpec; got {self.trajectory!r}"
             )
+        for trajectory in self.trajectories:
+            check_finite("trajectory.start", trajectory.start)
+            check_finite("trajectory.goal", trajectory.goal)
+            check_number("trajectory.duration", trajectory.duration, positive=True)
+            if trajectory.duration < 2 * self.dt:
+                raise InvalidArgument(
+                    f"trajectory.duration: {trajectory.duration!r} s is shorter than two "
+                    f"samples of dt = {self.dt!r} s"
+                )
+
+    @property
+    def trajectories(self) -> tuple[TrajectorySpec, ...]:
+        """The grid of references (one for a single ``trajectory``)."""
+        t = self.trajectory
+        return t if isinstance(t, tuple) else (t,)
 
     def _check_networks(self) -> None:
         roles = [network.role for network in self.networks]
@@ -370,15 +388,26 @@ class Sweep:
         if "mass_error" in document:
             kwargs.update(_mass_error(document["mass_error"]))
         if "trajectory" in document:
-            kwargs["trajectory"] = _trajectory(document["trajectory"])
+            value = document["trajectory"]
+            if isinstance(value, list):  # [[trajectory]]: a grid of references
+                if not value:
+                    raise InvalidArgument("trajectory: give at least one [[trajectory]] table")
+                kwargs["trajectory"] = tuple(trajectory_spec(v) for v in value)
+            else:
+                kwargs["trajectory"] = trajectory_spec(value)
         if "networks" in document:
             kwargs["networks"] = _networks(document["networks"], base or Path())
         return cls(**kwargs)
 
     # -- enumeration ----------------------------------------------------------------------
 
-    def cells(self) -> list[tuple[str, str, float, float, float, tuple[float, ...]]]:
-        """The grid cells, in run order: (controller, robot, ω_n, payload, noise, δ grid)."""
+    def cells(
+        self,
+    ) -> list[tuple[str, str, float, float, float, TrajectorySpec, tuple[float, ...]]]:
+        """The grid cells, in run order.
+
+        Each is (controller, robot, ω_n, payload, noise, trajectory, δ grid).
+        """
         # A mass grid is crossed over the first two links (the heatmap's plane); the
         # other links keep their nominal mass.
         pad = (0.0,) * (self.max_links - 2)
@@ -395,6 +424,7 @@ class Sweep:
                 self.natural_frequency,
                 self.payload,
                 self.velocity_noise,
+                self.trajectories,
             )
             for masses in mass_cells
         ]
@@ -424,19 +454,28 @@ class Sweep:
         out = []
         for index in range(start, stop):
             cell, draw = divmod(index, self.runs)
-            controller, robot, omega, payload, noise, grid = cells[cell]
+            controller, robot, omega, payload, noise, trajectory, grid = cells[cell]
             errors, noise_seed = self.draw(draw)
             masses = grid if grid else tuple(float(e) for e in errors)
             out.append(
                 RunParameters(
-                    index, draw, controller, robot, omega, payload, noise, masses, noise_seed
+                    index,
+                    draw,
+                    controller,
+                    robot,
+                    omega,
+                    payload,
+                    noise,
+                    masses,
+                    noise_seed,
+                    trajectory,
                 )
             )
         return out
 
     def iter_chunks(self, chunk_size: int) -> Iterator[tuple[int, int, int]]:
         """(chunk index, first run, stop run) of every chunk of ``chunk_size`` runs."""
-        _check_int("chunk_size", chunk_size, 1)
+        check_int("chunk_size", chunk_size, 1)
         total = self.total_runs
         for chunk, start in enumerate(range(0, total, chunk_size)):
             yield chunk, start, min(start + chunk_size, total)
@@ -491,13 +530,22 @@ def _networks(value: Any, base: Path) -> tuple[NetworkFile, ...]:
     return tuple(out)
 
 
-def _check_int(key: str, value: Any, minimum: int) -> int:
+def check_int(key: str, value: Any, minimum: int) -> int:
+    """``value`` if it is an integer ≥ ``minimum``; else an error naming ``key`` and it."""
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise InvalidArgument(f"{key}: expected an integer ≥ {minimum}; got {value!r}")
     return value
 
 
-def _check_number(key: str, value: Any, *, positive: bool = False) -> float:
+def check_finite(key: str, value: Any) -> float:
+    """``value`` as a float if it is a finite number; else an error naming ``key``."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise InvalidArgument(f"{key}: expected a finite number; got {value!r}")
+    return float(value)
+
+
+def check_number(key: str, value: Any, *, positive: bool = False) -> float:
+    """``value`` as a float if finite and non-negative (positive); else an error."""
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise InvalidArgument(f"{key}: expected a finite number; got {value!r}")
     if value < 0 or (positive and value == 0):
@@ -546,7 +594,8 @@ def _mass_error(value: Any) -> dict[str, Any]:
     return {"mass_error": _float("mass_error", value)}
 
 
-def _trajectory(value: Any) -> TrajectorySpec:
+def trajectory_spec(value: Any) -> TrajectorySpec:
+    """The :class:`TrajectorySpec` of a TOML ``[trajectory]`` table (keys checked)."""
     if not isinstance(value, dict):
         raise InvalidArgument(f"trajectory: expected a table; got {value!r}")
     for key in value:

@@ -63,10 +63,14 @@ from ..neural import AffineNeuralModel, NeuralModel, save_affine_model, save_mod
 from ..robot import load_robot
 from ..sim import simulate
 from ..trajectory import Quintic
-from .sweep_spec import TrajectorySpec, read_toml
-from .sweep_spec import _check_int as check_int
-from .sweep_spec import _check_number as check_number
-from .sweep_spec import _trajectory as trajectory_spec
+from .sweep_spec import (
+    TrajectorySpec,
+    check_finite,
+    check_int,
+    check_number,
+    read_toml,
+    trajectory_spec,
+)
 
 #: Roles of the networks a training sweep trains (the law that checks each has its name).
 TRAINING_ROLES: tuple[str, ...] = ("nctc", "nfl")
@@ -242,8 +246,8 @@ class TrainingSweep:
         check_number("dt", self.dt, positive=True)
         check_number("natural_frequency", self.natural_frequency, positive=True)
         t = self.trajectory
-        check_number("trajectory.start", t.start)
-        check_number("trajectory.goal", t.goal)
+        check_finite("trajectory.start", t.start)
+        check_finite("trajectory.goal", t.goal)
         check_number("trajectory.duration", t.duration, positive=True)
         if t.duration < 2 * self.dt:
             raise InvalidArgument(
