@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -317,6 +318,31 @@ def test_unreachable_scheduler_fails_fast():
     assert time.monotonic() - start < 10.0
     with pytest.raises(InvalidArgument, match="--scheduler"):
         DaskExecutor("localhost")
+
+
+def test_a_scheduler_that_accepts_but_never_answers_fails_within_10_s():
+    # A TCP server that accepts the connection and says nothing (a wrong port, a
+    # firewall, a hung scheduler): distributed.Client alone would wait without end.
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen(8)
+        address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+        start = time.monotonic()
+        with pytest.raises(SchedulerUnreachable, match="did not answer within 5 s"):
+            DaskExecutor(address)
+        assert time.monotonic() - start < 10.0
+
+
+def test_a_running_scheduler_by_address(spec, reference, tmp_path):
+    from distributed import LocalCluster
+
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        with DaskExecutor(cluster.scheduler_address) as executor:
+            assert executor.workers == 2
+            run_sweep(spec, tmp_path, executor=executor, chunk_size=6, progress=False)
+    assert read_sweep(tmp_path).to_pylist() == reference
 
 
 def test_runs_depend_on_seed_and_index_only(spec):

@@ -9,9 +9,11 @@ picklable data only; networks travel inside the spec as the bytes of their files
 
 from __future__ import annotations
 
+import asyncio
 import os
 from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from concurrent.futures import TimeoutError as FutureTimeout
 from typing import Any
 
 from ..exceptions import InvalidArgument, SchedulerUnreachable
@@ -117,6 +119,7 @@ class DaskExecutor:
                     f"--scheduler must be an address like tcp://host:8786; got {scheduler!r}"
                 )
             try:
+                probe_scheduler(scheduler, connect_timeout)
                 self.client = Client(scheduler, timeout=connect_timeout)
             except (OSError, TimeoutError) as error:
                 raise SchedulerUnreachable(
@@ -176,3 +179,40 @@ class DaskExecutor:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+async def _identity(address: str, timeout: float) -> object:
+    from distributed.comm import connect
+
+    comm = await asyncio.wait_for(connect(address, timeout=timeout), timeout)
+    try:
+        await asyncio.wait_for(comm.write({"op": "identity"}), timeout)
+        return await asyncio.wait_for(comm.read(), timeout)
+    finally:
+        comm.abort()
+
+
+def probe_scheduler(address: str, timeout: float) -> None:
+    """Ask the scheduler at ``address`` who it is; give up after ``timeout`` seconds.
+
+    ``distributed.Client(address, timeout=...)`` bounds the TCP connection, but it waits
+    without end for a server that accepts the connection and never answers; this probe
+    bounds the whole exchange (on its own event loop, in a thread of its own).
+
+    Raises
+    ------
+    TimeoutError
+        If the scheduler does not answer in time.
+    OSError
+        If the connection is refused or fails.
+    """
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        future = pool.submit(asyncio.run, _identity(address, timeout))
+        try:
+            reply = future.result(timeout=timeout + 1.0)
+        except FutureTimeout:
+            raise TimeoutError(f"no answer within {timeout:g} s") from None
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        raise OSError(
+            f"the server at {address} is not a Dask scheduler (it answered {reply!r:.80})"
+        )
