@@ -1,9 +1,9 @@
 """Sweep scaling: two-link CTC runs on Dask worker processes and on the thread pool.
 
-Run: python benchmarks/bench_sweep.py [--runs N] [--full]
+Run: python benchmarks/bench_sweep.py [--runs N]
 Throughput (runs per second) of N two-link CTC runs (the thesis quintic, 2 s at 1 kHz,
-RK4, ZOH, mass errors within ±50 %; default N = 10,000, --full: 100,000) written to a
-Parquet dataset, on a LocalCluster of 1 and of 2 worker processes (goal: 2 workers ≥
+RK4, ZOH, mass errors within ±50 %; default N = 100,000, the issue's benchmark) written to
+a Parquet dataset, on a LocalCluster of 1 and of 2 worker processes (goal: 2 workers ≥
 1.7× one) and on the thread pool with 1 and 2 threads. Then the driver's peak memory at
 10⁴ and 10⁵ runs (each in a fresh process; 2 Dask workers; a 0.05 s move, as the driver's
 memory depends on the number of runs and chunks, not on the length of a run): goal flat.
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -69,14 +70,15 @@ def memory_child(runs: int) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--runs", type=int, default=10_000)
-    parser.add_argument("--full", action="store_true", help="100,000 runs")
+    parser.add_argument("--runs", type=int, default=100_000)
+    parser.add_argument("--full", action="store_true", help="100,000 runs (the default)")
     parser.add_argument("--memory-child", type=int, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.memory_child is not None:
         memory_child(args.memory_child)
         return
     runs = 100_000 if args.full else args.runs
+    print(f"load average at the start: {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores)")
     sweep = spec(runs)
     results: dict[str, float] = {}
     for workers in (1, 2):
@@ -106,6 +108,7 @@ def main() -> None:
             f"{m['maxrss_mib']:6.1f} MiB (+{m['maxrss_growth_mib']:.1f} MiB during the "
             f"sweep), {m['seconds']:.1f} s"
         )
+    print(f"load average at the end: {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":
