@@ -131,7 +131,7 @@ def test_the_study_is_a_sweep_read_back_from_parquet(two_link, sweep, tmp_path):
         mass_error_sweep(two_link, controllers, runs=60, grid_points=5, seed=3, out=tmp_path)
 
 
-def test_a_neural_law_travels_as_its_network_file(two_link, thesis_quintic):
+def test_a_neural_law_travels_as_its_network_file(two_link, thesis_quintic, tmp_path):
     from fbl_pin import make_controller
     from fbl_pin.learning import train_nctc
 
@@ -143,6 +143,20 @@ def test_a_neural_law_travels_as_its_network_file(two_link, thesis_quintic):
     # The workers' network (rebuilt from the file bytes) is the trained one: the compiled
     # loop agrees with the Python loop of the in-memory network to round-off.
     np.testing.assert_allclose(study.max_errors["nctc"][1], python.metrics.max_abs_error, rtol=1e-9)
+    # Its file, given, is what travels: the same numbers; a file of another network is
+    # refused (a resume must ship the same bytes).
+    from fbl_pin.neural import save_model
+
+    save_model(network, tmp_path / "nctc.npz", robot="two_link", n_joints=2, role="nctc")
+    files = {"nctc": tmp_path / "nctc.npz"}
+    again = mass_error_sweep(
+        two_link, {"nctc": nctc}, runs=3, grid_points=0, progress=False, network_files=files
+    )
+    np.testing.assert_array_equal(again.max_errors["nctc"], study.max_errors["nctc"])
+    other, _ = train_nctc(two_link, seed=1, samples=1000, iterations=5)
+    save_model(other, tmp_path / "nctc.npz", robot="two_link", n_joints=2, role="nctc")
+    with pytest.raises(InvalidArgument, match="other weights"):
+        mass_error_sweep(two_link, {"nctc": nctc}, runs=3, network_files=files)
 
 
 def test_only_registry_laws_on_a_reloadable_robot(two_link):

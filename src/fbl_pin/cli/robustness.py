@@ -149,6 +149,7 @@ def run(args: argparse.Namespace) -> int:
             executor=executor,
             out=args.out / DATASET,
             resume=args.resume,
+            network_files={role: args.out / NETWORKS / f"{role}.npz" for role in networks},
         )
     robustness.save(args.out)
     print(robustness.markdown())

@@ -38,7 +38,7 @@ from .executors import ThreadExecutor
 from .sweep import Executor, run_sweep
 from .sweep_ranking import Robustness, robustness_summary
 from .sweep_spec import NetworkFile, Sweep, TrajectorySpec
-from .sweep_training import network_bytes
+from .sweep_training import network_bytes, weights_digest
 
 #: Laws the study can run: the joint-space laws (the study's reference is a joint quintic).
 SWEEPABLE_LAWS: tuple[str, ...] = tuple(law_names(task_space=False))
@@ -133,6 +133,7 @@ def mass_error_sweep(
     executor: Executor | None = None,
     out: str | Path | None = None,
     resume: bool = False,
+    network_files: Mapping[str, str | Path] | None = None,
 ) -> Robustness:
     """Run every controller on plants with random mass errors, and on a grid of them.
 
@@ -172,6 +173,11 @@ def mass_error_sweep(
         removed afterwards, by default.
     resume : bool
         Finish the study already in ``out`` (same spec) instead of refusing it.
+    network_files : mapping of str to path, optional
+        The file of each role's network (``"nctc"``, ``"nfl"``), checked to hold the
+        controllers' network, whose bytes are shipped; without it the networks are
+        written anew, and a new file's bytes (its creation time) make a new spec: give
+        the files to resume a study of neural laws.
 
     Raises
     ------
@@ -197,7 +203,7 @@ def mass_error_sweep(
     if isinstance(grid_points, bool) or not isinstance(grid_points, int) or grid_points < 0:
         raise InvalidArgument(f"grid_points must be a non-negative integer; got {grid_points!r}")
     robot_name = _reloadable_name(plant)
-    networks = _check_controllers(plant, controllers, dt)
+    networks = _check_controllers(plant, controllers, dt, network_files or {})
     reference = _trajectory_spec(trajectory, plant.nq)
     random, grid = robustness_sweeps(
         robot_name,
@@ -276,12 +282,16 @@ def _reloadable_name(plant: Robot) -> str:
 
 
 def _check_controllers(
-    plant: Robot, controllers: Mapping[str, Controller], dt: float
+    plant: Robot,
+    controllers: Mapping[str, Controller],
+    dt: float,
+    files: Mapping[str, str | Path],
 ) -> tuple[NetworkFile, ...]:
     """The networks of the neural laws, after checking each controller is its law.
 
     Each controller must be what ``make_controller(name, plant, network=...)`` builds: the
-    two give the same torque (to 1e-9 relative) at three seeded random states.
+    two give the same torque (to 1e-9 relative) at three seeded random states. A network
+    file of ``files`` must hold the same weights as the controller's network.
     """
     networks: dict[str, NetworkFile] = {}
     rng = np.random.default_rng(0)
@@ -313,7 +323,17 @@ def _check_controllers(
         if role is not None and role not in networks:
             if not isinstance(network, NeuralModel | AffineNeuralModel):
                 raise InvalidArgument(f"controllers[{name!r}]: holds no trained network")
-            networks[role] = NetworkFile(role, network_bytes(network, plant.name, n), role)
+            data = network_bytes(network, plant.name, n)
+            if role in files:
+                shipped = NetworkFile.from_path(role, files[role])
+                if weights_digest(shipped.data) != weights_digest(data):
+                    raise InvalidArgument(
+                        f"network_files[{role!r}]: {files[role]} does not hold the network "
+                        f"of controllers[{name!r}] (other weights)"
+                    )
+                networks[role] = shipped
+            else:
+                networks[role] = NetworkFile(role, data, role)
     return tuple(networks.values())
 
 
