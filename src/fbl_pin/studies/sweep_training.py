@@ -5,13 +5,14 @@ recipe (by name), the hidden layers, the number of training samples and the seed
 ``i`` is the ``i``-th cell of that grid in the fixed order role × recipe × hidden ×
 samples × seed; a training depends only on its cell (its data, initial weights and
 validation split come from its seed), and it runs with one BLAS thread
-(:func:`threadpoolctl.threadpool_limits`), so the table and the networks are the same
-whatever the worker count and the chunk size. Each row holds the swept parameters and the
-training's metrics: the final training and validation losses and RMS errors, and the
-closed-loop max tracking error of the trained network's law (``nctc`` or ``nfl``) on the
-nominal plant along the sweep's trajectory. The networks travel back to the driver as the
-bytes of their files, which it writes to ``OUT/networks/`` under names built only from
-``[a-z0-9_-]`` (the recipe name is sanitised) and the run index.
+(:func:`threadpoolctl.threadpool_limits`, held while any training of the process runs),
+so the table and the networks are the same whatever the worker count and the chunk size.
+Each row holds the swept parameters and the training's metrics: the final training and
+validation losses and RMS errors, and the closed-loop max tracking error of the trained
+network's law (``nctc`` or ``nfl``) on the nominal plant along the sweep's trajectory. The
+networks travel back to the driver as the bytes of their files, which it writes to
+``OUT/networks/`` under names built only from ``[a-z0-9_-]`` (the recipe name is
+sanitised) and the run index.
 
 The TOML file::
 
@@ -46,7 +47,9 @@ import itertools
 import json
 import re
 import tempfile
+import threading
 from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
@@ -99,6 +102,38 @@ _KEYS = (
     "trajectory",
 )
 _SAFE = re.compile(r"[^a-z0-9_-]+")
+
+
+class _OneBlasThread:
+    """One BLAS thread while any training of this process runs, then the user's setting.
+
+    :func:`threadpoolctl.threadpool_limits` changes the whole process: two trainings on
+    the thread pool must not restore the limit while the other still runs, so the limit is
+    set by the first training to start and restored by the last to end.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._users = 0
+        self._limits: threadpool_limits | None = None
+
+    @contextmanager
+    def __call__(self) -> Iterator[None]:
+        with self._lock:
+            if self._users == 0:
+                self._limits = threadpool_limits(1)
+            self._users += 1
+        try:
+            yield
+        finally:
+            with self._lock:
+                self._users -= 1
+                if self._users == 0 and self._limits is not None:
+                    self._limits.restore_original_limits()
+                    self._limits = None
+
+
+_one_blas_thread = _OneBlasThread()
 
 
 def _takes_recipe(role: str) -> bool:
@@ -417,7 +452,7 @@ def train_one(spec: TrainingSweep, run: TrainingRun) -> tuple[dict[str, Any], by
     kwargs = recipe_arguments(run.role, run.recipe)
     if spec.iterations is not None:
         kwargs["iterations"] = spec.iterations
-    with threadpool_limits(1):  # the same arithmetic in every process and thread
+    with _one_blas_thread():  # the same arithmetic in every process and thread
         model, report = _TRAINERS[run.role](
             plant, seed=run.seed, samples=run.samples, hidden=run.hidden, **kwargs
         )
