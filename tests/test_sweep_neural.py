@@ -196,6 +196,13 @@ def test_training_grid_on_a_local_cluster_equals_in_process(trained, tmp_path):
         assert weights_digest(a) == weights_digest(b) == row["weights_sha256"]
 
 
+def test_training_grid_on_two_threads_equals_one(trained, tmp_path):
+    # Two trainings at once in one process: each still runs with one BLAS thread.
+    _, rows = trained
+    run_sweep(GRID, tmp_path, executor=ThreadExecutor(2), chunk_size=2, progress=False)
+    assert read_sweep(tmp_path).to_pylist() == rows
+
+
 def test_training_rows(trained):
     out, rows = trained
     assert {(r["role"], r["recipe"], r["hidden"], r["seed"]) for r in rows} == {
