@@ -1,23 +1,23 @@
 """Where a sweep's chunks run: a thread pool in this process, or a Dask cluster.
 
-Both executors take ``(chunk, start, stop)`` tasks and yield ``(chunk, table)`` as chunks
+Both executors take ``(chunk, start, stop)`` tasks and yield ``(chunk, result)`` as chunks
 complete, in any order, with a bounded number of chunks in flight (the driver's memory
-does not grow with the sweep). The task is :func:`~.sweep_runs.run_chunk` on the
-:class:`~.sweep_spec.Sweep` itself: picklable data only.
+does not grow with the sweep). The task is :func:`~.sweep_tasks.run_task` on the spec
+itself (a :class:`~.sweep_spec.Sweep` or a :class:`~.sweep_training.TrainingSweep`):
+picklable data only; networks travel inside the spec as the bytes of their files.
 """
 
 from __future__ import annotations
 
+import asyncio
 import os
 from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from concurrent.futures import TimeoutError as FutureTimeout
 from typing import Any
 
-import pyarrow as pa
-
 from ..exceptions import InvalidArgument, SchedulerUnreachable
-from .sweep_runs import run_chunk
-from .sweep_spec import Sweep
+from .sweep_tasks import ChunkResult, SweepSpec, run_task
 
 #: Seconds to wait for a scheduler to answer.
 CONNECT_TIMEOUT = 5.0
@@ -42,9 +42,9 @@ class ThreadExecutor:
             raise InvalidArgument(f"workers must be a positive integer; got {workers!r}")
         self.workers = workers or os.cpu_count() or 1
 
-    def run(self, spec: Sweep, tasks: Iterable[Task]) -> Iterator[tuple[int, pa.Table]]:
-        """Run ``tasks``; yield ``(chunk, table)`` as each completes."""
-        pending: dict[Future[pa.Table], int] = {}
+    def run(self, spec: SweepSpec, tasks: Iterable[Task]) -> Iterator[tuple[int, ChunkResult]]:
+        """Run ``tasks``; yield ``(chunk, result)`` as each completes."""
+        pending: dict[Future[ChunkResult], int] = {}
         queue = iter(tasks)
         with ThreadPoolExecutor(max_workers=self.workers) as pool:
 
@@ -54,7 +54,7 @@ class ThreadExecutor:
                     if task is None:
                         return
                     chunk, start, stop = task
-                    pending[pool.submit(run_chunk, spec, start, stop)] = chunk
+                    pending[pool.submit(run_task, spec, start, stop)] = chunk
 
             fill()
             while pending:
@@ -119,6 +119,7 @@ class DaskExecutor:
                     f"--scheduler must be an address like tcp://host:8786; got {scheduler!r}"
                 )
             try:
+                probe_scheduler(scheduler, connect_timeout)
                 self.client = Client(scheduler, timeout=connect_timeout)
             except (OSError, TimeoutError) as error:
                 raise SchedulerUnreachable(
@@ -132,8 +133,8 @@ class DaskExecutor:
         info = self.client.scheduler_info()
         return max(1, sum(int(w.get("nthreads", 1)) for w in info.get("workers", {}).values()))
 
-    def run(self, spec: Sweep, tasks: Iterable[Task]) -> Iterator[tuple[int, pa.Table]]:
-        """Run ``tasks`` (one Dask task per chunk); yield ``(chunk, table)`` as they end.
+    def run(self, spec: SweepSpec, tasks: Iterable[Task]) -> Iterator[tuple[int, ChunkResult]]:
+        """Run ``tasks`` (one Dask task per chunk); yield ``(chunk, result)`` as they end.
 
         A chunk's task key is fixed by the spec and the chunk, so a task the scheduler
         reruns after a worker died is the same task: it completes once.
@@ -152,7 +153,7 @@ class DaskExecutor:
                 return False
             chunk, start, stop = task
             key = f"fbl-sweep-{digest}-{chunk:05d}"
-            future = self.client.submit(run_chunk, spec, start, stop, key=key, pure=False)
+            future = self.client.submit(run_task, spec, start, stop, key=key, pure=False)
             chunks[key] = chunk
             completed.add(future)
             return True
@@ -161,10 +162,10 @@ class DaskExecutor:
             if not submit():
                 break
         for future in completed:
-            table = future.result()
+            result = future.result()
             chunk = chunks.pop(str(future.key))
             future.release()
-            yield chunk, table
+            yield chunk, result
             submit()
 
     def close(self) -> None:
@@ -178,3 +179,40 @@ class DaskExecutor:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+async def _identity(address: str, timeout: float) -> object:
+    from distributed.comm import connect
+
+    comm = await asyncio.wait_for(connect(address, timeout=timeout), timeout)
+    try:
+        await asyncio.wait_for(comm.write({"op": "identity"}), timeout)
+        return await asyncio.wait_for(comm.read(), timeout)
+    finally:
+        comm.abort()
+
+
+def probe_scheduler(address: str, timeout: float) -> None:
+    """Ask the scheduler at ``address`` who it is; give up after ``timeout`` seconds.
+
+    ``distributed.Client(address, timeout=...)`` bounds the TCP connection, but it waits
+    without end for a server that accepts the connection and never answers; this probe
+    bounds the whole exchange (on its own event loop, in a thread of its own).
+
+    Raises
+    ------
+    TimeoutError
+        If the scheduler does not answer in time.
+    OSError
+        If the connection is refused or fails.
+    """
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        future = pool.submit(asyncio.run, _identity(address, timeout))
+        try:
+            reply = future.result(timeout=timeout + 1.0)
+        except FutureTimeout:
+            raise TimeoutError(f"no answer within {timeout:g} s") from None
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        raise OSError(
+            f"the server at {address} is not a Dask scheduler (it answered {reply!r:.80})"
+        )
