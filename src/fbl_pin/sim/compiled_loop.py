@@ -69,7 +69,7 @@ from ..results import Results
 from ..robot import Robot
 from ..symbolic import dynamic_parameters, symbolic_dynamics
 from ..toolchain import c_identifier, generate_c_library
-from ..toolchain.build import cached_library
+from ..toolchain.build import cached_library, host_cpu_identity
 from ..trajectory import Trajectory
 from .divergence import DEFAULT_DIVERGENCE_LIMIT, diverged
 from .events import Event
@@ -79,9 +79,15 @@ from .plant import Plant
 from .plants.pinocchio import PinocchioPlant
 from .setup import RunSetup, prepare_run, run_info
 
-#: Optimisation of the closed-loop library (no -march=native: portable, and see the
-#: symbolic-kernel notes on it).
+#: Optimisation of the parameterised closed-loop library (no -march=native: portable, and
+#: see the symbolic-kernel notes on it).
 LOOP_FLAGS = ("-O2",)
+#: Optimisation of the specialised loop (``fixed_params``): built and loaded on this
+#: machine only (never exported: :mod:`fbl_pin.codegen` keeps portable flags), so it may use
+#: this CPU's instructions; its cache key carries the CPU (:func:`~fbl_pin.toolchain.build.
+#: host_cpu_identity`). ``-std=c99`` keeps ``-ffp-contract=off``: no fused multiply-adds, the
+#: same roundings as the portable build.
+FAST_LOOP_FLAGS = ("-O3", "-march=native")
 
 _STATUS = {
     1: "the controller returned a non-finite torque",
@@ -147,20 +153,43 @@ def _symbolic_law(controller: Controller) -> SymbolicLaw:
         ) from None
 
 
-def _rk4_step(plant: Robot) -> ca.Function:
-    """One RK4 step of the plant under a held torque: the step of the Python plant."""
+def _rk4_step(plant: Robot, fixed_params: NDArray[np.float64] | None = None) -> ca.Function:
+    """One RK4 step of the plant under a held torque: the step of the Python plant.
+
+    With ``fixed_params`` the inertial parameters are constants of the expression graph
+    (CasADi folds them: UR5's step shrinks from 8694 to ~5400 instructions); the
+    ``params`` port stays, unused, so that the C loop calls every step alike.
+    """
     dynamics = symbolic_dynamics(plant.model)
     n = plant.nq
     q, v, tau = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("tau", n)
     params, h = ca.SX.sym("params", dynamics.params.shape[0]), ca.SX.sym("h")
-    q_next, v_next = rk4_step(lambda qs, vs, _: dynamics.aba(qs, vs, tau, params), q, v, h)
+    used = params if fixed_params is None else ca.SX(ca.DM(fixed_params))
+    q_next, v_next = rk4_step(lambda qs, vs, _: dynamics.aba(qs, vs, tau, used), q, v, h)
     return ca.Function(
         "plant",
         [q, v, tau, params, h],
         [q_next, v_next],
         ["q", "v", "tau", "params", "h"],
         ["q_next", "v_next"],
+        _function_options(fixed_params is not None),
     )
+
+
+def _function_options(specialised: bool) -> dict[str, Any]:
+    """CasADi options of the generated Functions: common subexpressions merged when specialised."""
+    return {"cse": True} if specialised else {}
+
+
+def _with_fixed_params(
+    law: ca.Function, symbols: list[ca.SX], params: NDArray[np.float64] | None
+) -> list[ca.SX]:
+    """The law's outputs on ``symbols``, with its ``params`` port bound to constants."""
+    if params is None:
+        return law.call(symbols)
+    arguments = list(symbols)
+    arguments[LAW_INPUTS.index("params")] = ca.SX(ca.DM(params))
+    return law.call(arguments)
 
 
 #: The C loop around the generated law, output and plant step (``@NAME@``, ``@NQ@``, ...
@@ -207,8 +236,17 @@ class CompiledClosedLoop:
         Another Function with the ports of :data:`~fbl_pin.controllers.LAW_INPUTS` to use
         instead of the controller's (e.g. :func:`fbl_pin.codegen.law_function`'s closed
         form of joint-space FL).
-    flags : sequence of str
-        Compiler flags (optimisation).
+    flags : sequence of str, optional
+        Compiler flags (optimisation); :data:`LOOP_FLAGS`, or :data:`FAST_LOOP_FLAGS` when
+        ``fixed_params``.
+    fixed_params : bool
+        Specialise the loop to the plant's and the controller's inertial parameters of
+        today (the plant model's, ``controller.params``): they become constants that CasADi
+        folds into the generated code (about 1.6x fewer instructions on UR5), common
+        subexpressions are merged and the library is built with :data:`FAST_LOOP_FLAGS`.
+        :meth:`run` then refuses other ``plant_params`` or ``controller_params`` (a Monte
+        Carlo over masses or a mass-change event needs the parameterised loop). The cache
+        key of the library includes the parameters (they are in the generated code).
 
     Raises
     ------
@@ -224,7 +262,8 @@ class CompiledClosedLoop:
         plant: Robot,
         *,
         law: ca.Function | None = None,
-        flags: Sequence[str] = LOOP_FLAGS,
+        flags: Sequence[str] | None = None,
+        fixed_params: bool = False,
     ):
         symbolic = _symbolic_law(controller)
         if symbolic.nq != plant.nq:
@@ -247,7 +286,19 @@ class CompiledClosedLoop:
                 f"(or {STATEFUL_LAW_INPUTS} for a stateful law)"
             )
         symbols = law.sx_in()
-        outputs = law.call(symbols)
+        self.fixed_params = bool(fixed_params)
+        self.plant_params = dynamic_parameters(plant.model)
+        controller_constants = np.array(symbolic.params, dtype=float) if fixed_params else None
+        if controller_constants is not None and controller_constants.shape != (
+            law.nnz_in(LAW_INPUTS.index("params")),
+        ):
+            raise InvalidArgument(
+                f"law {law.name()!r} takes {law.nnz_in(LAW_INPUTS.index('params'))} params; "
+                f"controller {symbolic.name!r} has {controller_constants.size}"
+            )
+        self._fixed_controller_params = controller_constants
+        outputs = _with_fixed_params(law, symbols, controller_constants)
+        options = _function_options(self.fixed_params)
         self.state_size = int(law.nnz_in(len(LAW_INPUTS))) if stateful else 0
         self.initial_state = (
             np.array(symbolic.initial_state)
@@ -273,6 +324,7 @@ class CompiledClosedLoop:
                 [outputs[0], ca.densify(decoupling)],
                 list(LAW_INPUTS),
                 ["tau", "decoupling"],
+                options,
             )
         elif stateful:
             law_c = ca.Function(
@@ -281,19 +333,34 @@ class CompiledClosedLoop:
                 [outputs[0], outputs[1]],
                 list(STATEFUL_LAW_INPUTS),
                 ["tau", "state_next"],
+                options,
             )
         else:
-            law_c = ca.Function("law", symbols, [outputs[0]], list(LAW_INPUTS), ["tau"])
+            law_c = ca.Function("law", symbols, [outputs[0]], list(LAW_INPUTS), ["tau"], options)
         self.controller, self.plant = symbolic, plant
         self.nq, self.ny = plant.nq, symbolic.output_dimension
         self.signature = plant.kinematic_signature()
-        self.plant_params = dynamic_parameters(plant.model)
-        name = f"fbl_loop_{c_identifier(f'{plant.name}_{symbolic.name}')}"
+        suffix = "_fixed" if self.fixed_params else ""
+        name = f"fbl_loop_{c_identifier(f'{plant.name}_{symbolic.name}')}{suffix}"
         functions = [
             (f"{name}_law", law_c),
             (f"{name}_output", symbolic.output_function),
-            (f"{name}_plant", _rk4_step(plant)),
+            (f"{name}_plant", _rk4_step(plant, self.plant_params if fixed_params else None)),
         ]
+        if flags is None:
+            flags = FAST_LOOP_FLAGS if self.fixed_params else LOOP_FLAGS
+        # The specialised loop's parameters are in its serialized Functions already; they
+        # are keyed explicitly too, with the CPU that -march=native compiles for.
+        specialisation: list[str | bytes] = []
+        if self.fixed_params:
+            assert controller_constants is not None
+            specialisation = [
+                "fixed_params",
+                self.plant_params.tobytes(),
+                controller_constants.tobytes(),
+            ]
+        if "-march=native" in flags:
+            specialisation += ["cpu", host_cpu_identity()]
         sizes = {
             "SZ_ARG": max(f.sz_arg() for _, f in functions),
             "SZ_RES": max(f.sz_res() for _, f in functions),
@@ -320,7 +387,7 @@ class CompiledClosedLoop:
         # Functions and the loop's C): a later process loads the library without
         # generating C or running a compiler.
         self.library: Path = cached_library(
-            [name, *description, source, header]
+            [name, *description, source, header, *specialisation]
             + [part for label, function in functions for part in (label, function.serialize())],
             lambda: generate_c_library(
                 name,
@@ -331,6 +398,7 @@ class CompiledClosedLoop:
             ),
             flags=flags,
         )
+        self.flags = tuple(flags)
         self._function = ctypes.CDLL(str(self.library))[f"{name}_run"]
         self._function.argtypes = _ARGTYPES
         self._function.restype = ctypes.c_int
@@ -393,6 +461,13 @@ class CompiledClosedLoop:
         ClosedLoopRun
             The histories and a status (the run stops where it diverged, or where the
             decoupling matrix is singular: status 4 with the error in ``singularity``).
+
+        Raises
+        ------
+        InvalidArgument
+            For inconsistent sizes, non-positive times, or, on a loop built with
+            ``fixed_params``, plant or controller params other than those it was
+            specialised to.
         """
         reference = [
             np.ascontiguousarray(a, dtype=float) for a in (y_desired, dy_desired, ddy_desired)
@@ -421,6 +496,10 @@ class CompiledClosedLoop:
             self.controller.params if controller_params is None else controller_params,
             self.controller.params.shape[0],
         )
+        if self.fixed_params:
+            self._check_fixed("plant_params", p_plant, self.plant_params)
+            assert self._fixed_controller_params is not None
+            self._check_fixed("controller_params", p_control, self._fixed_controller_params)
         limit = None if torque_limit is None else check_vector("torque_limit", torque_limit, n)
         disturbance_ = _rows("disturbance", disturbance, samples, n)
         noise_ = _rows("noise", noise, samples + 1, n)
@@ -491,6 +570,16 @@ class CompiledClosedLoop:
             start, confirmed = k, True
             x0 = np.concatenate([q[k], v[k]])
 
+    def _check_fixed(
+        self, label: str, given: NDArray[np.float64], fixed: NDArray[np.float64]
+    ) -> None:
+        if not np.array_equal(given, fixed):
+            raise InvalidArgument(
+                f"{label} differ from those this loop was specialised to (fixed_params=True "
+                f"bakes them into the C); build CompiledClosedLoop(..., fixed_params=False) "
+                "to vary them"
+            )
+
 
 def _rows(name: str, array: NDArray | None, rows: int, columns: int) -> NDArray | None:
     if array is None:
@@ -503,7 +592,9 @@ def _rows(name: str, array: NDArray | None, rows: int, columns: int) -> NDArray 
 
 @dataclass
 class _Entry:
-    signature: tuple[bytes, object]  # plant kinematics, controller.symbolic_version()
+    # plant kinematics, controller.symbolic_version(), and for a specialised loop the
+    # plant's inertial parameters
+    signature: tuple[bytes, object, bytes | None]
     loop: CompiledClosedLoop
 
 
@@ -511,17 +602,24 @@ _loops: weakref.WeakKeyDictionary[Controller, list[_Entry]] = weakref.WeakKeyDic
 _loops_lock = threading.Lock()
 
 
-def compiled_closed_loop(controller: Controller, plant: Robot) -> CompiledClosedLoop:
+def compiled_closed_loop(
+    controller: Controller, plant: Robot, *, fixed_params: bool = False
+) -> CompiledClosedLoop:
     """The :class:`CompiledClosedLoop` of ``controller`` on ``plant``, built once.
 
-    It is kept while the controller lives; any plant with the same kinematics reuses it.
+    It is kept while the controller lives; any plant with the same kinematics reuses the
+    parameterised loop, and one with the same kinematics and inertias the specialised one (``fixed_params``, see
+    :class:`CompiledClosedLoop`).
     """
-    signature = (plant.kinematic_signature(), controller.symbolic_version())
+    # The controller's params are those of its law when the loop was built, for both
+    # loops alike (as its default gains): only the plant's need a key.
+    constants = dynamic_parameters(plant.model).tobytes() if fixed_params else None
+    signature = (plant.kinematic_signature(), controller.symbolic_version(), constants)
     with _loops_lock:
         for entry in _loops.get(controller, []):
             if entry.signature == signature:
                 return entry.loop
-    loop = CompiledClosedLoop(controller, plant)
+    loop = CompiledClosedLoop(controller, plant, fixed_params=fixed_params)
     with _loops_lock:
         _loops.setdefault(controller, []).append(_Entry(signature, loop))
     return loop
@@ -542,6 +640,7 @@ def simulate_compiled(
     torque_limit: ArrayLike | str | None = None,
     seed: int | None = None,
     divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT,
+    specialise: bool = True,
 ) -> Results:
     """:func:`fbl_pin.simulate` (sampled, RK4) as one call of compiled C per run.
 
@@ -551,6 +650,22 @@ def simulate_compiled(
     controller object only run it. The plant is a robot or its
     :class:`~fbl_pin.PinocchioPlant` (RK4): the generated step is Pinocchio's dynamics,
     so another engine's plant is refused.
+
+    When no event changes the plant's inertias, the run uses the loop specialised to them
+    and to the controller's params (``fixed_params`` of :class:`CompiledClosedLoop`:
+    constants folded into the C, built with :data:`FAST_LOOP_FLAGS`; one library per
+    law, robot and inertias, cached on disk like the other). A mass change runs the
+    parameterised loop, whose inertias are inputs.
+
+    Parameters
+    ----------
+    specialise : bool
+        Use the specialised loop when the inertias are constant (default); ``False``
+        always uses the parameterised one (no build per new set of inertias, e.g. when
+        calling this function over many payloads: a Monte Carlo should rather call
+        :meth:`CompiledClosedLoop.run` with ``plant_params``).
+
+    The other arguments are those of :func:`~fbl_pin.simulate`.
 
     Returns
     -------
@@ -597,20 +712,30 @@ def simulate_compiled(
         seed=seed,
         divergence_limit=divergence_limit,
     )
-    loop = compiled_closed_loop(controller, robot)
     samples = setup.samples
     reference = trajectory.sample(setup.time)
     # Segments of constant plant: a change at sample k applies from the step k -> k + 1.
-    changes = sorted((index, robot) for index, robot in setup.plants.items() if index < samples)
+    changes = sorted(
+        ((index, changed) for index, changed in setup.plants.items() if index < samples),
+        key=lambda change: change[0],
+    )
     bounds = [0, *(index for index, _ in changes if index > 0), samples]
     params = {0: dynamic_parameters(robot.model)}
-    for index, robot in changes:
-        if robot.kinematic_signature() != loop.signature:
+    first = robot  # the plant of the first segment
+    signature = robot.kinematic_signature()
+    for index, changed in changes:
+        if changed.kinematic_signature() != signature:
             raise InvalidArgument(
                 f"an event at sample {index} changes more than the plant's inertias; the "
                 "compiled simulation cannot follow it: use fbl_pin.simulate"
             )
-        params[index] = dynamic_parameters(robot.model)
+        params[index] = dynamic_parameters(changed.model)
+        if index == 0:
+            first = changed
+    # One plant throughout: the loop specialised to its inertias (constants in the C);
+    # inertias that change during the run are inputs of the parameterised loop.
+    constant = all(np.array_equal(p, params[0]) for p in params.values())
+    loop = compiled_closed_loop(controller, first, fixed_params=specialise and constant)
     histories = _run_segments(loop, bounds, params, reference, setup)
     state = histories.pop("state", None)
     if state is not None and isinstance(controller, StateHistory):

@@ -369,3 +369,22 @@ def cached_library(
     except OSError:
         pass  # an unwritable index: found by generating the C again next time
     return library
+
+
+@functools.lru_cache(maxsize=1)
+def host_cpu_identity() -> str:
+    """This CPU, for the cache key of a library built with ``-march=native``.
+
+    The model name and the instruction-set flags of ``/proc/cpuinfo`` (the machine and
+    processor of :mod:`platform` where it cannot be read): a cache folder shared between
+    machines never hands one a library with instructions its CPU lacks.
+    """
+    import platform
+
+    try:
+        lines = Path("/proc/cpuinfo").read_text(errors="replace").splitlines()
+    except OSError:
+        lines = []
+    wanted = ("model name", "flags", "Features", "CPU implementer", "CPU part")
+    found = sorted({line.strip() for line in lines if line.split(":")[0].strip() in wanted})
+    return "\n".join([platform.machine(), platform.processor(), *found])

@@ -1,0 +1,127 @@
+"""The compiled loop specialised to fixed inertias equals the parameterised one.
+
+``CompiledClosedLoop(..., fixed_params=True)`` folds the plant's and the controller's
+inertial parameters into the generated C (CSE, ``-O3 -march=native``): the same arithmetic
+on the same numbers except that products of constants are done once at generation time, so
+the two loops differ by rounding only. :func:`fbl_pin.simulate_compiled` takes it when no
+event changes the inertias and keeps the parameterised loop (inertias as inputs) otherwise.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fbl_pin as fp
+from fbl_pin.exceptions import InvalidArgument
+from fbl_pin.sim import CompiledClosedLoop
+from fbl_pin.sim.compiled_loop import FAST_LOOP_FLAGS, LOOP_FLAGS, _loops
+from fbl_pin.symbolic import dynamic_parameters
+
+pytestmark = pytest.mark.codegen
+
+# Folding a constant product (m * c, say) rounds once instead of at every evaluation: a
+# relative ~1e-16 per operation, which the stable tracking loop does not amplify (measured
+# <= 2e-13 rad, rad/s and <= 1e-12 relative in the torque over 0.5 s on the three arms).
+TOLERANCE = 1e-12
+
+
+def _reference(n: int, samples: int = 500, dt: float = 1e-3) -> list[np.ndarray]:
+    trajectory = fp.Quintic(np.zeros(n), np.full(n, 0.5), samples * dt)
+    return list(trajectory.sample(np.arange(samples + 1) * dt))
+
+
+def _assert_equal_runs(a, b) -> None:
+    assert a.status == b.status == 0 and a.last == b.last
+    for field in ("q", "v", "y"):
+        assert np.abs(getattr(a, field) - getattr(b, field)).max() <= TOLERANCE, field
+    assert np.abs(a.tau - b.tau).max() <= TOLERANCE * max(1.0, np.abs(b.tau).max())
+
+
+@pytest.mark.parametrize("robot_name", ["two_link", "ur5", "panda"])
+def test_specialised_loop_equals_generic_loop(robot_name, request):
+    robot = request.getfixturevalue(robot_name)
+    controller = fp.ComputedTorque(robot)
+    fixed = CompiledClosedLoop(controller, robot, fixed_params=True)
+    generic = CompiledClosedLoop(controller, robot)
+    assert fixed.flags == FAST_LOOP_FLAGS and generic.flags == LOOP_FLAGS
+    assert fixed.library != generic.library
+    n = robot.nq
+    q0, v0 = np.full(n, 0.05), np.zeros(n)  # off the reference: the feedback acts
+    a = fixed.run(q0, v0, *_reference(n), 1e-3, substeps=2)
+    b = generic.run(q0, v0, *_reference(n), 1e-3, substeps=2)
+    _assert_equal_runs(a, b)
+    # the run moved: 0.5 rad on every joint, tracked from a 0.05 rad error
+    assert np.abs(a.q[-1] - 0.5).max() < 0.05
+
+
+def test_specialised_loop_refuses_other_inertias(two_link):
+    loop = CompiledClosedLoop(fp.ComputedTorque(two_link), two_link, fixed_params=True)
+    heavier = dynamic_parameters(two_link.with_masses([2.5, 1.0]).model)
+    with pytest.raises(InvalidArgument, match="plant_params differ"):
+        loop.run(np.zeros(2), np.zeros(2), *_reference(2), 1e-3, plant_params=heavier)
+    with pytest.raises(InvalidArgument, match="controller_params differ"):
+        loop.run(np.zeros(2), np.zeros(2), *_reference(2), 1e-3, controller_params=heavier)
+
+
+def test_specialised_loop_is_keyed_by_the_inertias(two_link):
+    """Another payload is another library, each equal to the generic loop on its plant."""
+    controller = fp.ComputedTorque(two_link)
+    heavier = two_link.with_masses([2.5, 1.0])
+    nominal = CompiledClosedLoop(controller, two_link, fixed_params=True)
+    other = CompiledClosedLoop(controller, heavier, fixed_params=True)
+    assert nominal.library != other.library
+    generic = CompiledClosedLoop(controller, two_link)
+    run = other.run(np.zeros(2), np.zeros(2), *_reference(2), 1e-3, plant_params=None)
+    expected = generic.run(
+        np.zeros(2),
+        np.zeros(2),
+        *_reference(2),
+        1e-3,
+        plant_params=dynamic_parameters(heavier.model),
+    )
+    _assert_equal_runs(run, expected)
+    # the model error of the heavier plant shows: not the nominal run
+    nominal_run = nominal.run(np.zeros(2), np.zeros(2), *_reference(2), 1e-3)
+    assert np.abs(run.q - nominal_run.q).max() > 1e-6
+
+
+def test_simulate_compiled_specialises_without_mass_change(ur5):
+    controller = fp.ComputedTorque(ur5)
+    trajectory = fp.Quintic(np.zeros(6), np.full(6, 0.5), 0.5)
+    fast = fp.simulate_compiled(ur5, controller, trajectory)
+    assert [entry.loop.fixed_params for entry in _loops[controller]] == [True]
+    generic = fp.simulate_compiled(ur5, controller, trajectory, specialise=False)
+    assert sorted(entry.loop.fixed_params for entry in _loops[controller]) == [False, True]
+    for field in ("q", "v", "y"):
+        assert np.abs(getattr(fast, field) - getattr(generic, field)).max() <= TOLERANCE
+    assert np.abs(fast.tau - generic.tau).max() <= TOLERANCE * np.abs(generic.tau).max()
+
+
+@pytest.mark.parametrize("law", ["ctc", "adaptive"])
+def test_mass_change_keeps_the_parameterised_loop(two_link, thesis_quintic, law):
+    controller = fp.make_controller(law, two_link)
+    events = [fp.MassChange(1.0, [2.5, 1.0])]  # two segments: the inertias are inputs
+    compiled = fp.simulate_compiled(two_link, controller, thesis_quintic, events=events)
+    assert [entry.loop.fixed_params for entry in _loops[controller]] == [False]
+    python = fp.simulate(two_link, controller, thesis_quintic, events=events)
+    # Pinocchio on SX in C vs numeric Pinocchio: rounding only (as tests/test_adaptive.py)
+    assert np.abs(python.q - compiled.q).max() <= 1e-12
+    assert np.abs(python.v - compiled.v).max() <= 1e-12
+    assert np.abs(python.tau - compiled.tau).max() <= 1e-12 * np.abs(python.tau).max()
+    # the change is felt: the run after it differs from one without it
+    unchanged = fp.simulate_compiled(two_link, controller, thesis_quintic)
+    assert np.abs(unchanged.q - compiled.q).max() > 1e-6
+
+
+def test_stateful_law_specialised_equals_generic(two_link, thesis_quintic):
+    controller = fp.make_controller("adaptive", two_link)
+    fast = fp.simulate_compiled(two_link, controller, thesis_quintic)
+    slow = fp.simulate_compiled(two_link, controller, thesis_quintic, specialise=False)
+    for field in ("q", "v", "y"):
+        assert np.abs(getattr(fast, field) - getattr(slow, field)).max() <= TOLERANCE
+    assert np.abs(fast.tau - slow.tau).max() <= TOLERANCE * np.abs(slow.tau).max()
+    # the estimates (the law's state) are the same too
+    assert np.allclose(
+        fast.info["controller_state"], slow.info["controller_state"], rtol=0, atol=TOLERANCE
+    )
