@@ -14,10 +14,11 @@ one RK4 step per sample, 2000 samples):
   MuJoCo's RK4 on fbl_pin's ``MuJoCoPlant`` model of the same URDF, all in C.
 
 Each contender's time is the minimum of ``--repeats`` runs, in interleaved rounds of 3 runs
-each (the C driver times its own runs, without process start-up), reported per sample. The fixed and generic fbl_pin histories are
-compared (goal <= 1e-12) and MuJoCo's joint angles against fbl_pin's (two engines, one
-model: they agree to the integration error). ``--build-time`` also times a first build of
-the fixed loop (CasADi C generation and the compiler) by forcing a fresh library.
+each (the C driver times its own runs, without process start-up), reported per sample. The
+fixed and generic fbl_pin histories are compared (goal <= 1e-12), and MuJoCo's joint angles
+with fbl_pin's (two engines, one model: they agree to the integration error).
+``--build-time`` also times a first build of the fixed loop (CasADi C generation and the
+compiler) by forcing a fresh library.
 """
 
 from __future__ import annotations
@@ -137,7 +138,7 @@ def main() -> None:
         fixed = CompiledClosedLoop(controller, robot, fixed_params=True)
         generic = CompiledClosedLoop(controller, robot)
         runs = {
-            label: (lambda loop=loop: loop.run(zeros, zeros, *reference, DT))
+            label: (lambda loop=loop, x=zeros, r=reference: loop.run(x, x, *r, DT))
             for label, loop in (("fixed", fixed), ("generic", generic))
         }
         gains = controller.gains

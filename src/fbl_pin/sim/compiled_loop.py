@@ -608,8 +608,8 @@ def compiled_closed_loop(
     """The :class:`CompiledClosedLoop` of ``controller`` on ``plant``, built once.
 
     It is kept while the controller lives; any plant with the same kinematics reuses the
-    parameterised loop, and one with the same kinematics and inertias the specialised one (``fixed_params``, see
-    :class:`CompiledClosedLoop`).
+    parameterised loop, and one with the same kinematics and inertias the specialised one
+    (``fixed_params``, see :class:`CompiledClosedLoop`).
     """
     # The controller's params are those of its law when the loop was built, for both
     # loops alike (as its default gains): only the plant's need a key.

@@ -373,7 +373,7 @@ def cached_library(
 
 @functools.lru_cache(maxsize=1)
 def host_cpu_identity() -> str:
-    """This CPU, for the cache key of a library built with ``-march=native``.
+    """The host's CPU, for the cache key of a library built with ``-march=native``.
 
     The model name and the instruction-set flags of ``/proc/cpuinfo`` (the machine and
     processor of :mod:`platform` where it cannot be read): a cache folder shared between
