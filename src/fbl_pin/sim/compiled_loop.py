@@ -10,6 +10,12 @@ runs can go to threads).
 The controller's inertial parameters and the plant's are *inputs*, as are the gains, the
 sample time and the number of RK4 substeps: a Monte Carlo over mass errors, a sweep of
 gains or of sample times reuses one compiled library (:class:`CompiledClosedLoop`).
+A run with one set of inertias throughout (no mass change) takes a second library
+specialised to them (``fixed_params=True``): the inertias are constants CasADi folds into
+the expressions (UR5's RK4 step: 8694 -> 5349 SX instructions, its CTC law 1233 -> 684),
+common subexpressions are merged, and the C is compiled at ``-O3 -march=native`` (this
+machine only; exported C, :mod:`fbl_pin.codegen`, stays portable). Its cache key holds the
+inertias and the CPU. It equals the parameterised loop to rounding (<= 1e-12).
 
 What it reproduces from :func:`~fbl_pin.simulate` (``evaluation="sampled"``,
 ``integrator="rk4"``): zero-order hold, ``substeps``, mass changes and plant changes at any
@@ -164,15 +170,35 @@ def _rk4_step(plant: Robot, fixed_params: NDArray[np.float64] | None = None) -> 
     n = plant.nq
     q, v, tau = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("tau", n)
     params, h = ca.SX.sym("params", dynamics.params.shape[0]), ca.SX.sym("h")
-    used = params if fixed_params is None else ca.SX(ca.DM(fixed_params))
-    q_next, v_next = rk4_step(lambda qs, vs, _: dynamics.aba(qs, vs, tau, used), q, v, h)
+    if fixed_params is not None:
+        # ABA with the constants folded, as one C function that the step calls at its
+        # four stages: a quarter of the code of the step inlined (Panda's would not fit
+        # the instruction cache), the same operations.
+        aba = ca.Function(
+            "aba",
+            [q, v, tau],
+            [dynamics.aba(q, v, tau, ca.SX(ca.DM(fixed_params)))],
+            ["q", "v", "tau"],
+            ["a"],
+            _function_options(True),
+        )
+        qm, vm, taum = ca.MX.sym("q", n), ca.MX.sym("v", n), ca.MX.sym("tau", n)
+        pm, hm = ca.MX.sym("params", dynamics.params.shape[0]), ca.MX.sym("h")
+        q_next, v_next = rk4_step(lambda qs, vs, _: aba(qs, vs, taum), qm, vm, hm)
+        return ca.Function(
+            "plant",
+            [qm, vm, taum, pm, hm],
+            [q_next, v_next],
+            ["q", "v", "tau", "params", "h"],
+            ["q_next", "v_next"],
+        )
+    q_next, v_next = rk4_step(lambda qs, vs, _: dynamics.aba(qs, vs, tau, params), q, v, h)
     return ca.Function(
         "plant",
         [q, v, tau, params, h],
         [q_next, v_next],
         ["q", "v", "tau", "params", "h"],
         ["q_next", "v_next"],
-        _function_options(fixed_params is not None),
     )
 
 
