@@ -159,6 +159,12 @@ def _symbolic_law(controller: Controller) -> SymbolicLaw:
         ) from None
 
 
+#: Largest ABA (SX instructions, inertias folded) the specialised RK4 step inlines four
+#: times; a larger one is called (two_link's 62 is inlined; UR5's 1344 and Panda's
+#: 3174 are called: measured faster, the inlined step of Panda exceeding the L1i cache).
+_INLINED_ABA = 600
+
+
 def _rk4_step(plant: Robot, fixed_params: NDArray[np.float64] | None = None) -> ca.Function:
     """One RK4 step of the plant under a held torque: the step of the Python plant.
 
@@ -173,7 +179,7 @@ def _rk4_step(plant: Robot, fixed_params: NDArray[np.float64] | None = None) -> 
     if fixed_params is not None:
         # ABA with the constants folded, as one C function that the step calls at its
         # four stages: a quarter of the code of the step inlined (Panda's would not fit
-        # the instruction cache), the same operations.
+        # the instruction cache), the same operations. A small one is inlined (no calls).
         aba = ca.Function(
             "aba",
             [q, v, tau],
@@ -182,6 +188,16 @@ def _rk4_step(plant: Robot, fixed_params: NDArray[np.float64] | None = None) -> 
             ["a"],
             _function_options(True),
         )
+        if aba.n_instructions() <= _INLINED_ABA:
+            q_next, v_next = rk4_step(lambda qs, vs, _: aba(qs, vs, tau), q, v, h)
+            return ca.Function(
+                "plant",
+                [q, v, tau, params, h],
+                [q_next, v_next],
+                ["q", "v", "tau", "params", "h"],
+                ["q_next", "v_next"],
+                _function_options(True),
+            )
         qm, vm, taum = ca.MX.sym("q", n), ca.MX.sym("v", n), ca.MX.sym("tau", n)
         pm, hm = ca.MX.sym("params", dynamics.params.shape[0]), ca.MX.sym("h")
         q_next, v_next = rk4_step(lambda qs, vs, _: aba(qs, vs, taum), qm, vm, hm)
