@@ -159,9 +159,12 @@ def _symbolic_law(controller: Controller) -> SymbolicLaw:
         ) from None
 
 
-#: Largest ABA (SX instructions, inertias folded) the specialised RK4 step inlines four
-#: times; a larger one is called (two_link's 62 is inlined; UR5's 1344 and Panda's
-#: 3174 are called: measured faster, the inlined step of Panda exceeding the L1i cache).
+#: Largest ABA (SX instructions) the RK4 step inlines four times; a larger one is generated
+#: once and called at the four stages: the same operations (bit-identical results), a
+#: quarter of the code. Measured: UR5's and Panda's steps inlined exceed a core's 64 KB L1i
+#: cache (Panda's specialised loop 5.1 -> 2.1-3.3 us/sample when called, the parameterised
+#: one 11 -> 7.9; UR5's parameterised 4.9 -> 2.6-3.8); two_link's (62 instructions with the
+#: inertias folded, 142 as inputs) stays inlined, a call costing more than it saves.
 _INLINED_ABA = 600
 
 
@@ -169,53 +172,37 @@ def _rk4_step(plant: Robot, fixed_params: NDArray[np.float64] | None = None) -> 
     """One RK4 step of the plant under a held torque: the step of the Python plant.
 
     With ``fixed_params`` the inertial parameters are constants of the expression graph
-    (CasADi folds them: UR5's step shrinks from 8694 to ~5400 instructions); the
+    (CasADi folds them: UR5's step shrinks from 8694 to 5349 instructions); the
     ``params`` port stays, unused, so that the C loop calls every step alike.
     """
     dynamics = symbolic_dynamics(plant.model)
     n = plant.nq
     q, v, tau = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("tau", n)
     params, h = ca.SX.sym("params", dynamics.params.shape[0]), ca.SX.sym("h")
-    if fixed_params is not None:
-        # ABA with the constants folded, as one C function that the step calls at its
-        # four stages: a quarter of the code of the step inlined (Panda's would not fit
-        # the instruction cache), the same operations. A small one is inlined (no calls).
-        aba = ca.Function(
-            "aba",
-            [q, v, tau],
-            [dynamics.aba(q, v, tau, ca.SX(ca.DM(fixed_params)))],
-            ["q", "v", "tau"],
-            ["a"],
-            _function_options(True),
-        )
-        if aba.n_instructions() <= _INLINED_ABA:
-            q_next, v_next = rk4_step(lambda qs, vs, _: aba(qs, vs, tau), q, v, h)
-            return ca.Function(
-                "plant",
-                [q, v, tau, params, h],
-                [q_next, v_next],
-                ["q", "v", "tau", "params", "h"],
-                ["q_next", "v_next"],
-                _function_options(True),
-            )
-        qm, vm, taum = ca.MX.sym("q", n), ca.MX.sym("v", n), ca.MX.sym("tau", n)
-        pm, hm = ca.MX.sym("params", dynamics.params.shape[0]), ca.MX.sym("h")
-        q_next, v_next = rk4_step(lambda qs, vs, _: aba(qs, vs, taum), qm, vm, hm)
+    specialised = fixed_params is not None
+    used = params if fixed_params is None else ca.SX(ca.DM(fixed_params))
+    aba = ca.Function(
+        "aba",
+        [q, v, tau, params],
+        [dynamics.aba(q, v, tau, used)],
+        ["q", "v", "tau", "params"],
+        ["a"],
+        _function_options(specialised),
+    )
+    ports = (["q", "v", "tau", "params", "h"], ["q_next", "v_next"])
+    if aba.n_instructions() <= _INLINED_ABA:  # SX: the call is inlined
+        q_next, v_next = rk4_step(lambda qs, vs, _: aba(qs, vs, tau, params), q, v, h)
         return ca.Function(
             "plant",
-            [qm, vm, taum, pm, hm],
+            [q, v, tau, params, h],
             [q_next, v_next],
-            ["q", "v", "tau", "params", "h"],
-            ["q_next", "v_next"],
+            *ports,
+            _function_options(specialised),
         )
-    q_next, v_next = rk4_step(lambda qs, vs, _: dynamics.aba(qs, vs, tau, params), q, v, h)
-    return ca.Function(
-        "plant",
-        [q, v, tau, params, h],
-        [q_next, v_next],
-        ["q", "v", "tau", "params", "h"],
-        ["q_next", "v_next"],
-    )
+    qm, vm, taum = ca.MX.sym("q", n), ca.MX.sym("v", n), ca.MX.sym("tau", n)
+    pm, hm = ca.MX.sym("params", dynamics.params.shape[0]), ca.MX.sym("h")
+    q_next, v_next = rk4_step(lambda qs, vs, _: aba(qs, vs, taum, pm), qm, vm, hm)
+    return ca.Function("plant", [qm, vm, taum, pm, hm], [q_next, v_next], *ports)
 
 
 def _function_options(specialised: bool) -> dict[str, Any]:
