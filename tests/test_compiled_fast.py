@@ -125,3 +125,10 @@ def test_stateful_law_specialised_equals_generic(two_link, thesis_quintic):
     assert np.allclose(
         fast.info["controller_state"], slow.info["controller_state"], rtol=0, atol=TOLERANCE
     )
+
+
+def test_specialise_must_be_a_bool(two_link, thesis_quintic):
+    with pytest.raises(InvalidArgument, match="specialise must be True or False"):
+        fp.simulate_compiled(
+            two_link, fp.ComputedTorque(two_link), thesis_quintic, specialise="yes"
+        )

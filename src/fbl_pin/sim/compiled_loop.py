@@ -717,6 +717,8 @@ def simulate_compiled(
     CompilationError
         If no C compiler is found or it fails.
     """
+    if not isinstance(specialise, bool):
+        raise InvalidArgument(f"specialise must be True or False; got {specialise!r}")
     if isinstance(plant, Plant) and not isinstance(plant, PinocchioPlant):
         raise InvalidArgument(
             f"the compiled loop integrates Pinocchio's dynamics in generated C; it cannot "
