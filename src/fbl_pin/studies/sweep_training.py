@@ -33,9 +33,9 @@ The TOML file::
 Recipes by name (:func:`training_recipes`): ``"default"`` is the recipe function's own
 default (:func:`fbl_pin.learning.train_nctc`, :func:`~fbl_pin.learning.train_nfl`), ``"lm"``
 Levenberg–Marquardt and ``"backprop"`` (NCTC only) back-propagation with momentum. When the
-recipe functions take a ``recipe`` keyword, every other name is passed to them as
-``recipe=NAME`` (so a recipe added to :mod:`fbl_pin.learning`, such as the thesis's, is
-swept by its name).
+recipe function takes a ``recipe`` keyword, the learning layer's recipe names
+(:data:`fbl_pin.learning.recipes.RECIPES`, such as ``"thesis"``) are passed to it as
+``recipe=NAME``; any other name is refused.
 """
 
 from __future__ import annotations
@@ -62,6 +62,7 @@ from ..controllers import make_controller
 from ..exceptions import InvalidArgument, SimulationDiverged
 from ..gains import Gains
 from ..learning import DEFAULT_SAMPLES, MAX_TRAINING_SAMPLES, train_nctc, train_nfl
+from ..learning.recipes import RECIPES
 from ..neural import AffineNeuralModel, NeuralModel, save_affine_model, save_model
 from ..robot import load_robot
 from ..sim import simulate
@@ -141,8 +142,13 @@ def _takes_recipe(role: str) -> bool:
 
 
 def training_recipes(role: str) -> tuple[str, ...]:
-    """Recipe names this module maps for ``role`` (others pass through as ``recipe=``)."""
-    return tuple(_RECIPES[role])
+    """Recipe names a ``role`` training accepts: this module's, then the learning layer's.
+
+    The learning layer's recipes (:data:`fbl_pin.learning.recipes.RECIPES`, such as the
+    thesis's) are passed on as ``recipe=NAME`` when the role's recipe function takes it.
+    """
+    passed_on = RECIPES if _takes_recipe(role) else ()
+    return tuple(_RECIPES[role]) + tuple(name for name in passed_on if name not in _RECIPES[role])
 
 
 def recipe_arguments(role: str, recipe: str) -> dict[str, Any]:
@@ -157,10 +163,10 @@ def recipe_arguments(role: str, recipe: str) -> dict[str, Any]:
     known = _RECIPES[role]
     if recipe in known:
         return dict(known[recipe])
-    if _takes_recipe(role):
+    if recipe in training_recipes(role):
         return {"recipe": recipe}
     raise InvalidArgument(
-        f"recipes: no {role!r} recipe called {recipe!r}; choose from {list(known)}"
+        f"recipes: no {role!r} recipe called {recipe!r}; choose from {list(training_recipes(role))}"
     )
 
 
