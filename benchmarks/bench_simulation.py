@@ -1,35 +1,75 @@
-"""The library's simulator against a bare loop of the same Pinocchio calls, in one process.
+"""The library's Python loop against MuJoCo's Python loop and a bare Pinocchio loop.
 
-Run: python benchmarks/bench_simulation.py
-Contenders, for the thesis run (two-link, CTC, quintic 0 -> 1 rad in 2 s, 1 kHz, RK4):
-- bare loop: CTC via pin.rnea and one RK4 step of pin.aba per sample, nothing else;
-- fbl_pin.simulate: the same physics through the library's objects (controller, events,
-  recording, divergence checks).
-Also the per-call cost of each controller's ``compute`` on two_link, ur5 and panda.
+Run: python benchmarks/bench_simulation.py [--repeats 7]
+The thesis run (CTC, quintic 0 -> 0.5 rad on every joint in 2 s, 1 kHz, RK4, zero-order
+hold) on two_link and UR5, all contenders in one process, interleaved round by round (a
+slow spell of the shared machine hits all of them); min over the rounds:
+
+- MuJoCo Python loop: per sample ``mj_inverse`` for the CTC torque (qacc = u) and one
+  ``mj_step`` with MuJoCo's RK4 under it, the state recorded; the peer of goal 1 of
+  issue 14 (fbl_pin.simulate <= 0.5x this);
+- bare Pinocchio loop: ``pin.rnea`` + 4 ``pin.aba`` per sample in plain Python, nothing
+  else (the library's previous floor);
+- ``fbl_pin.simulate`` (default: compiled RK4 step), and with the numeric reference plant
+  ``PinocchioPlant(robot, step="numeric")``.
+
+Then the per-call cost of each controller's ``compute`` (goal 5: CTC <= 1.4 µs).
 """
 
 from __future__ import annotations
 
+import argparse
 from collections.abc import Callable
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 
 from _timing import best_of, microseconds
-from fbl_pin import PD, ComputedTorque, Quintic, load_robot, simulate
+from fbl_pin import (
+    PD,
+    ComputedTorque,
+    MuJoCoPlant,
+    PinocchioPlant,
+    Quintic,
+    Robot,
+    load_robot,
+    simulate,
+)
+
+KP, KV, DT, SAMPLES = 100.0, 20.0, 1e-3, 2000
 
 
-def bare_loop(model: pin.Model, data: pin.Data, samples: int, dt: float) -> np.ndarray:
-    """Hand-written CTC + RK4 loop: the physics floor the library is measured against."""
-    trajectory = Quintic([0.0, 0.0], [1.0, 1.0], 2.0).sample(np.arange(samples + 1) * dt)
-    qd, vd, ad = trajectory
-    kp, kv = 100.0, 20.0
-    q, v = np.zeros(2), np.zeros(2)
-    history = np.empty((samples + 1, 2))
-    for k in range(samples + 1):
-        tau = pin.rnea(model, data, q, v, ad[k] + kv * (vd[k] - v) + kp * (qd[k] - q))
+def reference(robot: Robot) -> Quintic:
+    return Quintic(np.zeros(robot.nq), np.full(robot.nq, 0.5), 2.0)
+
+
+def mujoco_loop(model: mujoco.MjModel, data: mujoco.MjData, ref: tuple) -> np.ndarray:
+    """CTC by ``mj_inverse`` and RK4 by ``mj_step``: MuJoCo's own Python loop."""
+    qd, vd, ad = ref
+    mujoco.mj_resetData(model, data)
+    history = np.empty((SAMPLES + 1, model.nv))
+    for k in range(SAMPLES + 1):
+        q, v = data.qpos.copy(), data.qvel.copy()
         history[k] = q
-        if k == samples:
+        if k == SAMPLES:
+            break
+        data.qacc[:] = ad[k] + KV * (vd[k] - v) + KP * (qd[k] - q)
+        mujoco.mj_inverse(model, data)
+        data.qfrc_applied[:] = data.qfrc_inverse
+        mujoco.mj_step(model, data)
+    return history
+
+
+def bare_loop(model: pin.Model, data: pin.Data, ref: tuple) -> np.ndarray:
+    """Hand-written CTC + RK4 loop over numeric Pinocchio."""
+    qd, vd, ad = ref
+    q, v, dt = np.zeros(model.nq), np.zeros(model.nv), DT
+    history = np.empty((SAMPLES + 1, model.nq))
+    for k in range(SAMPLES + 1):
+        tau = pin.rnea(model, data, q, v, ad[k] + KV * (vd[k] - v) + KP * (qd[k] - q))
+        history[k] = q
+        if k == SAMPLES:
             break
         a1 = pin.aba(model, data, q, v, tau)
         q2, v2 = q + 0.5 * dt * v, v + 0.5 * dt * a1
@@ -48,21 +88,42 @@ def per_call(function: Callable[..., object], *args: object) -> float:
     return best_of(lambda: function(*args), number=2000)
 
 
-def main() -> None:
-    robot = load_robot("two_link")
-    quintic = Quintic([0.0, 0.0], [1.0, 1.0], 2.0)
-    controller = ComputedTorque(robot)
-    bare = best_of(lambda: bare_loop(robot.model, robot.data, 2000, 1e-3))
-    library = best_of(lambda: simulate(robot, controller, quintic))
-    same = np.abs(
-        bare_loop(robot.model, robot.data, 2000, 1e-3) - simulate(robot, controller, quintic).q
-    ).max()
-    print("two-link CTC, 2 s at 1 kHz, RK4 (min of 7)")
-    print(f"  bare Python loop   {bare * 1e3:8.2f} ms")
-    print(
-        f"  fbl_pin.simulate   {library * 1e3:8.2f} ms   ratio {library / bare:5.2f} (goal <= 1.5)"
-    )
-    print(f"  max |q_bare - q_library| = {same:.1e} rad")
+def loops(repeats: int) -> None:
+    print(f"CTC, 2 s at 1 kHz ({SAMPLES} samples), RK4, min of {repeats} interleaved rounds")
+    header = f"  {'robot':<9}{'mujoco':>10}{'bare pin':>10}{'simulate':>10}{'numeric':>10}"
+    print(header + f"{'sim/mujoco':>12}{'num/mujoco':>12}{'max|dq| vs mj':>15}")
+    for name in ("two_link", "ur5"):
+        robot = load_robot(name)
+        quintic = reference(robot)
+        ref = tuple(quintic.sample(np.arange(SAMPLES + 1) * DT))
+        controller = ComputedTorque(robot)
+        mj = MuJoCoPlant(robot)  # the same physics as Pinocchio's model (see its notes)
+        if not mj._identity:
+            raise SystemExit(f"{name}: MuJoCo's dof order differs; the loop assumes it")
+        mj_data = mujoco.MjData(mj.model)
+        numeric = PinocchioPlant(robot, step="numeric")
+        runs = {
+            "mujoco": lambda: mujoco_loop(mj.model, mj_data, ref),
+            "bare": lambda: bare_loop(robot.model, robot.data, ref),
+            "simulate": lambda: simulate(robot, controller, quintic),
+            "numeric": lambda: simulate(numeric, controller, quintic),
+        }
+        best = dict.fromkeys(runs, float("inf"))
+        for _ in range(repeats):
+            for label, run in runs.items():
+                best[label] = min(best[label], best_of(run, repeats=1))
+        fast = simulate(robot, controller, quintic).q
+        same = np.abs(mujoco_loop(mj.model, mj_data, ref) - fast).max()
+        exact = np.abs(simulate(numeric, controller, quintic).q - fast).max()
+        ms = "".join(f"{best[label] * 1e3:8.2f}ms" for label in runs)
+        print(
+            f"  {name:<9}{ms}{best['simulate'] / best['mujoco']:12.2f}"
+            f"{best['numeric'] / best['mujoco']:12.2f}{same:15.1e}"
+        )
+        print(f"  {'':<9}max |q_simulate - q_numeric| = {exact:.1e} rad")
+
+
+def calls() -> None:
     print("\nper-call cost of Controller.compute (min of 7 x 2000 calls)")
     print(f"  {'robot':<10}{'pd':>14}{'pd-gravity':>14}{'ctc':>14}{'pin.rnea alone':>18}")
     for name in ("two_link", "ur5", "panda"):
@@ -77,6 +138,13 @@ def main() -> None:
             + "".join(f"{microseconds(c):>14}" for c in costs)
             + f"{microseconds(rnea):>18}"
         )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=7, help="interleaved rounds (>= 5)")
+    loops(max(5, parser.parse_args().repeats))
+    calls()
 
 
 if __name__ == "__main__":

@@ -10,6 +10,16 @@ configuration (cos θ, sin θ) to the real line, where Pinocchio's ``integrate``
 addition, so the Runge-Kutta formulas integrate it as they do any joint, and ABA is called
 on :meth:`Robot.configuration` of each stage's angles. For an arm without continuous
 joints ABA gets the angles themselves: nothing changes.
+
+The held-torque RK4 step, the hot path of the Python loop, is by default one compiled call
+(``step="auto"``): the whole step (four ABA evaluations of Pinocchio's algorithm on CasADi
+symbols, :func:`fbl_pin.symbolic.symbolic_dynamics`, and the RK4 arithmetic of
+:func:`~fbl_pin.sim.integrators.rk4_step`) generated as C, compiled once per arm's
+kinematics (cached on disk by content and in the process), and triggered through
+preallocated buffers (:class:`~fbl_pin._buffered.BufferedFunction`). The inertial
+parameters are an input, so parameter changes keep the fast step. ``step="numeric"`` keeps
+the reference: the same RK4 formula over ``pinocchio.aba`` in Python; the two agree to
+rounding (tests/test_fast_paths.py).
 """
 
 from __future__ import annotations
@@ -17,16 +27,64 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import ClassVar
 
+import casadi as ca
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from ..._buffered import BufferedFunction
 from ..._validation import check_positive
-from ...exceptions import InvalidArgument
+from ...exceptions import CompilationError, InvalidArgument, KernelError
 from ...robot import Robot
+from ...symbolic import dynamic_parameters, symbolic_dynamics
+from ...toolchain import compile_function
 from ..divergence import diverged
 from ..integrators import rk4_step
 from ..plant import Plant, StageTorque
+
+#: How the held-torque RK4 step is evaluated: compiled when possible, compiled or an error,
+#: or the Python reference over ``pinocchio.aba``.
+STEPS = ("auto", "compiled", "numeric")
+
+#: Compiled RK4 steps of this process, by the arm's kinematic signature (the inertial
+#: parameters are an input of the step, so one step serves every inertial edit).
+_compiled_steps: dict[bytes, ca.Function] = {}
+
+
+def compiled_rk4_step(robot: Robot) -> ca.Function:
+    """One classical RK4 step of ``robot``'s dynamics as a compiled CasADi Function.
+
+    ``rk4_step(q, v, tau, h, params) -> (q_next, v_next)``: the formula of
+    :func:`~fbl_pin.sim.integrators.rk4_step` over Pinocchio's ABA on CasADi symbols (joint
+    coordinates in, as everywhere in the library), under the held torque ``tau`` [N m]
+    over ``h`` [s], with the inertial parameters ``params``
+    (:func:`fbl_pin.symbolic.dynamic_parameters`). Generated as C and compiled on first
+    use (cached by content), then kept for the process.
+
+    Raises
+    ------
+    KernelError
+        If the symbolic kernel cannot be built or run.
+    CompilationError
+        If no C compiler is found or it fails.
+    """
+    key = robot.kinematic_signature()
+    step = _compiled_steps.get(key)
+    if step is None:
+        dynamics = symbolic_dynamics(robot.model)
+        n = robot.nq
+        q, v, tau = (ca.SX.sym(port, n) for port in ("q", "v", "tau"))
+        h, params = ca.SX.sym("h"), ca.SX.sym("params", dynamics.params.shape[0])
+        q_next, v_next = rk4_step(lambda qs, vs, _: dynamics.aba(qs, vs, tau, params), q, v, h)
+        symbolic = ca.Function(
+            "rk4_step",
+            [q, v, tau, h, params],
+            [q_next, v_next],
+            ["q", "v", "tau", "h", "params"],
+            ["q_next", "v_next"],
+        )
+        step = _compiled_steps[key] = compile_function(symbolic)
+    return step
 
 
 class PinocchioPlant(Plant):
@@ -45,6 +103,18 @@ class PinocchioPlant(Plant):
         sample.
     rtol, atol : float
         Tolerances of ``"rk45"``.
+    step : {"auto", "compiled", "numeric"}
+        Evaluation of the held-torque RK4 step: one compiled call of the whole step
+        (:func:`compiled_rk4_step`); ``"auto"`` (the default) falls back to ``"numeric"``
+        when the symbolic kernel or the C compiler is unavailable, ``"compiled"`` raises
+        then; ``"numeric"``: the reference, RK4 over ``pinocchio.aba`` in Python. The
+        two agree to rounding (≤ 1e-12 over a 2 s run). RK45 and continuous evaluation
+        always take the numeric path.
+
+    Raises
+    ------
+    KernelError, CompilationError
+        With ``step="compiled"``, at the first step, if the step cannot be compiled.
     """
 
     engine: ClassVar[str] = "pinocchio"
@@ -60,10 +130,22 @@ class PinocchioPlant(Plant):
         integrator: str = "rk4",
         rtol: float = 1e-9,
         atol: float = 1e-11,
+        step: str = "auto",
     ):
         super().__init__(robot, dt=dt, substeps=substeps)
         if integrator not in self.integrators:
             raise InvalidArgument(f"integrator must be 'rk4' or 'rk45'; got {integrator!r}")
+        if step not in STEPS:
+            raise InvalidArgument(
+                f"step must be one of {', '.join(map(repr, STEPS))}; got {step!r}"
+            )
+        self.step = step
+        # The compiled step bound to its buffers (built at the first held-torque RK4 step),
+        # and whether the current inertias allow it (an arm of other kinematics does not).
+        self._fast: BufferedFunction | None = None
+        self._fast_ok = step != "numeric" and integrator == "rk4"
+        self._unavailable = False  # "auto" found no kernel or compiler
+        self._params = dynamic_parameters(robot.model)
         self.integrator = integrator
         self.rtol, self.atol = check_positive("rtol", rtol), check_positive("atol", atol)
         self._model, self._data = robot.model, robot.data
@@ -87,6 +169,35 @@ class PinocchioPlant(Plant):
     def set_inertias(self, robot: Robot) -> None:
         """Integrate ``robot``'s own Pinocchio model from now on."""
         self._model, self._data = robot.model, robot.data
+        if self.step == "numeric" or self.integrator != "rk4" or self._unavailable:
+            return
+        # The compiled step has the plant's kinematics built in: another arm of the same
+        # number of joints (which Pinocchio accepts) is integrated numerically.
+        self._fast_ok = robot.kinematic_signature() == self.robot.kinematic_signature()
+        if self._fast_ok:
+            self._params = dynamic_parameters(robot.model)
+            if self._fast is not None:
+                self._fast.set_input(4, self._params)
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the held-torque RK4 step runs compiled (known after the first step)."""
+        return self._fast is not None and self._fast_ok
+
+    def _compiled_step(self) -> BufferedFunction | None:
+        """The compiled step bound to buffers, built on first use; None: use the reference."""
+        if self._fast is None:
+            try:
+                function = compiled_rk4_step(self.robot)
+            except (KernelError, CompilationError):
+                if self.step == "compiled":
+                    raise
+                self._fast_ok, self._unavailable = False, True  # "auto": the reference
+                return None
+            self._fast = BufferedFunction(function)
+            self._fast.set_input(3, np.array([self.dt / self.substeps]))
+            self._fast.set_input(4, self._params)
+        return self._fast
 
     def check_change(self, robot: Robot) -> None:
         """Accept any arm with the same number of joints (Pinocchio takes any model)."""
@@ -103,6 +214,18 @@ class PinocchioPlant(Plant):
         The held-torque RK4 branch is the hot path of the Python loop: no check or
         allocation beyond the physics.
         """
+        if stage_torque is None and self._fast_ok:
+            fast = self._fast if self._fast is not None else self._compiled_step()
+            if fast is not None:
+                inputs, outputs = fast.inputs, fast.outputs
+                inputs[0][:], inputs[1][:], inputs[2][:] = self._q, self._v, torque
+                fast.trigger()
+                for _ in range(self.substeps - 1):
+                    inputs[0][:], inputs[1][:] = outputs
+                    fast.trigger()
+                self._q, self._v = outputs[0].copy(), outputs[1].copy()
+                self._samples += 1
+                return self._q, self._v
         if self.integrator == "rk45":
             self._rk45(torque, stage_torque)
         elif stage_torque is None:
