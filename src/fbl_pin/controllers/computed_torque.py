@@ -7,6 +7,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from ..exceptions import CompilationError, InvalidArgument, KernelError
 from ..gains import Gains
 from ..robot import Robot
 from ..symbolic import symbolic_dynamics
@@ -28,16 +29,47 @@ class ComputedTorque(Controller):
         an edited copy (``plant.with_masses(...)``) for a model error.
     gains : Gains, optional
         Outer-loop gains; ω_n = 10 rad/s, ρ = 1 by default.
+    evaluation : {"auto", "compiled", "numeric"}
+        How :meth:`compute` evaluates the law. ``"compiled"``: the same law on CasADi
+        symbols (:class:`SymbolicComputedTorque`, Pinocchio's RNEA on SX) as generated C,
+        built at the first call (cached by content) and called through bound buffers:
+        about half the Python cost of the numeric path. ``"auto"`` (the default) is
+        ``"compiled"`` when the symbolic kernel and a C compiler are available and
+        ``"numeric"`` otherwise; ``"numeric"``: ``pin.rnea`` from Python, the reference.
+        Both give the same torque to rounding (tests/test_fast_paths.py).
     """
 
     name = "ctc"
 
-    def __init__(self, robot: Robot, gains: Gains | None = None):
+    def __init__(
+        self, robot: Robot, gains: Gains | None = None, *, evaluation: str = "auto"
+    ):
+        if evaluation not in ("auto", "compiled", "numeric"):
+            raise InvalidArgument(
+                f"evaluation must be 'auto', 'compiled' or 'numeric'; got {evaluation!r}"
+            )
         self.robot = robot
         self.nq = self.output_dimension = robot.nq
         self.gains = check_gains(gains, robot.nq)
+        self.evaluation = evaluation
         self._model, self._data = robot.model, robot.data
         self._kp, self._kv = self.gains.kp, self.gains.kv
+        # The compiled law (built at the first call); False once "auto" found it unavailable.
+        self._fast: SymbolicComputedTorque | None | bool = None if evaluation != "numeric" else False
+
+    @property
+    def compiled(self) -> bool:
+        """Whether :meth:`compute` runs the compiled law (known after the first call)."""
+        return isinstance(self._fast, SymbolicComputedTorque)
+
+    def _compiled_law(self) -> SymbolicComputedTorque | bool:
+        try:
+            self._fast = SymbolicComputedTorque(self.robot, self.gains, compiled=True)
+        except (KernelError, CompilationError):
+            if self.evaluation == "compiled":
+                raise
+            self._fast = False
+        return self._fast
 
     def compute(
         self,
@@ -48,6 +80,22 @@ class ComputedTorque(Controller):
         ddy_desired: NDArray[np.float64],
     ) -> NDArray[np.float64]:
         """Computed torque [N m]; see :meth:`Controller.compute`."""
+        fast = self._fast
+        if fast is None:
+            fast = self._compiled_law()
+        if fast:
+            return fast.compute(q, v, y_desired, dy_desired, ddy_desired)  # type: ignore[union-attr]
+        return self.numeric(q, v, y_desired, dy_desired, ddy_desired)
+
+    def numeric(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        y_desired: NDArray[np.float64],
+        dy_desired: NDArray[np.float64],
+        ddy_desired: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """The reference evaluation of :meth:`compute`: one ``pin.rnea`` call [N m]."""
         error = self.robot.joint_error(y_desired, q)  # wraps a continuous joint's angle
         u = ddy_desired + self._kv * (dy_desired - v) + self._kp * error
         return pin.rnea(self._model, self._data, self.robot.configuration(q), v, u)

@@ -261,26 +261,43 @@ def _loop(
             return lambda t, qs, vs: law_at_time(t, k, qs, vs) + tau_d
         return lambda t, qs, vs: law(round(t / half_step), k, qs, vs) + tau_d
 
+    # The common run (sampled, no noise, no limit, no disturbance) calls the law and the
+    # plant directly: the same arithmetic, without a closure or an addition of zero.
+    direct = not continuous and noise is None and limit is None
+    # y = q for the base class's output: recorded once after the run, not per sample.
+    identity_output = type(controller).output is Controller.output
     q, v = plant.q, plant.v
     for k in range(samples + 1):
         if k in changes:
             plant.set_inertias(changes[k])
-        if continuous and adaptive:
+        if direct:
+            tau = compute(q, v, ref_q[k], ref_v[k], ref_a[k])
+        elif continuous and adaptive:
             tau = law_at_time(float(time[k]), k, q, v)
         else:
             tau = law(k * stride, k, q, v)
-        out_q[k], out_v[k], out_tau[k], out_y[k] = q, v, tau, output(q)
-        if not float(tau @ tau) < np.inf:
+        out_q[k], out_v[k], out_tau[k] = q, v, tau
+        if not identity_output:
+            out_y[k] = output(q)
+        # ndarray.dot: the cheapest finiteness test of a short vector (a third of `@`'s cost)
+        if not tau.dot(tau) < np.inf:
             raise diverged(float(time[k]), q, v, "the controller returned a non-finite torque")
         if k == samples:
             break
+        if disturbance is None and not continuous:
+            q, v = advance(tau)
+            if not q.dot(q) + v.dot(v) < bound:
+                raise diverged(float(time[k + 1]), q, v, "the state is non-finite or out of range")
+            continue
         tau_d = zero if disturbance is None else disturbance[k]
         if continuous:
             q, v = advance(tau + tau_d, stage_law(k, tau_d))
         else:
             q, v = advance(tau + tau_d)
-        if not float(q @ q + v @ v) < bound:
+        if not q.dot(q) + v.dot(v) < bound:
             raise diverged(float(time[k + 1]), q, v, "the state is non-finite or out of range")
+    if identity_output:
+        out_y[:] = out_q
     y_desired = ref_q[::stride].copy()
     if controller.joint_space:  # a continuous joint's reference on the state's turn
         y_desired = plant.robot.on_same_turn(y_desired, record["y"])
