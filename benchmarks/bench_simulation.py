@@ -102,11 +102,12 @@ def loops(repeats: int) -> None:
             raise SystemExit(f"{name}: MuJoCo's dof order differs; the loop assumes it")
         mj_data = mujoco.MjData(mj.model)
         numeric = PinocchioPlant(robot, step="numeric")
+        numeric_ctc = ComputedTorque(robot, evaluation="numeric")
         runs = {
             "mujoco": lambda: mujoco_loop(mj.model, mj_data, ref),
             "bare": lambda: bare_loop(robot.model, robot.data, ref),
             "simulate": lambda: simulate(robot, controller, quintic),
-            "numeric": lambda: simulate(numeric, controller, quintic),
+            "numeric": lambda: simulate(numeric, numeric_ctc, quintic),
         }
         best = dict.fromkeys(runs, float("inf"))
         for _ in range(repeats):
@@ -114,7 +115,7 @@ def loops(repeats: int) -> None:
                 best[label] = min(best[label], best_of(run, repeats=1))
         fast = simulate(robot, controller, quintic).q
         same = np.abs(mujoco_loop(mj.model, mj_data, ref) - fast).max()
-        exact = np.abs(simulate(numeric, controller, quintic).q - fast).max()
+        exact = np.abs(simulate(numeric, numeric_ctc, quintic).q - fast).max()
         ms = "".join(f"{best[label] * 1e3:8.2f}ms" for label in runs)
         print(
             f"  {name:<9}{ms}{best['simulate'] / best['mujoco']:12.2f}"

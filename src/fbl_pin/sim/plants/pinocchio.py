@@ -46,12 +46,12 @@ from ..plant import Plant, StageTorque
 #: or the Python reference over ``pinocchio.aba``.
 STEPS = ("auto", "compiled", "numeric")
 
-#: Compiled RK4 steps of this process, by the arm's kinematic signature (the inertial
-#: parameters are an input of the step, so one step serves every inertial edit).
-_compiled_steps: dict[bytes, ca.Function] = {}
+#: Compiled RK4 steps of this process, by the arm's kinematic signature and, for a step
+#: with the inertial parameters folded in, by those parameters.
+_compiled_steps: dict[tuple[bytes, bytes | None], ca.Function] = {}
 
 
-def compiled_rk4_step(robot: Robot) -> ca.Function:
+def compiled_rk4_step(robot: Robot, *, fold_parameters: bool = False) -> ca.Function:
     """One classical RK4 step of ``robot``'s dynamics as a compiled CasADi Function.
 
     ``rk4_step(q, v, tau, h, params) -> (q_next, v_next)``: the formula of
@@ -61,6 +61,15 @@ def compiled_rk4_step(robot: Robot) -> ca.Function:
     (:func:`fbl_pin.symbolic.dynamic_parameters`). Generated as C and compiled on first
     use (cached by content), then kept for the process.
 
+    Parameters
+    ----------
+    robot : Robot
+        The arm.
+    fold_parameters : bool
+        Fold ``robot``'s own inertial parameters into the expressions as constants
+        (the ``params`` input is then ignored): UR5's step shrinks from 8694 to 5393
+        instructions, at the price of one compilation per parameter set.
+
     Raises
     ------
     KernelError
@@ -68,16 +77,21 @@ def compiled_rk4_step(robot: Robot) -> ca.Function:
     CompilationError
         If no C compiler is found or it fails.
     """
-    key = robot.kinematic_signature()
+    dynamics = symbolic_dynamics(robot.model) if fold_parameters else None
+    folded = dynamics.params.tobytes() if dynamics is not None else None
+    key = (robot.kinematic_signature(), folded)
     step = _compiled_steps.get(key)
     if step is None:
-        dynamics = symbolic_dynamics(robot.model)
+        dynamics = dynamics or symbolic_dynamics(robot.model)
         n = robot.nq
         q, v, tau = (ca.SX.sym(port, n) for port in ("q", "v", "tau"))
         h, params = ca.SX.sym("h"), ca.SX.sym("params", dynamics.params.shape[0])
-        q_next, v_next = rk4_step(lambda qs, vs, _: dynamics.aba(qs, vs, tau, params), q, v, h)
+        inertias = ca.DM(dynamics.params) if fold_parameters else params
+        q_next, v_next = rk4_step(
+            lambda qs, vs, _: dynamics.aba(qs, vs, tau, inertias), q, v, h
+        )
         symbolic = ca.Function(
-            "rk4_step",
+            "rk4_step_folded" if fold_parameters else "rk4_step",
             [q, v, tau, h, params],
             [q_next, v_next],
             ["q", "v", "tau", "h", "params"],
@@ -85,6 +99,18 @@ def compiled_rk4_step(robot: Robot) -> ca.Function:
         )
         step = _compiled_steps[key] = compile_function(symbolic)
     return step
+
+
+#: The compiled step's bound arrays q, v, tau (inputs), q_next, v_next (outputs) and
+#: its trigger.
+HotStep = tuple[
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    Callable[[], None],
+]
 
 
 class PinocchioPlant(Plant):
@@ -143,9 +169,12 @@ class PinocchioPlant(Plant):
         # The compiled step bound to its buffers (built at the first held-torque RK4 step),
         # and whether the current inertias allow it (an arm of other kinematics does not).
         self._fast: BufferedFunction | None = None
+        self._hot: HotStep | None = None
+        self._steps: dict[str, BufferedFunction] = {}
+        self._kind = "own"  # "own": the robot's inertias (folded in), or "generic"
         self._fast_ok = step != "numeric" and integrator == "rk4"
         self._unavailable = False  # "auto" found no kernel or compiler
-        self._params = dynamic_parameters(robot.model)
+        self._params = self._own = dynamic_parameters(robot.model)
         self.integrator = integrator
         self.rtol, self.atol = check_positive("rtol", rtol), check_positive("atol", atol)
         self._model, self._data = robot.model, robot.data
@@ -176,28 +205,41 @@ class PinocchioPlant(Plant):
         self._fast_ok = robot.kinematic_signature() == self.robot.kinematic_signature()
         if self._fast_ok:
             self._params = dynamic_parameters(robot.model)
-            if self._fast is not None:
-                self._fast.set_input(4, self._params)
+            # The plant's own inertias: the step with them folded in; others: the generic.
+            self._kind = "own" if np.array_equal(self._params, self._own) else "generic"
+            self._bind(self._steps.get(self._kind))
+        else:
+            self._hot = None
 
     @property
     def compiled(self) -> bool:
         """Whether the held-torque RK4 step runs compiled (known after the first step)."""
-        return self._fast is not None and self._fast_ok
+        return self._hot is not None
 
-    def _compiled_step(self) -> BufferedFunction | None:
+    def _bind(self, fast: BufferedFunction | None) -> None:
+        """Make ``fast`` (or nothing: build it at the next step) the step in use."""
+        self._fast = fast
+        if fast is None:
+            self._hot = None
+            return
+        fast.set_input(4, self._params)
+        # The arrays and the trigger the hot path touches, in one tuple (one attribute
+        # look-up per sample).
+        self._hot = (*fast.inputs[:3], *fast.outputs, fast.trigger)
+
+    def _compiled_step(self) -> HotStep | None:
         """The compiled step bound to buffers, built on first use; None: use the reference."""
-        if self._fast is None:
-            try:
-                function = compiled_rk4_step(self.robot)
-            except (KernelError, CompilationError):
-                if self.step == "compiled":
-                    raise
-                self._fast_ok, self._unavailable = False, True  # "auto": the reference
-                return None
-            self._fast = BufferedFunction(function)
-            self._fast.set_input(3, np.array([self.dt / self.substeps]))
-            self._fast.set_input(4, self._params)
-        return self._fast
+        try:
+            function = compiled_rk4_step(self.robot, fold_parameters=self._kind == "own")
+        except (KernelError, CompilationError):
+            if self.step == "compiled":
+                raise
+            self._fast_ok, self._unavailable = False, True  # "auto": the reference
+            return None
+        fast = self._steps[self._kind] = BufferedFunction(function)
+        fast.set_input(3, np.array([self.dt / self.substeps]))
+        self._bind(fast)
+        return self._hot
 
     def check_change(self, robot: Robot) -> None:
         """Accept any arm with the same number of joints (Pinocchio takes any model)."""
@@ -214,18 +256,23 @@ class PinocchioPlant(Plant):
         The held-torque RK4 branch is the hot path of the Python loop: no check or
         allocation beyond the physics.
         """
-        if stage_torque is None and self._fast_ok:
-            fast = self._fast if self._fast is not None else self._compiled_step()
-            if fast is not None:
-                inputs, outputs = fast.inputs, fast.outputs
-                inputs[0][:], inputs[1][:], inputs[2][:] = self._q, self._v, torque
-                fast.trigger()
-                for _ in range(self.substeps - 1):
-                    inputs[0][:], inputs[1][:] = outputs
-                    fast.trigger()
-                self._q, self._v = outputs[0].copy(), outputs[1].copy()
-                self._samples += 1
-                return self._q, self._v
+        hot = self._hot
+        if hot is None and self._fast_ok and stage_torque is None:
+            hot = self._compiled_step()
+        if hot is not None and stage_torque is None:
+            in_q, in_v, in_tau, out_q, out_v, trigger = hot
+            in_q[:] = self._q
+            in_v[:] = self._v
+            in_tau[:] = torque
+            trigger()
+            for _ in range(self.substeps - 1):
+                in_q[:] = out_q
+                in_v[:] = out_v
+                trigger()
+            q = self._q = out_q.copy()
+            v = self._v = out_v.copy()
+            self._samples += 1
+            return q, v
         if self.integrator == "rk45":
             self._rk45(torque, stage_torque)
         elif stage_torque is None:
