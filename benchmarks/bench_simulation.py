@@ -88,40 +88,45 @@ def per_call(function: Callable[..., object], *args: object) -> float:
     return best_of(lambda: function(*args), number=2000)
 
 
+def compare(name: str, repeats: int) -> None:
+    """Time the contenders on one arm, interleaved round by round; print one row."""
+    robot = load_robot(name)
+    quintic = reference(robot)
+    ref = tuple(quintic.sample(np.arange(SAMPLES + 1) * DT))
+    controller = ComputedTorque(robot)
+    mj = MuJoCoPlant(robot)  # the same physics as Pinocchio's model (see its notes)
+    if not mj._identity:
+        raise SystemExit(f"{name}: MuJoCo's dof order differs; the loop assumes it")
+    mj_data = mujoco.MjData(mj.model)
+    numeric = PinocchioPlant(robot, step="numeric")
+    numeric_ctc = ComputedTorque(robot, evaluation="numeric")
+    runs = {
+        "mujoco": lambda: mujoco_loop(mj.model, mj_data, ref),
+        "bare": lambda: bare_loop(robot.model, robot.data, ref),
+        "simulate": lambda: simulate(robot, controller, quintic),
+        "numeric": lambda: simulate(numeric, numeric_ctc, quintic),
+    }
+    best = dict.fromkeys(runs, float("inf"))
+    for _ in range(repeats):
+        for label, run in runs.items():
+            best[label] = min(best[label], best_of(run, repeats=1))
+    fast = simulate(robot, controller, quintic).q
+    same = np.abs(mujoco_loop(mj.model, mj_data, ref) - fast).max()
+    exact = np.abs(simulate(numeric, numeric_ctc, quintic).q - fast).max()
+    ms = "".join(f"{best[label] * 1e3:8.2f}ms" for label in runs)
+    print(
+        f"  {name:<9}{ms}{best['simulate'] / best['mujoco']:12.2f}"
+        f"{best['numeric'] / best['mujoco']:12.2f}{same:15.1e}"
+    )
+    print(f"  {'':<9}max |q_simulate - q_numeric| = {exact:.1e} rad")
+
+
 def loops(repeats: int) -> None:
     print(f"CTC, 2 s at 1 kHz ({SAMPLES} samples), RK4, min of {repeats} interleaved rounds")
     header = f"  {'robot':<9}{'mujoco':>10}{'bare pin':>10}{'simulate':>10}{'numeric':>10}"
     print(header + f"{'sim/mujoco':>12}{'num/mujoco':>12}{'max|dq| vs mj':>15}")
     for name in ("two_link", "ur5"):
-        robot = load_robot(name)
-        quintic = reference(robot)
-        ref = tuple(quintic.sample(np.arange(SAMPLES + 1) * DT))
-        controller = ComputedTorque(robot)
-        mj = MuJoCoPlant(robot)  # the same physics as Pinocchio's model (see its notes)
-        if not mj._identity:
-            raise SystemExit(f"{name}: MuJoCo's dof order differs; the loop assumes it")
-        mj_data = mujoco.MjData(mj.model)
-        numeric = PinocchioPlant(robot, step="numeric")
-        numeric_ctc = ComputedTorque(robot, evaluation="numeric")
-        runs = {
-            "mujoco": lambda: mujoco_loop(mj.model, mj_data, ref),
-            "bare": lambda: bare_loop(robot.model, robot.data, ref),
-            "simulate": lambda: simulate(robot, controller, quintic),
-            "numeric": lambda: simulate(numeric, numeric_ctc, quintic),
-        }
-        best = dict.fromkeys(runs, float("inf"))
-        for _ in range(repeats):
-            for label, run in runs.items():
-                best[label] = min(best[label], best_of(run, repeats=1))
-        fast = simulate(robot, controller, quintic).q
-        same = np.abs(mujoco_loop(mj.model, mj_data, ref) - fast).max()
-        exact = np.abs(simulate(numeric, numeric_ctc, quintic).q - fast).max()
-        ms = "".join(f"{best[label] * 1e3:8.2f}ms" for label in runs)
-        print(
-            f"  {name:<9}{ms}{best['simulate'] / best['mujoco']:12.2f}"
-            f"{best['numeric'] / best['mujoco']:12.2f}{same:15.1e}"
-        )
-        print(f"  {'':<9}max |q_simulate - q_numeric| = {exact:.1e} rad")
+        compare(name, repeats)
 
 
 def calls() -> None:

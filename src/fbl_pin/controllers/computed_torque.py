@@ -2,17 +2,33 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import casadi as ca
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from .._buffered import BufferedFunction
 from ..exceptions import CompilationError, InvalidArgument, KernelError
 from ..gains import Gains
 from ..robot import Robot
 from ..symbolic import symbolic_dynamics
+from ..toolchain import compile_function
 from .base import Controller, check_gains
 from .symbolic_law import LAW_INPUTS, SymbolicLaw
+
+#: The compiled law's bound arrays q, v, y_d, dy_d, ddy_d (inputs), tau (output) and its
+#: trigger.
+_HotLaw = tuple[
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    Callable[[], None],
+]
 
 
 class ComputedTorque(Controller):
@@ -41,9 +57,7 @@ class ComputedTorque(Controller):
 
     name = "ctc"
 
-    def __init__(
-        self, robot: Robot, gains: Gains | None = None, *, evaluation: str = "auto"
-    ):
+    def __init__(self, robot: Robot, gains: Gains | None = None, *, evaluation: str = "auto"):
         if evaluation not in ("auto", "compiled", "numeric"):
             raise InvalidArgument(
                 f"evaluation must be 'auto', 'compiled' or 'numeric'; got {evaluation!r}"
@@ -54,22 +68,32 @@ class ComputedTorque(Controller):
         self.evaluation = evaluation
         self._model, self._data = robot.model, robot.data
         self._kp, self._kv = self.gains.kp, self.gains.kv
-        # The compiled law (built at the first call); False once "auto" found it unavailable.
-        self._fast: SymbolicComputedTorque | None | bool = None if evaluation != "numeric" else False
+        # The compiled law's bound input arrays (q, v, y_d, dy_d, ddy_d), torque output and
+        # trigger, built at the first call; False once "auto" found it unavailable.
+        self._fast: _HotLaw | bool | None = None if evaluation != "numeric" else False
 
     @property
     def compiled(self) -> bool:
         """Whether :meth:`compute` runs the compiled law (known after the first call)."""
-        return isinstance(self._fast, SymbolicComputedTorque)
+        return isinstance(self._fast, tuple)
 
-    def _compiled_law(self) -> SymbolicComputedTorque | bool:
+    def _compiled_law(self) -> _HotLaw | bool:
+        """Compile :class:`SymbolicComputedTorque`'s Function, bind its ports once."""
         try:
-            self._fast = SymbolicComputedTorque(self.robot, self.gains, compiled=True)
+            symbolic = SymbolicComputedTorque(self.robot, self.gains)
+            law = BufferedFunction(compile_function(symbolic.law))
         except (KernelError, CompilationError):
             if self.evaluation == "compiled":
                 raise
             self._fast = False
-        return self._fast
+            return False
+        law.set_input(5, self._kp)
+        law.set_input(6, self._kv)
+        law.set_input(7, symbolic.params)
+        inputs = law.inputs
+        hot = (inputs[0], inputs[1], inputs[2], inputs[3], inputs[4], law.outputs[0], law.trigger)
+        self._fast = hot
+        return hot
 
     def compute(
         self,
@@ -83,9 +107,16 @@ class ComputedTorque(Controller):
         fast = self._fast
         if fast is None:
             fast = self._compiled_law()
-        if fast:
-            return fast.compute(q, v, y_desired, dy_desired, ddy_desired)  # type: ignore[union-attr]
-        return self.numeric(q, v, y_desired, dy_desired, ddy_desired)
+        if fast is False:
+            return self.numeric(q, v, y_desired, dy_desired, ddy_desired)
+        in_q, in_v, in_y, in_dy, in_ddy, tau, trigger = fast  # type: ignore[misc]
+        in_q[:] = q
+        in_v[:] = v
+        in_y[:] = y_desired
+        in_dy[:] = dy_desired
+        in_ddy[:] = ddy_desired
+        trigger()
+        return tau.copy()
 
     def numeric(
         self,

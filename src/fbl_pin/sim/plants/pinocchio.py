@@ -87,9 +87,7 @@ def compiled_rk4_step(robot: Robot, *, fold_parameters: bool = False) -> ca.Func
         q, v, tau = (ca.SX.sym(port, n) for port in ("q", "v", "tau"))
         h, params = ca.SX.sym("h"), ca.SX.sym("params", dynamics.params.shape[0])
         inertias = ca.DM(dynamics.params) if fold_parameters else params
-        q_next, v_next = rk4_step(
-            lambda qs, vs, _: dynamics.aba(qs, vs, tau, inertias), q, v, h
-        )
+        q_next, v_next = rk4_step(lambda qs, vs, _: dynamics.aba(qs, vs, tau, inertias), q, v, h)
         symbolic = ca.Function(
             "rk4_step_folded" if fold_parameters else "rk4_step",
             [q, v, tau, h, params],
@@ -225,7 +223,8 @@ class PinocchioPlant(Plant):
         fast.set_input(4, self._params)
         # The arrays and the trigger the hot path touches, in one tuple (one attribute
         # look-up per sample).
-        self._hot = (*fast.inputs[:3], *fast.outputs, fast.trigger)
+        inputs, outputs = fast.inputs, fast.outputs
+        self._hot = (inputs[0], inputs[1], inputs[2], outputs[0], outputs[1], fast.trigger)
 
     def _compiled_step(self) -> HotStep | None:
         """The compiled step bound to buffers, built on first use; None: use the reference."""
