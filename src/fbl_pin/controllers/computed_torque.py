@@ -14,6 +14,7 @@ from ..exceptions import CompilationError, InvalidArgument, KernelError
 from ..gains import Gains
 from ..robot import Robot
 from ..symbolic import symbolic_dynamics
+from ..symbolic.kernel_build import kernel_is_built
 from ..toolchain import compile_function
 from .base import Controller, check_gains
 from .symbolic_law import LAW_INPUTS, SymbolicLaw
@@ -79,6 +80,11 @@ class ComputedTorque(Controller):
 
     def _compiled_law(self) -> _HotLaw | bool:
         """Compile :class:`SymbolicComputedTorque`'s Function, bind its ports once."""
+        # "auto" never starts the symbolic kernel's first build (minutes): without a
+        # built kernel it keeps the numeric reference.
+        if self.evaluation == "auto" and not kernel_is_built():
+            self._fast = False
+            return False
         try:
             symbolic = SymbolicComputedTorque(self.robot, self.gains)
             law = BufferedFunction(compile_function(symbolic.law))

@@ -721,3 +721,22 @@ def build_kernel(
         if damage not in (None, "absent"):
             what += f" (the cached {executable} is damaged: {damage})"
         raise KernelError(unwritable_message(root, error, what, remedy)) from error
+
+
+def kernel_is_built(cache_dir: Path | None = None) -> bool:
+    """Whether a sound kernel for these sources and wheels is cached (no compiler is run).
+
+    For callers that use the symbolic kernel only when it is already there (a fast path
+    with a numeric fallback) and must never start its minutes-long first build.
+
+    Parameters
+    ----------
+    cache_dir : Path, optional
+        Cache root, as for :func:`build_kernel`.
+    """
+    try:
+        return (
+            _find_built_entry(_cache_root(cache_dir), _read_sources(), find_toolchain()) is not None
+        )
+    except (KernelError, OSError):
+        return False

@@ -37,6 +37,7 @@ from ..._validation import check_positive
 from ...exceptions import CompilationError, InvalidArgument, KernelError
 from ...robot import Robot
 from ...symbolic import dynamic_parameters, symbolic_dynamics
+from ...symbolic.kernel_build import kernel_is_built
 from ...toolchain import compile_function
 from ..divergence import diverged
 from ..integrators import rk4_step
@@ -228,6 +229,11 @@ class PinocchioPlant(Plant):
 
     def _compiled_step(self) -> HotStep | None:
         """The compiled step bound to buffers, built on first use; None: use the reference."""
+        # "auto" never starts the symbolic kernel's first build (minutes): without a
+        # built kernel it keeps the numeric reference.
+        if self.step == "auto" and not kernel_is_built():
+            self._fast_ok, self._unavailable = False, True
+            return None
         try:
             function = compiled_rk4_step(self.robot, fold_parameters=self._kind == "own")
         except (KernelError, CompilationError):
