@@ -2,10 +2,12 @@
 
 Run: python benchmarks/bench_plants.py
 The thesis run (two-link, CTC, quintic 0 -> 1 rad in 2 s, 1 kHz, zero-order hold) through
-``fbl_pin.simulate`` on each plant: ``PinocchioPlant`` (RK4 of ``pin.aba`` in Python) and
-``MuJoCoPlant`` (``mj_step`` with MuJoCo's RK4). The two are timed interleaved, round by
-round (each round: one warm-up and one timed run per plant), so that a slow spell of the
-machine hits both; the minimum over the rounds is reported. Goal: MuJoCo / Pinocchio <= 2.
+``fbl_pin.simulate`` on each plant: ``PinocchioPlant`` (its default: the RK4 step of
+Pinocchio's ABA as one compiled call), ``PinocchioPlant(step="numeric")`` (RK4 of
+``pin.aba`` in Python, the reference) and ``MuJoCoPlant`` (``mj_step`` with MuJoCo's RK4).
+They are timed interleaved, round by round (each round: one warm-up and one timed run per
+plant), so that a slow spell of the machine hits all; the minimum over the rounds is
+reported. Goal: MuJoCo / Pinocchio <= 2.
 """
 
 from __future__ import annotations
@@ -25,7 +27,11 @@ def main() -> None:
     robot = load_robot("two_link")
     quintic = Quintic(np.zeros(2), np.ones(2), 2.0)
     controller = ComputedTorque(robot)
-    plants = {"pinocchio": PinocchioPlant(robot), "mujoco": MuJoCoPlant(robot)}
+    plants = {
+        "pinocchio": PinocchioPlant(robot),
+        "numeric": PinocchioPlant(robot, step="numeric"),
+        "mujoco": MuJoCoPlant(robot),
+    }
     runs = {
         name: (lambda plant=plant: simulate(plant, controller, quintic))
         for name, plant in plants.items()
@@ -46,7 +52,10 @@ def main() -> None:
         )
     ratio = best["mujoco"] / best["pinocchio"]
     print(f"  ratio mujoco / pinocchio {ratio:5.2f} (goal <= 2)")
+    print(f"  ratio numeric / pinocchio {best['numeric'] / best['pinocchio']:5.2f}")
+    exact = np.abs(results["numeric"].q - results["pinocchio"].q).max()
     print(f"  max |q_mujoco - q_pinocchio| = {same:.1e} rad")
+    print(f"  max |q_numeric - q_pinocchio| = {exact:.1e} rad")
 
 
 if __name__ == "__main__":
