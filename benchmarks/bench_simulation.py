@@ -10,8 +10,13 @@ slow spell of the shared machine hits all of them); min over the rounds:
   issue 14 (fbl_pin.simulate <= 0.5x this);
 - bare Pinocchio loop: ``pin.rnea`` + 4 ``pin.aba`` per sample in plain Python, nothing
   else (the library's previous floor);
-- ``fbl_pin.simulate`` (default: compiled RK4 step), and with the numeric reference plant
-  ``PinocchioPlant(robot, step="numeric")``.
+- ``fbl_pin.simulate`` (defaults: compiled RK4 step, compiled CTC law), and today's
+  numeric path: ``PinocchioPlant(robot, step="numeric")`` driven by
+  ``ComputedTorque(robot, evaluation="numeric")``.
+
+Each run is timed by the wall clock and by the process's CPU time; the shared machine is
+often loaded far beyond its 2 cores, when a run is descheduled its wall time grows but its
+CPU time does not, so the CPU-time ratios are the steadier ones. Both are printed.
 
 Then the per-call cost of each controller's ``compute`` (goal 5: CTC <= 1.4 µs).
 """
@@ -19,6 +24,7 @@ Then the per-call cost of each controller's ``compute`` (goal 5: CTC <= 1.4 µs)
 from __future__ import annotations
 
 import argparse
+import time
 from collections.abc import Callable
 
 import mujoco
@@ -107,23 +113,28 @@ def compare(name: str, repeats: int) -> None:
         "numeric": lambda: simulate(numeric, numeric_ctc, quintic),
     }
     best = dict.fromkeys(runs, float("inf"))
+    cpu = dict.fromkeys(runs, float("inf"))
     for _ in range(repeats):
         for label, run in runs.items():
             best[label] = min(best[label], best_of(run, repeats=1))
+            start = time.process_time()
+            run()
+            cpu[label] = min(cpu[label], time.process_time() - start)
     fast = simulate(robot, controller, quintic).q
     same = np.abs(mujoco_loop(mj.model, mj_data, ref) - fast).max()
     exact = np.abs(simulate(numeric, numeric_ctc, quintic).q - fast).max()
-    ms = "".join(f"{best[label] * 1e3:8.2f}ms" for label in runs)
-    print(
-        f"  {name:<9}{ms}{best['simulate'] / best['mujoco']:12.2f}"
-        f"{best['numeric'] / best['mujoco']:12.2f}{same:15.1e}"
-    )
+    for clock, times in (("wall", best), ("cpu", cpu)):
+        ms = "".join(f"{times[label] * 1e3:8.2f}ms" for label in runs)
+        print(
+            f"  {name:<9}{clock:<5}{ms}{times['simulate'] / times['mujoco']:12.2f}"
+            f"{times['numeric'] / times['mujoco']:12.2f}{same:15.1e}"
+        )
     print(f"  {'':<9}max |q_simulate - q_numeric| = {exact:.1e} rad")
 
 
 def loops(repeats: int) -> None:
     print(f"CTC, 2 s at 1 kHz ({SAMPLES} samples), RK4, min of {repeats} interleaved rounds")
-    header = f"  {'robot':<9}{'mujoco':>10}{'bare pin':>10}{'simulate':>10}{'numeric':>10}"
+    header = f"  {'robot':<9}{'clock':<5}{'mujoco':>10}{'bare pin':>10}{'simulate':>10}{'numeric':>10}"
     print(header + f"{'sim/mujoco':>12}{'num/mujoco':>12}{'max|dq| vs mj':>15}")
     for name in ("two_link", "ur5"):
         compare(name, repeats)

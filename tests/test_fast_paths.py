@@ -23,6 +23,8 @@ are larger by up to 1e2, are compared relative to their scale.
 
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -161,6 +163,17 @@ def test_compiled_ctc_equals_pin_rnea(name: str) -> None:
     kept = first.copy()
     law.compute(q + 1, v, qd, vd, ad)
     assert np.array_equal(first, kept)
+
+
+def test_used_fast_objects_pickle_and_rebind() -> None:
+    """Sweeps ship plants and laws to worker processes: the bound C is rebuilt there."""
+    robot = fp.load_robot("two_link")
+    plant, law = fp.PinocchioPlant(robot), fp.ComputedTorque(robot)
+    first = fp.simulate(plant, law, _quintic(robot))
+    plant2, law2 = pickle.loads(pickle.dumps((plant, law)))
+    again = fp.simulate(plant2, law2, _quintic(robot))
+    assert plant2.compiled and law2.compiled
+    assert np.array_equal(first.q, again.q)  # the same compiled code: bitwise
 
 
 def test_bad_choices_are_refused() -> None:

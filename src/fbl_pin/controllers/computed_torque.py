@@ -73,6 +73,13 @@ class ComputedTorque(Controller):
         # trigger, built at the first call; False once "auto" found it unavailable.
         self._fast: _HotLaw | bool | None = None if evaluation != "numeric" else False
 
+    def __getstate__(self) -> dict[str, object]:
+        """Pickle without the bound compiled law (a worker process binds its own)."""
+        state = dict(self.__dict__)
+        if isinstance(state["_fast"], tuple):
+            state["_fast"] = None
+        return state
+
     @property
     def compiled(self) -> bool:
         """Whether :meth:`compute` runs the compiled law (known after the first call)."""

@@ -210,6 +210,12 @@ class PinocchioPlant(Plant):
         else:
             self._hot = None
 
+    def __getstate__(self) -> dict[str, object]:
+        """Pickle without the bound compiled steps (a worker process binds its own)."""
+        state = dict(self.__dict__)
+        state.update(_fast=None, _hot=None, _steps={})
+        return state
+
     @property
     def compiled(self) -> bool:
         """Whether the held-torque RK4 step runs compiled (known after the first step)."""
@@ -270,10 +276,11 @@ class PinocchioPlant(Plant):
             in_v[:] = self._v
             in_tau[:] = torque
             trigger()
-            for _ in range(self.substeps - 1):
-                in_q[:] = out_q
-                in_v[:] = out_v
-                trigger()
+            if self.substeps > 1:
+                for _ in range(self.substeps - 1):
+                    in_q[:] = out_q
+                    in_v[:] = out_v
+                    trigger()
             q = self._q = out_q.copy()
             v = self._v = out_v.copy()
             self._samples += 1
