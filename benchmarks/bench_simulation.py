@@ -134,7 +134,8 @@ def compare(name: str, repeats: int) -> None:
 
 def loops(repeats: int) -> None:
     print(f"CTC, 2 s at 1 kHz ({SAMPLES} samples), RK4, min of {repeats} interleaved rounds")
-    header = f"  {'robot':<9}{'clock':<5}{'mujoco':>10}{'bare pin':>10}{'simulate':>10}{'numeric':>10}"
+    header = f"  {'robot':<9}{'clock':<5}{'mujoco':>10}{'bare pin':>10}"
+    header += f"{'simulate':>10}{'numeric':>10}"
     print(header + f"{'sim/mujoco':>12}{'num/mujoco':>12}{'max|dq| vs mj':>15}")
     for name in ("two_link", "ur5"):
         compare(name, repeats)

@@ -123,11 +123,11 @@ class ComputedTorque(Controller):
         if fast is False:
             return self.numeric(q, v, y_desired, dy_desired, ddy_desired)
         in_q, in_v, in_y, in_dy, in_ddy, tau, trigger = fast  # type: ignore[misc]
-        in_q[:] = q
-        in_v[:] = v
-        in_y[:] = y_desired
-        in_dy[:] = dy_desired
-        in_ddy[:] = ddy_desired
+        in_q[...] = q  # `[...] =`: half the time of `[:] =`
+        in_v[...] = v
+        in_y[...] = y_desired
+        in_dy[...] = dy_desired
+        in_ddy[...] = ddy_desired
         trigger()
         return tau.copy()
 
