@@ -24,6 +24,8 @@ rounding (tests/test_fast_paths.py).
 
 from __future__ import annotations
 
+import hashlib
+import platform
 from collections.abc import Callable
 from typing import ClassVar
 
@@ -46,6 +48,24 @@ from ..plant import Plant, StageTorque
 #: How the held-torque RK4 step is evaluated: compiled when possible, compiled or an error,
 #: or the Python reference over ``pinocchio.aba``.
 STEPS = ("auto", "compiled", "numeric")
+
+
+def _native_flags() -> tuple[str, ...]:
+    """Compiler flags of the local step: -O3 for this CPU, IEEE results kept.
+
+    UR5's step runs in 0.95 µs instead of 1.63 µs at the library's -O2 (measured side by
+    side). ``-ffp-contract=off`` forbids fused multiply-adds, so the results stay those of
+    the plain IEEE operations. The step is never exported; the CPU's identity is in the
+    flags (so in the cache key): a cache shared with another CPU does not load it there.
+    """
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as info:
+            lines = [line for line in info if line.startswith(("model name", "flags"))][:2]
+    except OSError:
+        lines = [platform.machine(), platform.processor()]
+    cpu = hashlib.sha256("".join(lines).encode()).hexdigest()[:16]
+    return ("-O3", "-march=native", "-ffp-contract=off", f"-DFBL_PIN_CPU_{cpu}")
+
 
 #: Compiled RK4 steps of this process, by the arm's kinematic signature and, for a step
 #: with the inertial parameters folded in, by those parameters.
@@ -96,7 +116,7 @@ def compiled_rk4_step(robot: Robot, *, fold_parameters: bool = False) -> ca.Func
             ["q", "v", "tau", "h", "params"],
             ["q_next", "v_next"],
         )
-        step = _compiled_steps[key] = compile_function(symbolic)
+        step = _compiled_steps[key] = compile_function(symbolic, flags=_native_flags())
     return step
 
 
