@@ -2,16 +2,34 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import casadi as ca
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from .._buffered import BufferedFunction
+from ..exceptions import CompilationError, InvalidArgument, KernelError
 from ..gains import Gains
 from ..robot import Robot
 from ..symbolic import symbolic_dynamics
+from ..symbolic.kernel_build import kernel_is_built
+from ..toolchain import compile_function
 from .base import Controller, check_gains
 from .symbolic_law import LAW_INPUTS, SymbolicLaw
+
+#: The compiled law's bound arrays q, v, y_d, dy_d, ddy_d (inputs), tau (output) and its
+#: trigger.
+_HotLaw = tuple[
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    Callable[[], None],
+]
 
 
 class ComputedTorque(Controller):
@@ -28,16 +46,67 @@ class ComputedTorque(Controller):
         an edited copy (``plant.with_masses(...)``) for a model error.
     gains : Gains, optional
         Outer-loop gains; ω_n = 10 rad/s, ρ = 1 by default.
+    evaluation : {"auto", "compiled", "numeric"}
+        How :meth:`compute` evaluates the law. ``"compiled"``: the same law on CasADi
+        symbols (:class:`SymbolicComputedTorque`, Pinocchio's RNEA on SX) as generated C,
+        built at the first call (cached by content) and called through bound buffers:
+        about half the Python cost of the numeric path. ``"auto"`` (the default) is
+        ``"compiled"`` when the symbolic kernel and a C compiler are available and
+        ``"numeric"`` otherwise; ``"numeric"``: ``pin.rnea`` from Python, the reference.
+        Both give the same torque to rounding (tests/test_fast_paths.py).
     """
 
     name = "ctc"
 
-    def __init__(self, robot: Robot, gains: Gains | None = None):
+    def __init__(self, robot: Robot, gains: Gains | None = None, *, evaluation: str = "auto"):
+        if evaluation not in ("auto", "compiled", "numeric"):
+            raise InvalidArgument(
+                f"evaluation must be 'auto', 'compiled' or 'numeric'; got {evaluation!r}"
+            )
         self.robot = robot
         self.nq = self.output_dimension = robot.nq
         self.gains = check_gains(gains, robot.nq)
+        self.evaluation = evaluation
         self._model, self._data = robot.model, robot.data
         self._kp, self._kv = self.gains.kp, self.gains.kv
+        # The compiled law's bound input arrays (q, v, y_d, dy_d, ddy_d), torque output and
+        # trigger, built at the first call; False once "auto" found it unavailable.
+        self._fast: _HotLaw | bool | None = None if evaluation != "numeric" else False
+
+    def __getstate__(self) -> dict[str, object]:
+        """Pickle without the bound compiled law (a worker process binds its own)."""
+        state = dict(self.__dict__)
+        if isinstance(state["_fast"], tuple):
+            state["_fast"] = None
+        return state
+
+    @property
+    def compiled(self) -> bool:
+        """Whether :meth:`compute` runs the compiled law (known after the first call)."""
+        return isinstance(self._fast, tuple)
+
+    def _compiled_law(self) -> _HotLaw | bool:
+        """Compile :class:`SymbolicComputedTorque`'s Function, bind its ports once."""
+        # "auto" never starts the symbolic kernel's first build (minutes): without a
+        # built kernel it keeps the numeric reference.
+        if self.evaluation == "auto" and not kernel_is_built():
+            self._fast = False
+            return False
+        try:
+            symbolic = SymbolicComputedTorque(self.robot, self.gains)
+            law = BufferedFunction(compile_function(symbolic.law))
+        except (KernelError, CompilationError):
+            if self.evaluation == "compiled":
+                raise
+            self._fast = False
+            return False
+        law.set_input(5, self._kp)
+        law.set_input(6, self._kv)
+        law.set_input(7, symbolic.params)
+        inputs = law.inputs
+        hot = (inputs[0], inputs[1], inputs[2], inputs[3], inputs[4], law.outputs[0], law.trigger)
+        self._fast = hot
+        return hot
 
     def compute(
         self,
@@ -48,6 +117,29 @@ class ComputedTorque(Controller):
         ddy_desired: NDArray[np.float64],
     ) -> NDArray[np.float64]:
         """Computed torque [N m]; see :meth:`Controller.compute`."""
+        fast = self._fast
+        if fast is None:
+            fast = self._compiled_law()
+        if fast is False:
+            return self.numeric(q, v, y_desired, dy_desired, ddy_desired)
+        in_q, in_v, in_y, in_dy, in_ddy, tau, trigger = fast  # type: ignore[misc]
+        in_q[...] = q  # `[...] =`: half the time of `[:] =`
+        in_v[...] = v
+        in_y[...] = y_desired
+        in_dy[...] = dy_desired
+        in_ddy[...] = ddy_desired
+        trigger()
+        return tau.copy()
+
+    def numeric(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        y_desired: NDArray[np.float64],
+        dy_desired: NDArray[np.float64],
+        ddy_desired: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """The reference evaluation of :meth:`compute`: one ``pin.rnea`` call [N m]."""
         error = self.robot.joint_error(y_desired, q)  # wraps a continuous joint's angle
         u = ddy_desired + self._kv * (dy_desired - v) + self._kp * error
         return pin.rnea(self._model, self._data, self.robot.configuration(q), v, u)

@@ -10,23 +10,126 @@ configuration (cos θ, sin θ) to the real line, where Pinocchio's ``integrate``
 addition, so the Runge-Kutta formulas integrate it as they do any joint, and ABA is called
 on :meth:`Robot.configuration` of each stage's angles. For an arm without continuous
 joints ABA gets the angles themselves: nothing changes.
+
+The held-torque RK4 step, the hot path of the Python loop, is by default one compiled call
+(``step="auto"``): the whole step (four ABA evaluations of Pinocchio's algorithm on CasADi
+symbols, :func:`fbl_pin.symbolic.symbolic_dynamics`, and the RK4 arithmetic of
+:func:`~fbl_pin.sim.integrators.rk4_step`) generated as C, compiled once per arm's
+kinematics (cached on disk by content and in the process), and triggered through
+preallocated buffers (:class:`~fbl_pin._buffered.BufferedFunction`). The inertial
+parameters are an input, so parameter changes keep the fast step. ``step="numeric"`` keeps
+the reference: the same RK4 formula over ``pinocchio.aba`` in Python; the two agree to
+rounding (tests/test_fast_paths.py).
 """
 
 from __future__ import annotations
 
+import hashlib
+import platform
 from collections.abc import Callable
 from typing import ClassVar
 
+import casadi as ca
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from ..._buffered import BufferedFunction
 from ..._validation import check_positive
-from ...exceptions import InvalidArgument
+from ...exceptions import CompilationError, InvalidArgument, KernelError
 from ...robot import Robot
+from ...symbolic import dynamic_parameters, symbolic_dynamics
+from ...symbolic.kernel_build import kernel_is_built
+from ...toolchain import compile_function
 from ..divergence import diverged
 from ..integrators import rk4_step
 from ..plant import Plant, StageTorque
+
+#: How the held-torque RK4 step is evaluated: compiled when possible, compiled or an error,
+#: or the Python reference over ``pinocchio.aba``.
+STEPS = ("auto", "compiled", "numeric")
+
+
+def _native_flags() -> tuple[str, ...]:
+    """Compiler flags of the local step: -O3 for this CPU, IEEE results kept.
+
+    UR5's step runs in 0.95 µs instead of 1.63 µs at the library's -O2 (measured side by
+    side). ``-ffp-contract=off`` forbids fused multiply-adds, so the results stay those of
+    the plain IEEE operations. The step is never exported; the CPU's identity is in the
+    flags (so in the cache key): a cache shared with another CPU does not load it there.
+    """
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as info:
+            lines = [line for line in info if line.startswith(("model name", "flags"))][:2]
+    except OSError:
+        lines = [platform.machine(), platform.processor()]
+    cpu = hashlib.sha256("".join(lines).encode()).hexdigest()[:16]
+    return ("-O3", "-march=native", "-ffp-contract=off", f"-DFBL_PIN_CPU_{cpu}")
+
+
+#: Compiled RK4 steps of this process, by the arm's kinematic signature and, for a step
+#: with the inertial parameters folded in, by those parameters.
+_compiled_steps: dict[tuple[bytes, bytes | None], ca.Function] = {}
+
+
+def compiled_rk4_step(robot: Robot, *, fold_parameters: bool = False) -> ca.Function:
+    """One classical RK4 step of ``robot``'s dynamics as a compiled CasADi Function.
+
+    ``rk4_step(q, v, tau, h, params) -> (q_next, v_next)``: the formula of
+    :func:`~fbl_pin.sim.integrators.rk4_step` over Pinocchio's ABA on CasADi symbols (joint
+    coordinates in, as everywhere in the library), under the held torque ``tau`` [N m]
+    over ``h`` [s], with the inertial parameters ``params``
+    (:func:`fbl_pin.symbolic.dynamic_parameters`). Generated as C and compiled on first
+    use (cached by content), then kept for the process.
+
+    Parameters
+    ----------
+    robot : Robot
+        The arm.
+    fold_parameters : bool
+        Fold ``robot``'s own inertial parameters into the expressions as constants
+        (the ``params`` input is then ignored): UR5's step shrinks from 8694 to 5393
+        instructions, at the price of one compilation per parameter set.
+
+    Raises
+    ------
+    KernelError
+        If the symbolic kernel cannot be built or run.
+    CompilationError
+        If no C compiler is found or it fails.
+    """
+    dynamics = symbolic_dynamics(robot.model) if fold_parameters else None
+    folded = dynamics.params.tobytes() if dynamics is not None else None
+    key = (robot.kinematic_signature(), folded)
+    step = _compiled_steps.get(key)
+    if step is None:
+        dynamics = dynamics or symbolic_dynamics(robot.model)
+        n = robot.nq
+        q, v, tau = (ca.SX.sym(port, n) for port in ("q", "v", "tau"))
+        h, params = ca.SX.sym("h"), ca.SX.sym("params", dynamics.params.shape[0])
+        inertias = ca.DM(dynamics.params) if fold_parameters else params
+        q_next, v_next = rk4_step(lambda qs, vs, _: dynamics.aba(qs, vs, tau, inertias), q, v, h)
+        symbolic = ca.Function(
+            "rk4_step_folded" if fold_parameters else "rk4_step",
+            [q, v, tau, h, params],
+            [q_next, v_next],
+            ["q", "v", "tau", "h", "params"],
+            ["q_next", "v_next"],
+        )
+        step = _compiled_steps[key] = compile_function(symbolic, flags=_native_flags())
+    return step
+
+
+#: The compiled step's bound arrays q, v, tau (inputs), q_next, v_next (outputs) and
+#: its trigger.
+HotStep = tuple[
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    Callable[[], None],
+]
 
 
 class PinocchioPlant(Plant):
@@ -45,6 +148,18 @@ class PinocchioPlant(Plant):
         sample.
     rtol, atol : float
         Tolerances of ``"rk45"``.
+    step : {"auto", "compiled", "numeric"}
+        Evaluation of the held-torque RK4 step: one compiled call of the whole step
+        (:func:`compiled_rk4_step`); ``"auto"`` (the default) falls back to ``"numeric"``
+        when the symbolic kernel or the C compiler is unavailable, ``"compiled"`` raises
+        then; ``"numeric"``: the reference, RK4 over ``pinocchio.aba`` in Python. The
+        two agree to rounding (≤ 1e-12 over a 2 s run). RK45 and continuous evaluation
+        always take the numeric path.
+
+    Raises
+    ------
+    KernelError, CompilationError
+        With ``step="compiled"``, at the first step, if the step cannot be compiled.
     """
 
     engine: ClassVar[str] = "pinocchio"
@@ -60,10 +175,25 @@ class PinocchioPlant(Plant):
         integrator: str = "rk4",
         rtol: float = 1e-9,
         atol: float = 1e-11,
+        step: str = "auto",
     ):
         super().__init__(robot, dt=dt, substeps=substeps)
         if integrator not in self.integrators:
             raise InvalidArgument(f"integrator must be 'rk4' or 'rk45'; got {integrator!r}")
+        if step not in STEPS:
+            raise InvalidArgument(
+                f"step must be one of {', '.join(map(repr, STEPS))}; got {step!r}"
+            )
+        self.step = step
+        # The compiled step bound to its buffers (built at the first held-torque RK4 step),
+        # and whether the current inertias allow it (an arm of other kinematics does not).
+        self._fast: BufferedFunction | None = None
+        self._hot: HotStep | None = None
+        self._steps: dict[str, BufferedFunction] = {}
+        self._kind = "own"  # "own": the robot's inertias (folded in), or "generic"
+        self._fast_ok = step != "numeric" and integrator == "rk4"
+        self._unavailable = False  # "auto" found no kernel or compiler
+        self._params = self._own = dynamic_parameters(robot.model)
         self.integrator = integrator
         self.rtol, self.atol = check_positive("rtol", rtol), check_positive("atol", atol)
         self._model, self._data = robot.model, robot.data
@@ -87,6 +217,60 @@ class PinocchioPlant(Plant):
     def set_inertias(self, robot: Robot) -> None:
         """Integrate ``robot``'s own Pinocchio model from now on."""
         self._model, self._data = robot.model, robot.data
+        if self.step == "numeric" or self.integrator != "rk4" or self._unavailable:
+            return
+        # The compiled step has the plant's kinematics built in: another arm of the same
+        # number of joints (which Pinocchio accepts) is integrated numerically.
+        self._fast_ok = robot.kinematic_signature() == self.robot.kinematic_signature()
+        if self._fast_ok:
+            self._params = dynamic_parameters(robot.model)
+            # The plant's own inertias: the step with them folded in; others: the generic.
+            self._kind = "own" if np.array_equal(self._params, self._own) else "generic"
+            self._bind(self._steps.get(self._kind))
+        else:
+            self._hot = None
+
+    def __getstate__(self) -> dict[str, object]:
+        """Pickle without the bound compiled steps (a worker process binds its own)."""
+        state = dict(self.__dict__)
+        state.update(_fast=None, _hot=None, _steps={})
+        return state
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the held-torque RK4 step runs compiled (known after the first step)."""
+        return self._hot is not None
+
+    def _bind(self, fast: BufferedFunction | None) -> None:
+        """Make ``fast`` (or nothing: build it at the next step) the step in use."""
+        self._fast = fast
+        if fast is None:
+            self._hot = None
+            return
+        fast.set_input(4, self._params)
+        # The arrays and the trigger the hot path touches, in one tuple (one attribute
+        # look-up per sample).
+        inputs, outputs = fast.inputs, fast.outputs
+        self._hot = (inputs[0], inputs[1], inputs[2], outputs[0], outputs[1], fast.trigger)
+
+    def _compiled_step(self) -> HotStep | None:
+        """The compiled step bound to buffers, built on first use; None: use the reference."""
+        # "auto" never starts the symbolic kernel's first build (minutes): without a
+        # built kernel it keeps the numeric reference.
+        if self.step == "auto" and not kernel_is_built():
+            self._fast_ok, self._unavailable = False, True
+            return None
+        try:
+            function = compiled_rk4_step(self.robot, fold_parameters=self._kind == "own")
+        except (KernelError, CompilationError):
+            if self.step == "compiled":
+                raise
+            self._fast_ok, self._unavailable = False, True  # "auto": the reference
+            return None
+        fast = self._steps[self._kind] = BufferedFunction(function)
+        fast.set_input(3, np.array([self.dt / self.substeps]))
+        self._bind(fast)
+        return self._hot
 
     def check_change(self, robot: Robot) -> None:
         """Accept any arm with the same number of joints (Pinocchio takes any model)."""
@@ -103,6 +287,25 @@ class PinocchioPlant(Plant):
         The held-torque RK4 branch is the hot path of the Python loop: no check or
         allocation beyond the physics.
         """
+        hot = self._hot
+        if hot is None and self._fast_ok and stage_torque is None:
+            hot = self._compiled_step()
+        if hot is not None and stage_torque is None:
+            in_q, in_v, in_tau, out_q, out_v, trigger = hot
+            # `[...] =` copies into an array in half the time of `[:] =`
+            in_q[...] = self._q
+            in_v[...] = self._v
+            in_tau[...] = torque
+            trigger()
+            if self.substeps > 1:
+                for _ in range(self.substeps - 1):
+                    in_q[...] = out_q
+                    in_v[...] = out_v
+                    trigger()
+            q = self._q = out_q.copy()
+            v = self._v = out_v.copy()
+            self._samples += 1
+            return q, v
         if self.integrator == "rk45":
             self._rk45(torque, stage_torque)
         elif stage_torque is None:
