@@ -25,7 +25,6 @@ rounding (tests/test_fast_paths.py).
 from __future__ import annotations
 
 import hashlib
-import platform
 from collections.abc import Callable
 from typing import ClassVar
 
@@ -41,6 +40,7 @@ from ...robot import Robot
 from ...symbolic import dynamic_parameters, symbolic_dynamics
 from ...symbolic.kernel_build import kernel_is_built
 from ...toolchain import compile_function
+from ...toolchain.build import host_cpu_identity
 from ..divergence import diverged
 from ..integrators import rk4_step
 from ..plant import Plant, StageTorque
@@ -58,12 +58,7 @@ def _native_flags() -> tuple[str, ...]:
     the plain IEEE operations. The step is never exported; the CPU's identity is in the
     flags (so in the cache key): a cache shared with another CPU does not load it there.
     """
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as info:
-            lines = [line for line in info if line.startswith(("model name", "flags"))][:2]
-    except OSError:
-        lines = [platform.machine(), platform.processor()]
-    cpu = hashlib.sha256("".join(lines).encode()).hexdigest()[:16]
+    cpu = hashlib.sha256(host_cpu_identity().encode()).hexdigest()[:16]
     return ("-O3", "-march=native", "-ffp-contract=off", f"-DFBL_PIN_CPU_{cpu}")
 
 
