@@ -220,6 +220,37 @@ def test_bad_study_input():
     assert set(SCENARIOS) >= {"mass-change-0", "payload-ur5", "back-and-forth", "drive-friction"}
 
 
+def test_trained_networks_are_cached_by_what_made_them(tmp_path, monkeypatch):
+    # a private cache; tiny trainings: this checks the keys and the round trip, not the fit
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    entries = ["nctc", "nctc-retrained"]
+
+    def run(**settings):
+        return fp.compare(
+            ["drive-friction"], entries, plants=["mujoco"], progress=False, **settings
+        )
+
+    first = run(samples=500, iterations=3)
+    second = run(samples=500, iterations=3)
+    # nominal Pinocchio plant and MuJoCo with drives: two networks, two files
+    assert len(list((tmp_path / "fbl_pin" / "networks").glob("*.npz"))) == 2
+    assert [v["cached"] for v in first.settings["networks"].values()] == [False, False]
+    assert [v["cached"] for v in second.settings["networks"].values()] == [True, True]
+    # the network read back is the one trained, inputs included (the drive plant's NCTC
+    # sees q̇_2 on joint 2): the same runs to the last bit
+    for entry in entries:
+        np.testing.assert_array_equal(
+            first.runs[("drive-friction", "mujoco", entry)].tau,
+            second.runs[("drive-friction", "mujoco", entry)].tau,
+        )
+    # another training size is another network; cache=False trains and writes nothing
+    run(samples=600, iterations=3)
+    assert len(list((tmp_path / "fbl_pin" / "networks").glob("*.npz"))) == 4
+    fresh = run(samples=700, iterations=3, cache=False)
+    assert not any(v["cached"] for v in fresh.settings["networks"].values())
+    assert len(list((tmp_path / "fbl_pin" / "networks").glob("*.npz"))) == 4
+
+
 def test_cli_writes_the_table_and_figures(tmp_path, capsys):
     out = tmp_path / "cmp"
     code = main(
@@ -233,6 +264,7 @@ def test_cli_writes_the_table_and_figures(tmp_path, capsys):
             "pinocchio",
             "--out",
             str(out),
+            "--no-cache",
         ]
     )
     assert code == 0
@@ -252,6 +284,37 @@ def test_cli_writes_the_table_and_figures(tmp_path, capsys):
 
 
 # -- what it must show -------------------------------------------------------------------------
+def test_the_later_laws_meet_their_targets_inside_the_comparison():
+    """Issue 13's targets of adaptive and nn-adaptive, as the comparison table reports them.
+
+    Mass change 2/3 -> 2.5/1 kg from t = 0 on the thesis quintic (2 s) and on the 8-s
+    back-and-forth move, both plants (the two-link arm's MuJoCo model integrates the same
+    dynamics: the rows agree to ~1e-15 rad).
+    """
+    laws = ["ctc", "adaptive", "robust", "nn-adaptive"]
+    comparison = fp.compare(["mass-change-0", "back-and-forth"], laws, progress=False)
+    for plant in ("pinocchio", "mujoco"):
+        final = {name: comparison.row("mass-change-0", plant, name).final_error for name in laws}
+        # adaptive over the last 0.5 s: the literature's 2.28e-4 rad (thesis ch. 2, Spong's
+        # robust Slotine-Li design); measured 3.4e-6 / 3.8e-6 rad
+        assert np.all(np.array(final["adaptive"]) <= 2.3e-4), final["adaptive"]
+        # nn-adaptive, no offline training: >= 10x below nominal CTC on each joint over the
+        # last 0.5 s (measured 2.1e-4 / 4.3e-4 against 2.8e-2 / 6.7e-2 rad: 130x)
+        assert np.all(10 * np.array(final["nn-adaptive"]) <= np.array(final["ctc"]))
+        # The ranking the study's notes state, over the last 0.5 s (worst joint): the
+        # parameter-adaptive law, then the neural one, then the robust law's boundary-layer
+        # error (1.1e-2 rad, within its stated bound), then the nominal model (6.7e-2 rad).
+        worst = {name: max(final[name]) for name in laws}
+        assert worst["adaptive"] < worst["nn-adaptive"] < worst["robust"] < worst["ctc"]
+        # the repeated move: the last 4-s cycle (there and back) within 1e-5 rad
+        # (measured 3.4e-6 / 4.7e-6 rad); the table's last 0.5 s lies inside it
+        run = comparison.runs[("back-and-forth", plant, "adaptive")]
+        last_cycle = run.metrics_between(4.0).max_abs_error
+        assert np.all(np.array(last_cycle) <= 1e-5), last_cycle
+        row = comparison.row("back-and-forth", plant, "adaptive")
+        assert row.worst_final_error <= max(last_cycle)
+
+
 @pytest.mark.slow
 def test_measured_data_controllers_beat_the_nominal_model_on_unmodelled_drives():
     """Friction and rotor inertia on MuJoCo: networks trained on that plant win by >= 5x.
@@ -259,17 +322,19 @@ def test_measured_data_controllers_beat_the_nominal_model_on_unmodelled_drives()
     The plant is MuJoCo with the geared drives of :data:`fbl_pin.sim.SMALL_ARM_DRIVE`
     (1 N m s/rad viscous and 0.5 N m Coulomb friction, 1 kg m² of rotor inertia per
     joint). CTC and FL use the nominal URDF model; NCTC and NFL are trained on data
-    measured on that very plant (5000 samples, 200 LM iterations to keep the test short).
-    With the recipes' defaults (10,000 samples, 500 NCTC iterations) NCTC gains only 1.9x
-    while NFL with feed-forward still gains 9.7x: see the notes of
-    :mod:`fbl_pin.studies.compare` for why; this test holds the claim at its stated budget.
+    measured on that very plant, at the settings of ``fbl-pin compare`` (10,000 samples,
+    the recipes' 500 / 300 LM iterations), trained now (no cache).
+
+    NCTC's networks see every input on a plant with friction: the thesis's selection hides
+    q̇_2 from joint 2's network, right for rigid-body dynamics but not for b q̇_2 +
+    τ_c sign(q̇_2); with it, joint 2's torque fit stalls at 0.81 N m RMS (training and
+    validation alike: no overfitting) and NCTC gains only 1.9x (module notes).
     """
     comparison = fp.compare(
         ["drive-friction"],
         ["ctc", "fl", "fl-thesis", "nctc-retrained", "nfl-ff-retrained", "nfl-retrained"],
         plants=["mujoco"],
-        samples=5000,
-        iterations=200,
+        cache=False,
         progress=False,
     )
 
@@ -281,9 +346,16 @@ def test_measured_data_controllers_beat_the_nominal_model_on_unmodelled_drives()
     assert worst("ctc") == pytest.approx(worst("fl"), rel=1e-9)
     assert worst("ctc") > 1e-2
     # measured-data controllers, same outer loop (with feed-forward): >= 5x better
-    # (measured 5.7x for NCTC, 13x for NFL with feed-forward)
+    # (measured 32x for NCTC, 9.7x for NFL with feed-forward)
     assert worst("ctc") >= 5 * worst("nctc-retrained")
     assert worst("fl") >= 5 * worst("nfl-ff-retrained")
+    # why NCTC fits: joint 2's network sees q̇_2, and its torque error is then below the
+    # 0.5 N m Coulomb step (measured 0.27 / 0.17 N m RMS; with the thesis's inputs joint 2
+    # stalls at 0.81 N m); validation RMS within 10 % of training RMS: no overfitting
+    (described,) = (v for k, v in comparison.settings["networks"].items() if k.startswith("nctc"))
+    assert described["inputs"] == "all"
+    assert max(described["train_rms"]) < 0.5
+    np.testing.assert_allclose(described["validation_rms"], described["train_rms"], rtol=0.1)
     # Who falls short, and why: the thesis's NFL law (outer loop K_D ė + K_p e, no
     # feed-forward, eq. 4.42) lags the reference by itself: with the exact model on the
     # ideal plant, fl-thesis has 1.3e-2 rad. Trained on the drives' data, NFL removes the

@@ -56,6 +56,11 @@ def add_command(commands: argparse._SubParsersAction) -> None:
         help="200 training iterations per network (instead of the recipes' defaults)",
     )
     parser.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="train every network now instead of reusing the network cache's",
+    )
+    parser.add_argument(
         "--out",
         type=Path,
         default=Path("out/compare"),
@@ -77,6 +82,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         samples=args.samples,
         iterations=200 if args.quick else None,
+        cache=not args.no_cache,
     )
     print(comparison.markdown())
     print(

@@ -47,18 +47,21 @@ CTC and FL with the URDF model 1.69e-2 rad. Trained on that plant's measured dat
 - NFL with feed-forward (``nfl-ff-retrained``): 1.27e-3 rad (13x better) with 5000
   samples and 200 LM iterations, 1.75e-3 rad (9.7x) with the recipe's defaults
   (10,000 samples, 300 iterations);
-- NCTC (``nctc-retrained``): 2.97e-3 rad (5.7x) with 5000 samples and 200 iterations,
-  but 9.1e-3 rad (1.9x) with the recipe's defaults (10,000 samples, 500 iterations).
-  Why is not established. Two explanations were tested and ruled out: the rows the
-  excitation records at rest, where Coulomb friction makes the torque set-valued
-  (the recipe's defaults without the rows where a joint moves slower than 0.02 rad/s:
-  1.09e-2 rad),
-  and the thesis's input selection, which hides q̇_2 from joint 2's network (all inputs:
-  no change, at 1 N m of Coulomb friction and 200 iterations). An untested candidate:
-  the (10, 5) tanh networks fitting the step of Coulomb friction at q̇ = 0, which the
-  thesis move crosses at its start and end. At 1 N m of Coulomb friction NCTC gains only 3.4x
-  even at 200 iterations (NFL with feed-forward, whose structure α(x) + β(x) v keeps the
-  friction in α, 9.6x);
+- NCTC (``nctc-retrained``): 5.3e-4 rad (32x) with the recipe's defaults, 1.65e-3 rad
+  (10x) with 5000 samples and 200 iterations. On the drive plants its networks see
+  every input (``nctc_input_indices(n, "all")``): the thesis's input selection hides
+  q̇_2 from joint 2's network, which is right for rigid-body dynamics (q̇_n drops out of
+  τ_n) but not for the drive's b q̇_2 + τ_c sign(q̇_2). With the thesis's inputs joint
+  2's fit stalls at 0.81 N m RMS on training and validation data alike (no overfitting:
+  the LM run stops early on its validation split at iteration 214), the network guesses
+  the friction of q̇_2 from the other inputs, and how well that guess happens to hold on
+  the evaluation move (where q̇_1 = q̇_2) decides the result: 2.97e-3 rad (5.7x) at
+  5000 samples and 200 iterations, 8.3e-3 / 9.1e-3 rad (2.0x / 1.9x) at 10,000 samples
+  and 200 / 500 iterations. The error peaks mid-move (t = 1.13-1.16 s, q̇ = 0.9 rad/s),
+  not at the velocity reversals, so the Coulomb step at q̇ = 0 is not the cause. With
+  all inputs joint 2's fit reaches 0.17 N m RMS (0.27 N m at 200 iterations), below the
+  0.5 N m Coulomb step; the networks are slightly larger (6 instead of 5 inputs for
+  joint 2);
 - ``nfl-retrained`` (the thesis's outer loop without feed-forward, eq. 4.42) 1.5e-2 rad:
   that law lags the reference by itself (fl-thesis with the exact model on the ideal
   plant: 1.3e-2 rad), so it cannot gain 5x on anything; it halves fl-thesis's 3.0e-2 rad;
@@ -75,13 +78,32 @@ excitation's accelerations. Measured-data controllers need the positions filtere
 differencing; :mod:`fbl_pin.learning`'s experiment has no such option yet.
 ``nctc-online`` from the nominal network gains 2.5x there (6.8e-3 rad).
 
-Commands: ``fbl-pin compare --scenarios drive-friction,drive-full --plants mujoco`` (the
-defaults); ``fp.compare(["drive-friction"], [...], samples=5000, iterations=200)`` (the
-test, ``tests/test_compare.py``).
+Commands: ``fbl-pin compare --scenarios drive-friction --controllers
+ctc,fl,fl-thesis,nctc,nctc-retrained,nctc-online,nctc-online-retrained,nfl-ff,nfl-ff-retrained,nfl-retrained
+--plants mujoco`` (the recipes' defaults); ``fp.compare(["drive-friction"], [...],
+cache=False)`` (the test, ``tests/test_compare.py``).
+
+What it shows on the mass change (measured 2026-12-15)
+------------------------------------------------------
+Over the last 0.5 s of ``mass-change-0`` (worst joint, both plants alike): ``adaptive``
+3.8e-6 rad (the literature's figure: 2.28e-4), ``nn-adaptive`` 4.3e-4 rad (no offline
+training; 155x below CTC's nominal model, 6.7e-2 rad), ``robust`` 1.1e-2 rad (its
+boundary layer). On ``back-and-forth`` the last 4-s cycle of ``adaptive`` stays within
+4.7e-6 rad (target 1e-5). ``tests/test_compare.py`` asserts these and that ranking.
+
+Network cache
+-------------
+Training dominates the study's run time (UR5 networks take minutes each). The networks
+are kept in the network cache of :mod:`fbl_pin.learning.network_cache`, keyed by role,
+inputs, the training plant (robot, change or drive values), seed, samples, iterations
+and the training code (for the drive plants also the MuJoCo and drive modules' code),
+so a second ``fbl-pin compare`` trains nothing; ``cache=False`` (``--no-cache``) trains
+every network now.
 """
 
 from __future__ import annotations
 
+import hashlib
 import re
 import textwrap
 import time
@@ -99,13 +121,23 @@ from .._files import json_text, output_folder
 from ..controllers import LAWS, Controller, get_law, make_controller
 from ..exceptions import InvalidArgument, SimulationDiverged
 from ..learning import (
+    DEFAULT_NCTC_ITERATIONS,
     DEFAULT_NFL_ITERATIONS,
     DEFAULT_SAMPLES,
     back_and_forth,
+    nctc_data,
     train_nctc,
     train_nfl,
 )
-from ..neural import AffineNeuralModel, NeuralModel
+from ..learning.network_cache import cached_network
+from ..neural import (
+    AffineNeuralModel,
+    NeuralModel,
+    TrainingReport,
+    joint_feature_names,
+    nctc_input_indices,
+    train_levenberg_marquardt,
+)
 from ..results import Results
 from ..robot import Robot, load_robot
 from ..sim import (
@@ -426,7 +458,12 @@ class Comparison:
             f"the MuJoCo plant with drives itself); {settings.get('training_samples')} "
             f"measured samples, LM iterations {settings.get('training_iterations') or 'default'}"
             f", seed {settings.get('seed')}. Compute time: mean wall time of one "
-            "`compute` call on the machine of the run.",
+            "`compute` call on the machine of the run. `nfl`, `nfl-retrained` and "
+            "`fl-thesis` are the thesis's NFL law, outer loop K_D ė + K_p e without the "
+            "feed-forward q̈_d (eq. 4.42): it lags the reference by itself (fl-thesis with "
+            "the exact model on the ideal plant: 1.3e-2 rad on the thesis move), so their "
+            "errors cannot fall below that lag whatever the network; `fl` and `nfl-ff` "
+            "are the same laws with feed-forward.",
             "",
         ]
         for name in dict.fromkeys(row.scenario for row in self.rows):
@@ -565,6 +602,7 @@ def compare(
     samples: int = DEFAULT_SAMPLES,
     iterations: int | None = None,
     drive: GearedDrive = SMALL_ARM_DRIVE,
+    cache: bool = True,
     progress: bool = True,
 ) -> Comparison:
     """Run every controller through every scenario, on each plant, and tabulate.
@@ -590,6 +628,9 @@ def compare(
         ``None``.
     drive : GearedDrive
         The drive of every joint in the drive scenarios.
+    cache : bool
+        Keep trained networks in the network cache and reuse them (module notes); with
+        ``False`` every network is trained now.
     progress : bool
         Show a progress bar over the runs.
 
@@ -617,7 +658,7 @@ def compare(
     if not isinstance(drive, GearedDrive):
         raise InvalidArgument(f"drive must be a GearedDrive; got {type(drive).__name__}")
     robots: dict[str, Robot] = {}
-    networks = _Networks(seed, samples, iterations)
+    networks = _Networks(seed, samples, iterations, cache)
     runs_todo = [
         (SCENARIOS[name], plant, entry)
         for name in chosen
@@ -681,37 +722,135 @@ def _plant(scenario: Scenario, name: str, robot: Robot, drive: GearedDrive) -> P
     )
 
 
-class _Networks:
-    """The networks of a comparison, trained once per role and training plant."""
+#: Sources of the drive plants: a network trained on one is keyed by their code too.
+_PLANT_SOURCES = ("sim/plants/mujoco.py", "sim/plants/drives.py", "sim/plants/wrapper.py")
 
-    def __init__(self, seed: int, samples: int, iterations: int | None):
+
+def _plant_digest() -> str:
+    package = Path(__file__).resolve().parent.parent
+    digest = hashlib.sha256()
+    for name in _PLANT_SOURCES:
+        path = package / name
+        digest.update(path.read_bytes() if path.exists() else b"")
+    return digest.hexdigest()[:16]
+
+
+def _train_nctc_all_inputs(
+    plant: Robot | Plant, *, seed: int, samples: int, iterations: int | None
+) -> tuple[NeuralModel, TrainingReport]:
+    """The default NCTC recipe with every joint's network seeing all ``[q, q̇, q̈]``.
+
+    :func:`~fbl_pin.learning.train_nctc` on its default recipe (seeded excitation of
+    :func:`~fbl_pin.learning.nctc_data`, (10, 5) tanh networks, Levenberg-Marquardt with
+    a seeded 15 % validation split and early stopping), except for the inputs: the
+    thesis's selection drops q̇_n from the last joint's network because rigid-body
+    dynamics do not depend on it (:func:`~fbl_pin.neural.nctc_input_indices`); a drive's
+    viscous and Coulomb friction do. (The recipe has no input option yet.)
+    """
+    n = plant.nq
+    data = nctc_data(plant, seed=seed, samples=samples)
+    model = NeuralModel(
+        3 * n,
+        nctc_input_indices(n, "all"),
+        hidden=(10, 5),
+        seed=seed,
+        feature_names=joint_feature_names(n),
+        output_names=[f"tau{i + 1}" for i in range(n)],
+    )
+    report = train_levenberg_marquardt(
+        model,
+        data.nctc_features(),
+        data.tau,
+        max_iterations=iterations or DEFAULT_NCTC_ITERATIONS,
+        seed=seed,
+        progress=False,
+    )
+    model.training_info["data"] = dict(data.info)
+    return model, report
+
+
+class _Networks:
+    """The networks of a comparison, trained once per role and training plant.
+
+    With ``cache`` they are kept in the network cache of :mod:`fbl_pin.learning`
+    (``<cache>/networks``), keyed by everything they depend on: role, inputs, the
+    training plant's description, seed, samples, iterations and the training code (and,
+    for the drive plants, the plants' code).
+    """
+
+    def __init__(self, seed: int, samples: int, iterations: int | None, cache: bool):
         self.seed, self.samples, self.iterations = seed, samples, iterations
+        self.cache = cache
         self._trained: dict[tuple[str, str], Network] = {}
         self.described: dict[str, Any] = {}
 
-    def get(self, role: str, key: str, plant: Robot | Plant) -> Network:
-        """The ``role`` network trained on ``plant`` (``key`` names the plant)."""
-        if (role, key) not in self._trained:
-            start = time.perf_counter()
-            network: Network
-            if role == "nctc":
-                network, report = train_nctc(
-                    plant, seed=self.seed, samples=self.samples, iterations=self.iterations
-                )
-            else:
-                network, report = train_nfl(
-                    plant,
-                    seed=self.seed + 2,
-                    samples=self.samples,
-                    iterations=self.iterations or DEFAULT_NFL_ITERATIONS,
-                )
-            self._trained[(role, key)] = network
-            self.described[f"{role} on {key}"] = {
-                "seconds": time.perf_counter() - start,
-                "iterations": report.iterations,
-                "samples": self.samples,
-            }
-        return self._trained[(role, key)]
+    def get(
+        self, role: str, robot: str, key: str, plant: Robot | Plant, friction: bool = False
+    ) -> Network:
+        """The ``role`` network trained on ``plant`` (``key`` names the plant).
+
+        ``friction``: the plant has joint friction, so NCTC's networks see every input.
+        """
+        if (role, key) in self._trained:
+            return self._trained[(role, key)]
+        inputs = "all" if role == "nctc" and friction else "thesis"
+        iterations = self.iterations or (
+            DEFAULT_NCTC_ITERATIONS if role == "nctc" else DEFAULT_NFL_ITERATIONS
+        )
+        reports: list[TrainingReport] = []
+
+        def train_nctc_network() -> NeuralModel:
+            trainer = _train_nctc_all_inputs if inputs == "all" else train_nctc
+            network, report = trainer(
+                plant, seed=self.seed, samples=self.samples, iterations=iterations
+            )
+            reports.append(report)
+            return network
+
+        def train_nfl_network() -> AffineNeuralModel:
+            network, report = train_nfl(
+                plant, seed=self.seed + 2, samples=self.samples, iterations=iterations
+            )
+            reports.append(report)
+            return network
+
+        start = time.perf_counter()
+        description = {
+            "study": "compare",
+            "role": role,
+            "inputs": inputs,
+            "plant": key,
+            "seed": self.seed,
+            "samples": self.samples,
+            "iterations": iterations,
+            **({"plant_code": _plant_digest()} if friction else {}),
+        }
+        network: Network
+        if not self.cache:
+            network, hit = (train_nctc_network() if role == "nctc" else train_nfl_network()), False
+        elif role == "nctc":
+            network, hit = cached_network(description, train_nctc_network, robot=robot, role=role)
+        else:
+            network, hit = cached_network(description, train_nfl_network, robot=robot, role=role)
+        self._trained[(role, key)] = network
+        described: dict[str, Any] = {
+            "seconds": time.perf_counter() - start,
+            "samples": self.samples,
+            "max_iterations": iterations,
+            "inputs": inputs,
+            "cached": hit,
+        }
+        if reports:
+            described.update(
+                iterations=reports[0].iterations,
+                stop_reasons=list(reports[0].stop_reasons),
+                train_rms=reports[0].train_rms.tolist(),
+                validation_rms=None
+                if reports[0].validation_rms is None
+                else reports[0].validation_rms.tolist(),
+            )
+        self.described[f"{role} on {key}"] = described
+        return network
 
 
 def _controller(
@@ -726,13 +865,24 @@ def _controller(
     network: Network | None = None
     if law.network is not None:
         if not entry.retrained:
-            network = networks.get(law.network, f"{robot.name} (nominal, Pinocchio)", robot)
+            network = networks.get(
+                law.network, robot.name, f"{robot.name} (nominal, Pinocchio)", robot
+            )
         elif scenario.drive:
-            key = f"{robot.name} ({scenario.name}, MuJoCo with drives)"
-            network = networks.get(law.network, key, _plant(scenario, "mujoco", robot, drive))
+            key = (
+                f"{robot.name} ({'+'.join(scenario.drive)}, MuJoCo with drives "
+                f"{json_text(drive.joint_values())})"
+            )
+            network = networks.get(
+                law.network,
+                robot.name,
+                key,
+                _plant(scenario, "mujoco", robot, drive),
+                friction="friction" in scenario.drive,
+            )
         else:
             key = f"{robot.name} ({scenario.change}, Pinocchio)"
-            network = networks.get(law.network, key, scenario.true_robot(robot))
+            network = networks.get(law.network, robot.name, key, scenario.true_robot(robot))
     return make_controller(entry.law, robot, network=network, dt=plant.dt)
 
 
