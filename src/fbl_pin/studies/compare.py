@@ -67,16 +67,22 @@ CTC and FL with the URDF model 1.69e-2 rad. Trained on that plant's measured dat
   plant: 1.3e-2 rad), so it cannot gain 5x on anything; it halves fl-thesis's 3.0e-2 rad;
 - networks trained on the *nominal* plant (``nctc``, ``nfl-ff``) carry CTC's model error
   (1.7e-2 rad); ``nctc-online`` (nominal network, online correction) 1.7e-2 rad, and
-  ``nctc-online-retrained`` 4.8e-3 rad.
+  ``nctc-online-retrained`` (the all-input network, corrected online) 4.4e-4 rad (38x).
 
 ``drive-full`` adds the encoder (1.53e-5 rad per count, velocity from the counts'
 differences) and the one-sample delay. Model-based laws hardly notice (CTC 1.68e-2 rad),
-but networks trained on *that* plant's measured data fail (NCTC 3.1 rad, NFL 0.59 rad,
-``nctc-online-retrained`` diverges): the training accelerations are second differences of
-quantised positions, noisy by ``resolution / dt²`` ≈ 15 rad/s² at 1 ms, larger than the
-excitation's accelerations. Measured-data controllers need the positions filtered before
-differencing; :mod:`fbl_pin.learning`'s experiment has no such option yet.
-``nctc-online`` from the nominal network gains 2.5x there (6.8e-3 rad).
+but networks trained on *that* plant's measured data fail (NCTC diverges at t = 1 s,
+NFL 0.59 rad, ``nctc-online-retrained`` diverges; training RMS 26 / 15 N m): the
+training accelerations are second differences of quantised positions, noisy by
+``resolution / dt²`` ≈ 15 rad/s² at 1 ms, larger than the excitation's accelerations.
+Measured-data controllers need the positions filtered before differencing;
+:mod:`fbl_pin.learning`'s experiment has no such option yet. ``nctc-online`` from the
+nominal network gains 2.5x there (6.8e-3 rad).
+
+The laws that adapt online need no measured data and no drive model: on
+``drive-friction`` ``adaptive`` reaches 3.1e-6 rad (its inertial parameters absorb the
+rotor inertia and the viscous friction's effect along the move), ``robust`` 9.6e-4 rad
+and ``nn-adaptive`` 4.0e-3 rad; on ``drive-full`` 1.4e-3, 8.2e-4 and 4.1e-3 rad.
 
 Commands: ``fbl-pin compare --scenarios drive-friction --controllers
 ctc,fl,fl-thesis,nctc,nctc-retrained,nctc-online,nctc-online-retrained,nfl-ff,nfl-ff-retrained,nfl-retrained
@@ -837,7 +843,7 @@ class _Networks:
             "seconds": time.perf_counter() - start,
             "samples": self.samples,
             "max_iterations": iterations,
-            "inputs": inputs,
+            "inputs": inputs if role == "nctc" else "x = [q, q̇] (α and β)",
             "cached": hit,
         }
         if reports:
