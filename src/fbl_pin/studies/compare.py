@@ -708,8 +708,16 @@ def compare(
     return comparison
 
 
+#: Network roles this study trains (the literal NFL is a reading shown by the reproduction).
+_TRAINED_ROLES = ("nctc", "nfl")
+
+
 def _entry_names() -> list[str]:
-    names = [name for name, law in LAWS.items() if not law.task_space]
+    names = [
+        name
+        for name, law in LAWS.items()
+        if not law.task_space and (law.network is None or law.network in _TRAINED_ROLES)
+    ]
     return names + [name + RETRAINED for name in names if LAWS[name].network is not None]
 
 
