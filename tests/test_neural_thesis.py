@@ -180,6 +180,30 @@ def test_thesis_recipe_bound():
     assert min(errors) > 3 * 4.5e-3  # recorded 0.028 / 0.040 rad
 
 
+@pytest.mark.slow
+def test_smallest_change_that_reaches_the_thesis_bound():
+    """The thesis's own network, trained by LM on centred differences, is within 4.5e-3 rad.
+
+    Same 10-5-1 sub-networks, bipolar output and biases (THESIS_RECIPE_WITH_BIASES's
+    network), same 10,000 samples of the same excitation (seed 0); two named changes: the
+    trainer (Levenberg–Marquardt, 500 iterations, instead of pattern back-propagation) and
+    the data's differences (interval-centred instead of backward, the library default).
+    Recorded, seed 0: 1.35e-3 / 2.49e-3 rad. Either change alone is not enough on seed 0:
+    LM on the backward differences gives 3.2e-3 / 5.5e-3 rad (seeds 1, 2: 2.0e-3 / 3.0e-3
+    and 2.1e-3 / 3.5e-3, within), pattern back-propagation 3.7e-3 / 7.3e-3 (README, "NCTC,
+    thesis recipe"). The thesis's backward differences label τ_k with the mean acceleration
+    over [t_(k-2), t_k], produced by τ_(k-2) and τ_(k-1): a label 1.5 samples behind the
+    torque (fbl_pin.learning.experiment), which the interval pairing removes. Bound: the
+    thesis's 4.5e-3 on both links, 1.8x above the recorded link 2.
+    """
+    from fbl_pin.studies.thesis import thesis_recipe_seeds
+
+    errors = thesis_recipe_seeds([0], trainer="lm", differences="interval")
+    assert errors["seed"] == [0.0]
+    assert errors["link1"][0] <= 4.5e-3
+    assert errors["link2"][0] <= 4.5e-3
+
+
 def test_thesis_recipe_refuses_other_settings():
     plant = fp.load_robot("two_link")
     with pytest.raises(InvalidArgument, match="recipe"):

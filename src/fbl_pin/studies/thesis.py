@@ -36,7 +36,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -52,6 +52,7 @@ from ..controllers import (
 from ..controllers.literal_nfl import LiteralNeuroFeedbackLinearization
 from ..exceptions import SimulationDiverged
 from ..learning import DEFAULT_NFL_ITERATIONS, nctc_data, nfl_data, train_nctc, train_nfl
+from ..learning.experiment import Differences
 from ..learning.network_cache import cached_arrays, cached_network
 from ..learning.recipes import (
     THESIS_RECIPE,
@@ -61,6 +62,7 @@ from ..learning.recipes import (
     train_literal_nfl,
     train_thesis_nctc,
 )
+from ..neural import train_levenberg_marquardt
 from ..plotting import Quantity, plot_comparison
 from ..results import Results
 from ..robot import load_robot
@@ -1024,3 +1026,98 @@ def retraining_curve(
             run = simulate(plant, NeuralComputedTorque(model), quintic, events=events)
             curve[key].append(float(max(run.metrics.max_abs_error)))
     return curve
+
+
+#: Seeds of :func:`thesis_recipe_seeds` by default.
+SEED_STUDY_SEEDS = tuple(range(8))
+#: Trainers of :func:`thesis_recipe_seeds`: the thesis's pattern back-propagation, or
+#: Levenberg–Marquardt on the same network (the smallest named change).
+SeedStudyTrainer = Literal["pattern-backprop", "lm"]
+#: LM iterations of the ``trainer="lm"`` variant (the library default's budget).
+SEED_STUDY_LM_ITERATIONS = 500
+
+
+def thesis_recipe_seeds(
+    seeds: Sequence[int] = SEED_STUDY_SEEDS,
+    *,
+    recipe: ThesisRecipe = THESIS_RECIPE_WITH_BIASES,
+    trainer: SeedStudyTrainer = "pattern-backprop",
+    differences: Differences | None = None,
+    samples: int = THESIS_SAMPLES,
+    progress: bool = False,
+) -> dict[str, list[float]]:
+    """NCTC nominal max error of the thesis network over seeds: the spread behind one run.
+
+    The data are fixed: :func:`~fbl_pin.learning.nctc_data` on the nominal two-link arm,
+    seed 0, ``samples`` samples, backward differences (the thesis's, §3.5). Each seed ``s``
+    draws the initial weights (:func:`~fbl_pin.learning.recipes.thesis_model`) and the
+    pattern order of every epoch. ``trainer="pattern-backprop"`` is the thesis's training
+    (``recipe``'s η, goal and epochs); ``trainer="lm"`` trains the *same* 10-5-1 network,
+    bipolar output and biases included, by Levenberg–Marquardt
+    (:func:`~fbl_pin.neural.train_levenberg_marquardt`, :data:`SEED_STUDY_LM_ITERATIONS`
+    iterations; the seed also draws its validation split). ``differences`` replaces the
+    recipe's backward differences (``"interval"``: the library's interval-centred ones,
+    :func:`~fbl_pin.learning.collect_plant_data`). Each network is evaluated on the
+    thesis's quintic (both joints 0 → 1 rad in 2 s) and cached
+    (:mod:`fbl_pin.learning.network_cache`); seed 0 with pattern back-propagation is the
+    entry ``fbl-pin reproduce`` trains.
+
+    Returns
+    -------
+    dict
+        ``{"seed": [...], "link1": [...], "link2": [...]}``: each seed's ``max_t |e_i|``
+        [rad] (``inf`` where the closed loop diverged).
+    """
+    plant = load_robot("two_link")
+    quintic = Quintic([0.0, 0.0], [1.0, 1.0], 2.0)
+    measured: dict[str, Any] = {}
+    differences = recipe.differences if differences is None else differences
+
+    def data() -> Any:
+        if "data" not in measured:
+            measured["data"] = nctc_data(plant, seed=0, samples=samples, differences=differences)
+        return measured["data"]
+
+    table: dict[str, list[float]] = {"seed": [], "link1": [], "link2": []}
+    for seed in tqdm(list(seeds), desc=f"thesis network, {trainer}", disable=not progress):
+
+        def train(seed: int = seed) -> Any:
+            model = thesis_model(plant.nq, seed, recipe)
+            if trainer == "lm":
+                train_levenberg_marquardt(
+                    model,
+                    data().nctc_features(),
+                    data().tau,
+                    max_iterations=SEED_STUDY_LM_ITERATIONS,
+                    seed=seed,
+                    progress=False,
+                )
+            else:
+                train_thesis_nctc(model, data(), seed=seed, recipe=recipe)
+            return model
+
+        description: dict[str, Any] = {
+            "role": "nctc",
+            "recipe": "thesis",
+            "seed": seed,
+            "data": "nctc-backward" if differences == "backward" else f"nctc-{differences}",
+            "robot": plant.name,
+            "masses": plant.masses.tolist(),
+            "samples": samples,
+            "epochs": recipe.max_epochs,
+            "recipe_settings": recipe.to_dict(),
+            "fine_tuned_from": None,
+        }
+        if seed != 0:  # seed 0's data are the reproduction's; other seeds keep them
+            description["data_seed"] = 0
+        if trainer == "lm":
+            description["trainer"] = {"lm_iterations": SEED_STUDY_LM_ITERATIONS}
+        model, _ = cached_network(description, train, robot=plant.name, role="nctc")
+        try:
+            errors = simulate(plant, NeuralComputedTorque(model), quintic).metrics.max_abs_error
+        except SimulationDiverged:
+            errors = np.array([np.inf, np.inf])
+        table["seed"].append(float(seed))
+        table["link1"].append(float(errors[0]))
+        table["link2"].append(float(errors[1]))
+    return table
