@@ -758,8 +758,14 @@ def _why(key: str, rest: Any) -> str:
         "−9.5 at q = (0.2, 0.2): the loop is locally unstable in one direction. With biases "
         "and 300 epochs (THESIS_RECIPE_WITH_BIASES, its own rows) link 1 comes within the "
         "thesis's 4.5e-3 rad, link 2 not: the tracking error is not monotone in the fit "
-        "(the loop needs the learned inertia, which the torque error does not control), and "
-        "the change that reaches the figure reliably is the trainer, Levenberg–Marquardt.",
+        "(the loop needs the learned inertia, which the torque error does not control). "
+        "That is seed 0; seed 1 gives 1.2e-2 / 2.0e-2 rad (thesis_recipe_seeds: same data, "
+        "each seed drawing initial weights and pattern order): 0 of 2 seeds within 4.5e-3. "
+        "The smallest named change that gets there is the trainer and the data's pairing: "
+        "the same bipolar 10-5-1 network with biases trained by Levenberg–Marquardt on "
+        "interval-centred differences, 1.35e-3 / 2.49e-3 rad (seed 0; seeds 1, 2: "
+        "1.75e-3 / 3.17e-3, 1.40e-3 / 2.41e-3). LM on the backward differences alone: "
+        "3.2e-3 / 5.5e-3 (seed 0), within on seeds 1 and 2.",
         "peak": "Our link-1 error peaks within the motion and then changes sign on the way "
         "to its at-rest value, so 'peak' and 'final' are different events here; the thesis's "
         "times and heights are read off its figure.",
@@ -1116,7 +1122,7 @@ def thesis_recipe_seeds(
         try:
             errors = simulate(plant, NeuralComputedTorque(model), quintic).metrics.max_abs_error
         except SimulationDiverged:
-            errors = np.array([np.inf, np.inf])
+            errors = [float("inf"), float("inf")]
         table["seed"].append(float(seed))
         table["link1"].append(float(errors[0]))
         table["link2"].append(float(errors[1]))
