@@ -142,7 +142,7 @@ def test_thesis_recipe_bound():
     magnitude above the bound (recorded 0.028 / 0.040 rad after 30 epochs, 0.029 / 0.12
     after 100). With biases and 300 epochs (THESIS_RECIPE_WITH_BIASES) link 1 is within
     the bound and link 2 is not (recorded 3.7e-3 / 7.3e-3 rad, seed 0; seed 1 gives
-    1.2e-2 / 2.0e-2, studies.thesis.thesis_recipe_seeds): the thesis's figure is not
+    1.2e-2 / 2.0e-2, seed 2 8.4e-3 / 1.4e-2, studies.thesis.thesis_recipe_seeds): the thesis's figure is not
     reached by its own recipe (test_smallest_change_that_reaches_the_thesis_bound names the
     change that reaches it). Bounds: 4.5e-3 on link 1 (83 % of it
     recorded) and, on link 2, between the bound and 2x it (recorded 1.6x). The network is
@@ -151,12 +151,23 @@ def test_thesis_recipe_bound():
     """
     plant = fp.load_robot("two_link")
     quintic = Quintic([0.0, 0.0], [1.0, 1.0], 2.0)
-    recipe = THESIS_RECIPE_WITH_BIASES
+    model = _reproduction_network(plant, THESIS_RECIPE_WITH_BIASES, 300)
+    link1, link2 = fp.simulate(plant, NeuralComputedTorque(model), quintic).metrics.max_abs_error
+    assert link1 <= 4.5e-3
+    assert 4.5e-3 < link2 < 2 * 4.5e-3
+    # Bias-free, 30 epochs (the quick reproduction's entry): an order of magnitude off.
+    bias_free = _reproduction_network(plant, THESIS_RECIPE, 30)
+    errors = fp.simulate(plant, NeuralComputedTorque(bias_free), quintic).metrics.max_abs_error
+    assert min(errors) > 3 * 4.5e-3  # recorded 0.028 / 0.040 rad
+
+
+def _reproduction_network(plant, recipe, epochs):
+    """The thesis-recipe network `fbl-pin reproduce` caches for seed 0 (trained if absent)."""
 
     def train() -> NeuralModel:
         data = nctc_data(plant, seed=0, samples=recipe.samples, differences=recipe.differences)
         model = thesis_model(2, 0, recipe)
-        train_thesis_nctc(model, data, seed=0, recipe=recipe)
+        train_thesis_nctc(model, data, seed=0, recipe=recipe, max_epochs=epochs)
         return model
 
     description = {
@@ -167,18 +178,11 @@ def test_thesis_recipe_bound():
         "robot": plant.name,
         "masses": plant.masses.tolist(),
         "samples": recipe.samples,
-        "epochs": recipe.max_epochs,
+        "epochs": epochs,
         "recipe_settings": recipe.to_dict(),
         "fine_tuned_from": None,
     }
-    model, _ = cached_network(description, train, robot=plant.name, role="nctc")
-    link1, link2 = fp.simulate(plant, NeuralComputedTorque(model), quintic).metrics.max_abs_error
-    assert link1 <= 4.5e-3
-    assert 4.5e-3 < link2 < 2 * 4.5e-3
-    # Bias-free, 30 epochs: the odd network is an order of magnitude off.
-    bias_free, _ = train_nctc(plant, seed=0, recipe="thesis", iterations=30)
-    errors = fp.simulate(plant, NeuralComputedTorque(bias_free), quintic).metrics.max_abs_error
-    assert min(errors) > 3 * 4.5e-3  # recorded 0.028 / 0.040 rad
+    return cached_network(description, train, robot=plant.name, role="nctc")[0]
 
 
 @pytest.mark.slow
