@@ -142,9 +142,10 @@ def test_thesis_recipe_bound():
     magnitude above the bound (recorded 0.028 / 0.040 rad after 30 epochs, 0.029 / 0.12
     after 100). With biases and 300 epochs (THESIS_RECIPE_WITH_BIASES) link 1 is within
     the bound and link 2 is not (recorded 3.7e-3 / 7.3e-3 rad, seed 0; seed 1 gives
-    1.2e-2 / 2.0e-2, seed 2 8.4e-3 / 1.4e-2, studies.thesis.thesis_recipe_seeds): the thesis's figure is not
-    reached by its own recipe (test_smallest_change_that_reaches_the_thesis_bound names the
-    change that reaches it). Bounds: 4.5e-3 on link 1 (83 % of it
+    1.2e-2 / 2.0e-2, seed 2 8.4e-3 / 1.4e-2, studies.thesis.thesis_recipe_seeds): the
+    thesis's figure is not reached by its own recipe
+    (test_smallest_change_that_reaches_the_thesis_bound names the change that reaches
+    it). Bounds: 4.5e-3 on link 1 (83 % of it
     recorded) and, on link 2, between the bound and 2x it (recorded 1.6x). The network is
     cached in the user cache by recipe, seed and data (the entry `fbl-pin reproduce`
     writes), so a second run does not retrain.
