@@ -141,8 +141,8 @@ def test_thesis_recipe_bound():
     odd, z(−x) = −z(x): the fit stalls at 13.5 / 8.8 N m RMS and the error is an order of
     magnitude above the bound (recorded 0.028 / 0.040 rad after 30 epochs, 0.029 / 0.12
     after 100). With biases and 300 epochs (THESIS_RECIPE_WITH_BIASES) link 1 is within
-    the bound and link 2 is not (recorded 3.7e-3 / 7.3e-3 rad, seed 0; over seeds 0-5
-    median 6.8e-3 / 1.1e-2, 0 of 6 within, studies.thesis.thesis_recipe_seeds): the
+    the bound and link 2 is not (recorded 3.7e-3 / 7.3e-3 rad, seed 0; over seeds 0-7
+    median 6.8e-3 / 1.1e-2, 0 of 8 within, studies.thesis.thesis_recipe_seeds): the
     thesis's figure is not reached by its own recipe
     (test_smallest_change_that_reaches_the_thesis_bound names the change that reaches
     it). Bounds: 4.5e-3 on link 1 (83 % of it

@@ -113,8 +113,8 @@ THESIS_RECIPE = ThesisRecipe()
 #: 200-epoch run with other presentation orders reached 2.1e-3 / 3.9e-3 rad at a worse fit
 #: (1.8 / 0.9 N m), because what the loop needs is the learned inertia ∂τ̂/∂q̈, which
 #: pattern back-propagation on the torque error does not control. Over seeds (initial
-#: weights and pattern order; studies.thesis.thesis_recipe_seeds) seeds 0-5 give a median
-#: of 6.8e-3 / 1.1e-2 rad, the best 3.7e-3 / 6.4e-3: 0 of 6 within. The smallest named
+#: weights and pattern order; studies.thesis.thesis_recipe_seeds) seeds 0-7 give a median
+#: of 6.8e-3 / 1.1e-2 rad, the best 2.8e-3 / 5.4e-3: 0 of 8 within. The smallest named
 #: change that reaches the figure: the same network trained by Levenberg–Marquardt on
 #: interval-centred differences (1.35e-3 / 2.49e-3, seeds 0-2 all within); the library
 #: default (also a linear output) gives 3.2e-4 / 4.3e-4.
