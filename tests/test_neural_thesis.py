@@ -141,21 +141,34 @@ def test_thesis_recipe_bound():
     odd, z(−x) = −z(x): the fit stalls at 13.5 / 8.8 N m RMS and the error is an order of
     magnitude above the bound (recorded 0.028 / 0.040 rad after 30 epochs, 0.029 / 0.12
     after 100). With biases and 300 epochs (THESIS_RECIPE_WITH_BIASES) link 1 is within
-    the bound and link 2 is not (recorded 3.7e-3 / 7.3e-3 rad, seed 0): the thesis's figure
-    is not reached by its own recipe; the trainer is what must change (Levenberg–Marquardt,
-    the library default, 3.2e-4 / 4.3e-4 rad). Bounds: 4.5e-3 on link 1 (83 % of it
+    the bound and link 2 is not (recorded 3.7e-3 / 7.3e-3 rad, seed 0; over seeds 0-7
+    median 6.8e-3 / 1.1e-2, 0 of 8 within, studies.thesis.thesis_recipe_seeds): the
+    thesis's figure is not reached by its own recipe
+    (test_smallest_change_that_reaches_the_thesis_bound names the change that reaches
+    it). Bounds: 4.5e-3 on link 1 (83 % of it
     recorded) and, on link 2, between the bound and 2x it (recorded 1.6x). The network is
     cached in the user cache by recipe, seed and data (the entry `fbl-pin reproduce`
     writes), so a second run does not retrain.
     """
     plant = fp.load_robot("two_link")
     quintic = Quintic([0.0, 0.0], [1.0, 1.0], 2.0)
-    recipe = THESIS_RECIPE_WITH_BIASES
+    model = _reproduction_network(plant, THESIS_RECIPE_WITH_BIASES, 300)
+    link1, link2 = fp.simulate(plant, NeuralComputedTorque(model), quintic).metrics.max_abs_error
+    assert link1 <= 4.5e-3
+    assert 4.5e-3 < link2 < 2 * 4.5e-3
+    # Bias-free, 30 epochs (the quick reproduction's entry): an order of magnitude off.
+    bias_free = _reproduction_network(plant, THESIS_RECIPE, 30)
+    errors = fp.simulate(plant, NeuralComputedTorque(bias_free), quintic).metrics.max_abs_error
+    assert min(errors) > 3 * 4.5e-3  # recorded 0.028 / 0.040 rad
+
+
+def _reproduction_network(plant, recipe, epochs):
+    """The thesis-recipe network `fbl-pin reproduce` caches for seed 0 (trained if absent)."""
 
     def train() -> NeuralModel:
         data = nctc_data(plant, seed=0, samples=recipe.samples, differences=recipe.differences)
         model = thesis_model(2, 0, recipe)
-        train_thesis_nctc(model, data, seed=0, recipe=recipe)
+        train_thesis_nctc(model, data, seed=0, recipe=recipe, max_epochs=epochs)
         return model
 
     description = {
@@ -166,18 +179,35 @@ def test_thesis_recipe_bound():
         "robot": plant.name,
         "masses": plant.masses.tolist(),
         "samples": recipe.samples,
-        "epochs": recipe.max_epochs,
+        "epochs": epochs,
         "recipe_settings": recipe.to_dict(),
         "fine_tuned_from": None,
     }
-    model, _ = cached_network(description, train, robot=plant.name, role="nctc")
-    link1, link2 = fp.simulate(plant, NeuralComputedTorque(model), quintic).metrics.max_abs_error
-    assert link1 <= 4.5e-3
-    assert 4.5e-3 < link2 < 2 * 4.5e-3
-    # Bias-free, 30 epochs: the odd network is an order of magnitude off.
-    bias_free, _ = train_nctc(plant, seed=0, recipe="thesis", iterations=30)
-    errors = fp.simulate(plant, NeuralComputedTorque(bias_free), quintic).metrics.max_abs_error
-    assert min(errors) > 3 * 4.5e-3  # recorded 0.028 / 0.040 rad
+    return cached_network(description, train, robot=plant.name, role="nctc")[0]
+
+
+@pytest.mark.slow
+def test_smallest_change_that_reaches_the_thesis_bound():
+    """The thesis's own network, trained by LM on centred differences, is within 4.5e-3 rad.
+
+    Same 10-5-1 sub-networks, bipolar output and biases (THESIS_RECIPE_WITH_BIASES's
+    network), same 10,000 samples of the same excitation (seed 0); two named changes: the
+    trainer (Levenberg–Marquardt, 500 iterations, instead of pattern back-propagation) and
+    the data's differences (interval-centred instead of backward, the library default).
+    Recorded, seed 0: 1.35e-3 / 2.49e-3 rad. Either change alone is not enough on seed 0:
+    LM on the backward differences gives 3.2e-3 / 5.5e-3 rad (seeds 1, 2: 2.0e-3 / 3.0e-3
+    and 2.1e-3 / 3.5e-3, within), pattern back-propagation 3.7e-3 / 7.3e-3 (README, "NCTC,
+    thesis recipe"). The thesis's backward differences label τ_k with the mean acceleration
+    over [t_(k-2), t_k], produced by τ_(k-2) and τ_(k-1): a label 1.5 samples behind the
+    torque (fbl_pin.learning.experiment), which the interval pairing removes. Bound: the
+    thesis's 4.5e-3 on both links, 1.8x above the recorded link 2.
+    """
+    from fbl_pin.studies.thesis import thesis_recipe_seeds
+
+    errors = thesis_recipe_seeds([0], trainer="lm", differences="interval")
+    assert errors["seed"] == [0.0]
+    assert errors["link1"][0] <= 4.5e-3
+    assert errors["link2"][0] <= 4.5e-3
 
 
 def test_thesis_recipe_refuses_other_settings():
