@@ -61,6 +61,7 @@ _PUBLIC: dict[str, str] = {
     "RobotNotFound": "exceptions",
     "SchedulerUnreachable": "exceptions",
     "SimulationDiverged": "exceptions",
+    "TrainingDiverged": "exceptions",
     "SingularDecoupling": "exceptions",
     "Sinusoid": "trajectory",
     "SymbolicComputedTorque": "controllers",
@@ -148,6 +149,7 @@ if TYPE_CHECKING:
         SchedulerUnreachable,
         SimulationDiverged,
         SingularDecoupling,
+        TrainingDiverged,
     )
     from .formulas import LieFormulas, casadi_to_sympy, lie_formulas, simplify_trig
     from .gains import Gains
@@ -255,6 +257,7 @@ __all__ = [
     "SymbolicLaw",
     "TaskSpaceControl",
     "TorqueDisturbance",
+    "TrainingDiverged",
     "Trajectory",
     "__version__",
     "back_and_forth",

@@ -29,6 +29,10 @@ class InvalidRobot(FblError, ValueError):
     """A robot description is malformed or cannot be controlled by fbl_pin."""
 
 
+class TrainingDiverged(FblError, ArithmeticError):
+    """A network's training produced non-finite weights or losses (lower the learning rate)."""
+
+
 class SimulationDiverged(FblError, ArithmeticError):
     """The simulated state became non-finite or left the admissible range.
 

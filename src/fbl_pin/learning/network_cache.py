@@ -52,7 +52,13 @@ _SOURCES = (
     "neural/levenberg_marquardt.py",
     "neural/pattern_training.py",
     "neural/training.py",
+    "neural/inputs.py",
+    "controllers/literal_nfl.py",
+    "learning/envelope.py",
+    "robot.py",
     "sim/loop.py",
+    "sim/integrators.py",
+    "sim/plants/pinocchio.py",
 )
 
 
@@ -84,7 +90,9 @@ def _source_digest() -> str:
     for name in _SOURCES:
         path = package / name
         digest.update(name.encode())
-        digest.update(_code_only(path.read_bytes()) if path.exists() else b"")
+        if not path.is_file():  # a broken installation: never key networks on missing code
+            raise FblError(f"fbl_pin is incomplete: {path} is missing; reinstall fbl_pin")
+        digest.update(_code_only(path.read_bytes()))
     return digest.hexdigest()
 
 

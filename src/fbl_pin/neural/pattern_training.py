@@ -38,7 +38,7 @@ from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from .._validation import check_positive
-from ..exceptions import InvalidArgument
+from ..exceptions import InvalidArgument, TrainingDiverged
 from .model import NeuralModel
 from .model_training import _mse, _prepare, _rms
 from .training import PartResult, TrainingReport, check_count, make_report, training_info
@@ -191,7 +191,7 @@ def train_pattern_backprop(
             bar.update(1)
             bar.set_postfix(mse=f"{float(mse.max()):.3g}", refresh=False)
             if not np.all(np.isfinite(mse)):
-                raise InvalidArgument(
+                raise TrainingDiverged(
                     f"pattern back-propagation diverged at epoch {epoch}; reduce "
                     f"learning_rate (now {eta})"
                 )
