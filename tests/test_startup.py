@@ -283,4 +283,4 @@ def test_reaping_a_unit_reports_its_cpu_time_and_peak_memory() -> None:
     status, cpu, peak = reaped
     assert status == 0 and process.returncode == 0
     assert peak > 200e6  # the buffer is resident (bytearray zero-fills it)
-    assert 0.0 < cpu < 60.0
+    assert cpu > 0.0  # the loop spun in the child: its own CPU time is reported

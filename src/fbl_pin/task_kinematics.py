@@ -67,7 +67,7 @@ class FrameKinematics:
     Attributes
     ----------
     q, v : casadi.SX
-        Symbols of the configuration (size nq) and the joint velocities (size nv).
+        Symbols of the joint angles (size nv) and the joint velocities (size nv).
     rotation : casadi.SX, shape (3, 3)
         World rotation R(q).
     position : casadi.SX, shape (3,)

@@ -47,6 +47,7 @@ _PUBLIC: dict[str, str] = {
     "StatefulLaw": "stateful_law",
     "NumericTaskSpaceControl": "task_space",
     "TaskSpaceControl": "task_space",
+    "LiteralNeuroFeedbackLinearization": "literal_nfl",
 }
 
 if TYPE_CHECKING:
@@ -54,6 +55,7 @@ if TYPE_CHECKING:
     from .base import Controller
     from .computed_torque import ComputedTorque, SymbolicComputedTorque
     from .feedback_linearization import FeedbackLinearization
+    from .literal_nfl import LiteralNeuroFeedbackLinearization
     from .neural_computed_torque import NeuralComputedTorque
     from .neuro_feedback_linearization import NeuroFeedbackLinearization
     from .nn_adaptive import NeuralAdaptiveController
@@ -77,6 +79,7 @@ __all__ = [
     "FeedbackLinearization",
     "Law",
     "LawRequest",
+    "LiteralNeuroFeedbackLinearization",
     "NeuralAdaptiveController",
     "NeuralComputedTorque",
     "NeuroFeedbackLinearization",

@@ -28,7 +28,7 @@ import numpy as np
 
 from .._validation import check_positive
 from ..controllers import Controller, get_law, law_names, make_controller
-from ..exceptions import InvalidArgument
+from ..exceptions import InvalidArgument, InvalidRobot, RobotNotFound
 from ..gains import DEFAULT_NATURAL_FREQUENCY
 from ..neural import AffineNeuralModel, NeuralModel
 from ..robot import Robot, load_robot
@@ -267,8 +267,8 @@ def _reloadable_name(plant: Robot) -> str:
     params = dynamic_parameters(plant.model)
     for candidate in dict.fromkeys((str(plant.source), plant.name)):
         try:
-            loaded = load_robot(candidate)
-        except Exception:
+            loaded = load_robot(candidate, geometry=False)
+        except (RobotNotFound, InvalidRobot):
             continue
         if loaded.kinematic_signature() == plant.kinematic_signature() and np.array_equal(
             dynamic_parameters(loaded.model), params

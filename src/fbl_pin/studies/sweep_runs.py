@@ -113,7 +113,7 @@ def _prepared(spec: Sweep, controller_name: str, robot_name: str, t: TrajectoryS
         found = _cache.get(key)
     if found is not None:
         return found
-    robot = load_robot(robot_name)
+    robot = load_robot(robot_name, geometry=False)
     network = law_network(spec, controller_name)
     controller = make_controller(controller_name, robot, network=network, dt=spec.dt)
     casadi_form = get_law(controller_name).casadi_form

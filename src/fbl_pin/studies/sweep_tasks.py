@@ -102,7 +102,7 @@ def check_spec(spec: SweepSpec) -> None:
         spec.check()
         return
     for name in spec.robots:
-        robot = load_robot(name)
+        robot = load_robot(name, geometry=False)
         if robot.nq > spec.max_links:
             raise InvalidArgument(
                 f"robots: {name!r} has {robot.nq} joints; the sweep draws mass errors for "

@@ -392,11 +392,11 @@ class TrainingSweep:
 
     def check(self) -> None:
         """Load the robot once in the driver (raises :class:`~fbl_pin.RobotNotFound`)."""
-        load_robot(self.robot)
+        load_robot(self.robot, geometry=False)
 
     def schema(self) -> pa.Schema:
         """Columns of the table: the swept parameters, then the training's metrics."""
-        n = load_robot(self.robot).nq
+        n = load_robot(self.robot, geometry=False).nq
         return training_schema(n)
 
 
@@ -453,7 +453,7 @@ def weights_digest(data: bytes) -> str:
 
 def train_one(spec: TrainingSweep, run: TrainingRun) -> tuple[dict[str, Any], bytes]:
     """Train the network of ``run`` and check it in closed loop: its row and its file."""
-    plant = load_robot(spec.robot)
+    plant = load_robot(spec.robot, geometry=False)
     n = plant.nq
     kwargs = recipe_arguments(run.role, run.recipe)
     if spec.iterations is not None:

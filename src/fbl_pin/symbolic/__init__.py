@@ -11,7 +11,7 @@ Examples
 >>> from fbl_pin.symbolic import symbolic_dynamics
 >>> model = pinocchio.buildSampleModelManipulator()
 >>> dynamics = symbolic_dynamics(model)  # doctest: +SKIP
->>> zero = [0.0] * model.nq
+>>> zero = [0.0] * model.nv
 >>> tau = dynamics.rnea(zero, zero, zero, dynamics.params)  # gravity effort  # doctest: +SKIP
 """
 
