@@ -31,6 +31,7 @@ from fbl_pin.catalogue import robot_catalogue
 from fbl_pin.cli import main
 from fbl_pin.codegen import generate_law
 from fbl_pin.controllers import FeedbackLinearization
+from fbl_pin.controllers.slotine_li import identifiability
 from fbl_pin.symbolic import dynamic_parameters, symbolic_dynamics
 from fbl_pin.toolchain.build import compile_c
 
@@ -225,6 +226,24 @@ def test_every_joint_law_sees_a_whole_turn_as_no_error(arms):
         # the wrapped error differs from y_d − q by rounding of atan2(sin, cos): 1e-15 rad
         # times K_p = 400 and M (below 2 kg m²)
         np.testing.assert_allclose(law.compute(q, v, given, dy_d, ddy_d), expected, atol=1e-10)
+    # The stateful joint law that takes continuous joints (adaptive and robust refuse
+    # them: their regressor is in joint angles), numeric and CasADi: two samples from
+    # fresh weights, so the second torque also goes through the learned features.
+    for make in (
+        lambda: fp.NeuralAdaptiveController(robot, gains, dt=1e-3),
+        lambda: fp.NeuralAdaptiveController(robot, gains, dt=1e-3).symbolic(),
+    ):
+        turned, unturned = make(), make()
+        for _ in range(2):
+            expected = unturned.compute(q, v, y_d, dy_d, ddy_d)
+            np.testing.assert_allclose(
+                turned.compute(q, v, given, dy_d, ddy_d), expected, atol=1e-10
+            )
+    for law_name in ("adaptive", "robust"):
+        with pytest.raises(fp.InvalidRobot, match="continuous"):
+            fp.make_controller(law_name, robot, dt=1e-3)
+    with pytest.raises(fp.InvalidRobot, match="continuous"):
+        identifiability(robot)
 
 
 def test_mujoco_plant_follows_a_continuous_joint_through_pi(arms):
@@ -335,3 +354,6 @@ def test_neural_laws_see_a_continuous_joint_by_its_wrapped_angle():
         fp.NeuralComputedTorque(nctc, continuous=[True])
     with pytest.raises(fp.InvalidArgument, match="'nctc-online' does not support continuous"):
         fp.make_controller("nctc-online", robot, network=nctc)
+    literal = fp.train_literal_nfl(robot, seed=0, samples=500, iterations=5)[0]
+    with pytest.raises(fp.InvalidArgument, match="'nfl-literal' does not support continuous"):
+        fp.make_controller("nfl-literal", robot, network=literal)

@@ -48,6 +48,7 @@ from .slotine_li import (
     inertia_scale,
     parameter_labels,
     sliding_gains,
+    sliding_reference,
     slotine_li_regressor,
     symbolic_slotine_li_torque,
 )
@@ -196,9 +197,7 @@ class AdaptiveComputedTorque(Controller, StateHistory):
     ) -> NDArray[np.float64]:
         """Adaptive torque [N m]; the estimate advances one sample."""
         e, de = y_desired - q, dy_desired - v
-        v_r = dy_desired + self._lambda * e
-        a_r = ddy_desired + self._lambda * de
-        s = v - v_r
+        v_r, a_r, s = sliding_reference(e, de, dy_desired, ddy_desired, v, self._lambda)
         regressor = slotine_li_regressor(self.robot, q, v, v_r, a_r)
         theta = self._estimate
         self.history.append(theta)
@@ -246,8 +245,7 @@ class AdaptiveComputedTorque(Controller, StateHistory):
         lam = kp / kv
         damping = kv * ca.DM(inertia_scale(self.robot))
         e, de = y_d - q, dy_d - v
-        v_r, a_r = dy_d + lam * e, ddy_d + lam * de
-        s = v - v_r
+        v_r, a_r, s = sliding_reference(e, de, dy_d, ddy_d, v, lam)
         model_torque = symbolic_slotine_li_torque(dynamics, q, v, v_r, a_r, theta)
         regressor = ca.jacobian(model_torque, theta)
         step = theta - self.dt * (ca.DM(self.adaptation_gain) @ (regressor.T @ s))

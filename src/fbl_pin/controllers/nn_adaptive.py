@@ -35,8 +35,9 @@ from .._validation import check_positive
 from ..exceptions import InvalidArgument
 from ..gains import Gains
 from ..robot import Robot
+from ..symbolic.dynamics import symbolic_joint_error
 from .base import Controller, check_gains
-from .slotine_li import inertia_scale, sliding_gains
+from .slotine_li import inertia_scale, sliding_gains, sliding_reference
 from .stateful_law import STATEFUL_LAW_INPUTS, STATEFUL_LAW_OUTPUTS, StatefulLaw, StateHistory
 
 #: Default number of hidden units.
@@ -128,9 +129,12 @@ class NeuralAdaptiveController(Controller, StateHistory):
         ddy_desired: NDArray[np.float64],
     ) -> NDArray[np.float64]:
         """Torque [N m]; the weights advance one sample."""
-        e, de = y_desired - q, dy_desired - v
-        r = de + self._lambda * e
-        phi = self._features(np.concatenate([e, de, y_desired, dy_desired, ddy_desired]))
+        e = self.robot.joint_error(y_desired, q)  # wraps a continuous joint's angle
+        de = dy_desired - v
+        r = -sliding_reference(e, de, dy_desired, ddy_desired, v, self._lambda)[2]
+        # the reference on the state's turn: a whole turn of y_d changes no feature
+        y_turned = q + e if self.robot.has_continuous_joints else y_desired
+        phi = self._features(np.concatenate([e, de, y_turned, dy_desired, ddy_desired]))
         weights = self._weights
         tau = weights.T @ phi + self._damping * r
         norm = float(np.sqrt(r @ r))
@@ -156,9 +160,11 @@ class NeuralAdaptiveController(Controller, StateHistory):
         weights = ca.reshape(state, self.hidden + 1, n)
         lam = kp / kv
         damping = kv * ca.DM(inertia_scale(self.robot))
-        e, de = y_d - q, dy_d - v
-        r = de + lam * e
-        x = ca.vertcat(e, de, y_d, dy_d, ddy_d)
+        e = symbolic_joint_error(self.robot.continuous_joints, y_d, q)
+        de = dy_d - v
+        r = -sliding_reference(e, de, dy_d, ddy_d, v, lam)[2]
+        y_turned = q + e if self.robot.has_continuous_joints else y_d
+        x = ca.vertcat(e, de, y_turned, dy_d, ddy_d)
         phi = ca.vertcat(1.0, ca.tanh(ca.DM(self.first_layer) @ x + ca.DM(self.first_bias)))
         tau = weights.T @ phi + damping * r
         rates = ca.DM(self.rates).T  # a row: column j of Ŵ learns at F_j

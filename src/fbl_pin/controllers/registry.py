@@ -223,6 +223,12 @@ def _nfl_literal(r: LawRequest) -> Controller:
     from .literal_nfl import LiteralNeuroFeedbackLinearization
 
     assert isinstance(r.network, NeuralModel)  # checked by make_controller
+    if r.robot.has_continuous_joints:
+        raise InvalidArgument(
+            f"controller 'nfl-literal' does not support continuous joints yet ({r.robot.name!r} "
+            "has some): its network takes the raw angles and the unwrapped error y_d - q, "
+            "which jump by 2π at ±π; use 'nfl'"
+        )
     return LiteralNeuroFeedbackLinearization(r.network, r.gains)
 
 

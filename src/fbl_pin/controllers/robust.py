@@ -51,6 +51,7 @@ from .slotine_li import (
     check_regressor_robot,
     inertia_scale,
     sliding_gains,
+    sliding_reference,
     slotine_li_regressor,
     symbolic_slotine_li_torque,
 )
@@ -125,9 +126,7 @@ class RobustComputedTorque(Controller):
     ) -> NDArray[np.float64]:
         """Robust torque [N m]; see :meth:`Controller.compute`."""
         e, de = y_desired - q, dy_desired - v
-        v_r = dy_desired + self._lambda * e
-        a_r = ddy_desired + self._lambda * de
-        s = v - v_r
+        v_r, a_r, s = sliding_reference(e, de, dy_desired, ddy_desired, v, self._lambda)
         regressor = slotine_li_regressor(self.robot, q, v, v_r, a_r)
         w = regressor.T @ s
         u = -self.rho * w / max(float(np.sqrt(w @ w)), self.boundary_layer)
@@ -172,8 +171,7 @@ class RobustComputedTorque(Controller):
         lam = kp / kv
         damping = kv * ca.DM(inertia_scale(self.robot))
         e, de = y_d - q, dy_d - v
-        v_r, a_r = dy_d + lam * e, ddy_d + lam * de
-        s = v - v_r
+        v_r, a_r, s = sliding_reference(e, de, dy_d, ddy_d, v, lam)
         model_torque = symbolic_slotine_li_torque(dynamics, q, v, v_r, a_r, params)
         regressor = ca.jacobian(model_torque, params)
         w = regressor.T @ s

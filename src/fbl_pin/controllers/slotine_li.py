@@ -18,6 +18,8 @@ the quadratic c(x) = C(q, x) x gives C(q, q̇) q̇_r = ½ [c(q̇ + q̇_r) − c(
 
 from __future__ import annotations
 
+from typing import TypeVar
+
 import casadi as ca
 import numpy as np
 import pinocchio as pin
@@ -97,8 +99,8 @@ def symbolic_slotine_li_torque(
 def check_regressor_robot(robot: Robot, law: str) -> None:
     """Refuse a model whose dynamics the regressor Y θ does not represent.
 
-    The regressor covers the rigid-body inertias only: a fixed-base arm with ``nq == nv``
-    (no continuous or free-flyer joint, whose configuration is not an angle) and without
+    The regressor covers the rigid-body inertias only: a fixed-base arm without continuous
+    joints (whose Pinocchio configuration is (cos, sin), not an angle) and without
     rotor inertia (``model.armature``), which RNEA adds but Y θ does not.
 
     Raises
@@ -107,11 +109,12 @@ def check_regressor_robot(robot: Robot, law: str) -> None:
         If the model is not such an arm, or Y θ differs from Pinocchio's RNEA.
     """
     model = robot.model
-    if model.nq != model.nv:
+    if robot.has_continuous_joints:
         raise InvalidRobot(
             f"controller {law!r} needs a regressor in joint angles: robot {robot.name!r} has "
-            f"nq = {model.nq} != nv = {model.nv} (continuous or free-flyer joints); use an "
-            "arm with revolute and prismatic joints"
+            "continuous (unbounded revolute) joints, whose Pinocchio configuration is "
+            "(cos, sin) rather than an angle; use an arm with bounded revolute and "
+            "prismatic joints"
         )
     if np.any(np.asarray(model.armature) != 0.0):
         raise InvalidRobot(
@@ -147,7 +150,14 @@ def identifiability(robot: Robot, *, seed: int = 0) -> dict[str, object]:
         ``unidentifiable_combinations`` (count minus rank) and ``no_effect`` (labels of the
         parameters whose column is zero at every probe: nothing in the torque depends on
         them, so no excitation can move their estimate toward the truth).
+
+    Raises
+    ------
+    InvalidRobot
+        If the robot is not one the regressor represents (see
+        :func:`check_regressor_robot`).
     """
+    check_regressor_robot(robot, "identifiability")
     rng = np.random.default_rng(seed)
     rows = []
     for _ in range(_PROBES):
@@ -188,6 +198,24 @@ def sliding_gains(robot: Robot, kp: NDArray[np.float64], kv: NDArray[np.float64]
     if np.any(kv <= 0):
         raise InvalidArgument(f"the Slotine-Li laws need positive K_v (Λ = K_p / K_v); got {kv}")
     return kp / kv, kv * inertia_scale(robot)
+
+
+#: A numpy array (the numeric laws) or CasADi symbols (their symbolic forms).
+Signal = TypeVar("Signal", NDArray[np.float64], ca.SX)
+
+
+def sliding_reference(
+    e: Signal, de: Signal, dy_desired: Signal, ddy_desired: Signal, v: Signal, lam: Signal
+) -> tuple[Signal, Signal, Signal]:
+    """The Slotine-Li reference velocity, acceleration and sliding variable.
+
+    v_r = ẏ_d + Λ e [rad/s], a_r = ÿ_d + Λ ė [rad/s²] and s = q̇ − v_r [rad/s], with e the
+    (wrapped) joint error [rad], ė = ẏ_d − q̇ and Λ [1/s] (:func:`sliding_gains`). The same
+    expressions for numpy arrays and for CasADi symbols, so both forms of a law agree.
+    """
+    v_r = dy_desired + lam * e
+    a_r = ddy_desired + lam * de
+    return v_r, a_r, v - v_r
 
 
 def inertia_scale(robot: Robot) -> NDArray[np.float64]:
