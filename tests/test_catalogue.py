@@ -283,7 +283,10 @@ def test_fbl_pin_robots_lists_the_catalogue(capsys):
     for name in CATALOGUE:
         assert entries[name]["supported"], (name, entries[name]["reason"])
     kinova = entries["kinova"]
-    assert (kinova["nq"], kinova["nv"]) == (9, 6)
+    # nq counts joint angles as Robot.nq does; Pinocchio's configuration has (cos, sin)
+    # for each of the 3 continuous joints
+    assert (kinova["nq"], kinova["configuration_size"]) == (6, 9)
+    assert kinova["nq"] == fp.load_robot("kinova", geometry=False).nq
     assert kinova["joint_types"] == {"continuous": 3, "revolute": 3}
     talos = entries["talos"]
     assert not talos["supported"] and "floating base" in talos["reason"]
@@ -297,7 +300,8 @@ def test_fbl_pin_robots_lists_the_catalogue(capsys):
     supported = [entry for entry in robot_catalogue("example-robot-data") if entry.supported]
     assert lines[-1] == f"{len(supported)} of {len(supported)} robots supported"
     kinova_line = next(line for line in lines if line.startswith("kinova "))
-    assert "3 continuous, 3 revolute" in kinova_line and " 9 " in kinova_line
+    assert lines[0].split()[2:4] == ["nq", "pinocchio_nq"]
+    assert "3 continuous, 3 revolute" in kinova_line and kinova_line.split()[2:4] == ["6", "9"]
     assert not any(line.startswith("talos ") for line in lines)
 
 

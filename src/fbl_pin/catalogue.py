@@ -42,10 +42,12 @@ class RobotEntry:
         The name :func:`fbl_pin.load_robot` takes.
     origin : str
         ``"built-in"`` or ``"example-robot-data"``.
-    nq, nv : int
-        Sizes of Pinocchio's configuration and velocity (0 when no model could be built).
-        fbl_pin's joint coordinates have ``nv`` entries: a continuous joint's (cos, sin)
-        pair is one angle.
+    nq : int
+        Number of joint angles, as :attr:`fbl_pin.Robot.nq` (Pinocchio's ``model.nv``; 0
+        when no model could be built): a continuous joint is one angle.
+    configuration_size : int
+        Size of Pinocchio's configuration vector (its ``model.nq``): a continuous joint
+        counts 2, its (cos, sin) pair, so kinova has ``nq = 6`` and ``configuration_size = 9``.
     joint_types : tuple of (str, int)
         How many joints of each type the model has (revolute, continuous, prismatic,
         free-flyer, ...), most frequent first.
@@ -58,7 +60,7 @@ class RobotEntry:
     name: str
     origin: str
     nq: int
-    nv: int
+    configuration_size: int
     joint_types: tuple[tuple[str, int], ...]
     supported: bool
     reason: str
@@ -145,8 +147,8 @@ def _entry(
     return RobotEntry(
         name=name,
         origin=origin,
-        nq=int(model.nq),
-        nv=int(model.nv),
+        nq=int(model.nv),
+        configuration_size=int(model.nq),
         joint_types=tuple(kinds.most_common()),
         supported=problem is None,
         reason=problem if problem is not None else "; ".join(notes),

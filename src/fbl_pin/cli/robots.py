@@ -14,8 +14,10 @@ def add_command(commands: argparse._SubParsersAction) -> None:
     parser = commands.add_parser(
         "robots",
         help="list the built-in and example-robot-data robots and whether each is supported",
-        description="List every robot fbl_pin can name: its Pinocchio sizes nq and nv (a "
-        "continuous joint has nq = 2, nv = 1), its joint types, and whether fbl-pin loads "
+        description="List every robot fbl_pin can name: its number of joint angles nq (as "
+        "Robot.nq) and the size of Pinocchio's configuration vector (a continuous joint is "
+        "one angle and two configuration entries, cos and sin), its joint types, and whether "
+        "fbl-pin loads "
         "it, or why not (a floating base, a bad inertia, too many joints). Built from the "
         "URDFs without their meshes, with the checks of loading.",
     )
@@ -47,13 +49,13 @@ def run(args: argparse.Namespace) -> int:
 
 def format_table(entries: list[RobotEntry]) -> str:
     """The catalogue as a text table, one robot per line, reasons after the columns."""
-    header = ("robot", "origin", "nq", "nv", "joints", "supported", "notes")
+    header = ("robot", "origin", "nq", "pinocchio_nq", "joints", "supported", "notes")
     rows = [
         (
             entry.name,
             entry.origin,
             str(entry.nq),
-            str(entry.nv),
+            str(entry.configuration_size),
             entry.joint_summary,
             "yes" if entry.supported else "no",
             entry.reason,
