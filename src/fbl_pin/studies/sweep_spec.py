@@ -475,10 +475,7 @@ class Sweep:
 
     def iter_chunks(self, chunk_size: int) -> Iterator[tuple[int, int, int]]:
         """(chunk index, first run, stop run) of every chunk of ``chunk_size`` runs."""
-        check_int("chunk_size", chunk_size, 1)
-        total = self.total_runs
-        for chunk, start in enumerate(range(0, total, chunk_size)):
-            yield chunk, start, min(start + chunk_size, total)
+        return chunk_bounds(self.total_runs, chunk_size)
 
     # -- identity -------------------------------------------------------------------------
 
@@ -494,6 +491,21 @@ class Sweep:
         """SHA-256 of the canonical JSON of the spec: equal specs, equal digests."""
         text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
+
+
+def chunk_bounds(total: int, chunk_size: int) -> Iterator[tuple[int, int, int]]:
+    """(chunk index, first run, stop run) of every chunk of ``chunk_size`` of ``total`` runs.
+
+    Raises
+    ------
+    InvalidArgument
+        If ``chunk_size`` is not a positive integer.
+    """
+    check_int("chunk_size", chunk_size, 1)
+    return (
+        (chunk, start, min(start + chunk_size, total))
+        for chunk, start in enumerate(range(0, total, chunk_size))
+    )
 
 
 def read_toml(path: Path) -> dict[str, Any]:

@@ -72,6 +72,7 @@ from .sweep_spec import (
     check_finite,
     check_int,
     check_number,
+    chunk_bounds,
     read_toml,
     trajectory_spec,
 )
@@ -374,10 +375,7 @@ class TrainingSweep:
 
     def iter_chunks(self, chunk_size: int) -> Iterator[tuple[int, int, int]]:
         """(chunk index, first run, stop run) of every chunk of ``chunk_size`` trainings."""
-        check_int("chunk_size", chunk_size, 1)
-        total = self.total_runs
-        for chunk, start in enumerate(range(0, total, chunk_size)):
-            yield chunk, start, min(start + chunk_size, total)
+        return chunk_bounds(self.total_runs, chunk_size)
 
     # -- identity -------------------------------------------------------------------------
 
