@@ -41,6 +41,8 @@ from fbl_pin.controllers.task_space import NumericTaskSpaceControl, TaskSpaceCon
 from fbl_pin.rotations import check_rotation, exp3_sx, log3_sx
 from fbl_pin.sim.compiled_loop import simulate_compiled
 from fbl_pin.task_kinematics import FrameKinematics
+from fbl_pin.toolchain.build import compile_c
+from fbl_pin.toolchain.c_source import generate_c
 from fbl_pin.task_trajectory import OrientationTrajectory, PoseTrajectory, RestToRestCircle
 
 pytestmark = pytest.mark.kernel
@@ -136,6 +138,29 @@ def test_symbolic_exp_and_log_are_pinocchios():
     for vector in [*rng.uniform(-1.5, 1.5, (5, 3)), np.zeros(3), np.array([1e-6, 0.0, -2e-6])]:
         np.testing.assert_allclose(np.asarray(exp3(vector)), pin.exp3(vector), atol=1e-15)
         np.testing.assert_allclose(np.asarray(log3(vector)).ravel(), vector, atol=1e-14)
+
+
+def test_symbolic_log_is_pinocchios_from_zero_to_a_half_turn(tmp_path):
+    # log3 of exp3(θ a) on random unit axes, from the series branch (θ = 1e-8) to a
+    # hair short of π, where |vee(R)| = sin θ vanishes and the axis comes from R + Rᵀ.
+    # R itself is rounded to 1e-16; the log's derivative near π is about 1/sin θ only
+    # across the axis through the skew part, which this form avoids: both logs agree to
+    # a few 1e-16 per entry (measured 2e-15 at worst over 200 axes): 1e-14.
+    # The same expression as generated C (strict flags), loaded back: rounding only.
+    rotation = ca.SX.sym("R", 3, 3)
+    log3 = ca.Function("log3_test", [rotation], [log3_sx(rotation)], ["R"], ["r"])
+    source, _ = generate_c(log3).write(tmp_path)
+    library = compile_c([source], tmp_path / "log3_test.so", flags=("-O1",))
+    compiled = ca.external("log3_test", str(library))
+    rng = np.random.default_rng(11)
+    for angle in (1e-8, 1e-3, 1.0, np.pi - 1e-3, np.pi - 1e-4, np.pi - 1e-6):
+        for axis in rng.normal(size=(20, 3)):
+            rotation_matrix = pin.exp3(angle * axis / np.linalg.norm(axis))
+            expected = pin.log3(rotation_matrix)
+            for form in (log3, compiled):
+                np.testing.assert_allclose(
+                    np.asarray(form(rotation_matrix)).ravel(), expected, atol=1e-14
+                )
 
 
 @pytest.mark.parametrize("output", ["position", "orientation", "pose"])

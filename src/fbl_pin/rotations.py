@@ -6,7 +6,8 @@ reference is three numbers with ordinary time derivatives ṙ, r̈ (see
 :mod:`fbl_pin.controllers.task_space`). :func:`rotation_vector` turns a checked rotation
 matrix into that vector with Pinocchio's ``log3``; :func:`exp3_sx` and :func:`log3_sx` are
 the same maps on CasADi symbols (Rodrigues' formula and its inverse, with Taylor series
-near the identity so that they and their derivatives stay finite there).
+near the identity so that they and their derivatives stay finite there, and, for the log,
+the axis taken from R + Rᵀ near a half turn, where the skew part vanishes).
 """
 
 from __future__ import annotations
@@ -103,11 +104,20 @@ def exp3_sx(r: ca.SX) -> ca.SX:
 
 
 def log3_sx(rotation: ca.SX) -> ca.SX:
-    """The rotation vector r = log3(R) [rad] on symbols, for rotation angles below π.
+    """The rotation vector r = log3(R) [rad] on symbols, for rotation angles in [0, π].
 
-    θ = atan2(|s|, c) with s = vee(R) = sin θ · axis and c = (tr R − 1) / 2 = cos θ; then
-    r = (θ / |s|) s. Near θ = π the axis is ill-conditioned in this form (|s| → 0): the
-    laws only take the log of tracking errors and of rotations away from a half turn.
+    With s = vee(R) = sin θ · axis and c = (tr R − 1) / 2 = cos θ, θ = atan2(|s|, c):
+
+    - θ below π/2 (c ≥ 0): r = (θ / |s|) s, with θ / |s| = 1 + |s|² / 6 when |s|² is below
+      1e-8 (the series' next term, 3|s|⁴/40, is under 1e-16);
+    - θ from π/2 to π (c < 0): |s| → 0 at a half turn, so the axis comes from the
+      symmetric part instead, (R + Rᵀ)/2 − c I = (1 − c) · axis axisᵀ: the largest
+      diagonal entry (at least 1/3 of 1 − c) gives one component, its sign that of the
+      same component of s (sin θ > 0), the off-diagonal entries of its row the others;
+      r = θ · axis. At θ = π exactly s carries no sign and +axis is taken (±π axis is
+      the same rotation).
+
+    The branches are ``if_else`` selections, so the expression generates plain C.
     """
     s = vee(rotation)
     cosine = 0.5 * (rotation[0, 0] + rotation[1, 1] + rotation[2, 2] - 1.0)
@@ -115,4 +125,24 @@ def log3_sx(rotation: ca.SX) -> ca.SX:
     small = squared < _SMALL_ANGLE_SQUARED
     norm = ca.sqrt(ca.if_else(small, 1.0, squared))
     factor = ca.if_else(small, 1.0 + squared / 6.0, ca.atan2(norm, cosine) / norm)
-    return factor * s
+    near_zero = factor * s
+    angle = ca.atan2(ca.sqrt(squared), cosine)  # only taken for c < 0, where θ > π/2
+    # near a half turn: axis axisᵀ = ((R + Rᵀ)/2 − c I) / (1 − c), 1 − c in (1, 2]
+    outer = (0.5 * (rotation + rotation.T) - cosine * ca.SX.eye(3)) / (1.0 - cosine)
+    candidates = []
+    for pivot in range(3):
+        magnitude = ca.sqrt(ca.fmax(outer[pivot, pivot], 0.0))
+        component = ca.if_else(s[pivot] < 0.0, -magnitude, magnitude)
+        # the guard only matters in an unselected candidate (a pivot of size >= 1/√3 is used)
+        divisor = ca.if_else(s[pivot] < 0.0, -1.0, 1.0) * ca.fmax(magnitude, 1e-3)
+        axis = ca.vertcat(
+            *(component if j == pivot else outer[pivot, j] / divisor for j in range(3))
+        )
+        candidates.append(axis)
+    d0, d1, d2 = outer[0, 0], outer[1, 1], outer[2, 2]
+    axis = ca.if_else(
+        ca.logic_and(d0 >= d1, d0 >= d2),
+        candidates[0],
+        ca.if_else(d1 >= d2, candidates[1], candidates[2]),
+    )
+    return ca.if_else(cosine < 0.0, angle * axis, near_zero)
