@@ -41,9 +41,9 @@ from fbl_pin.controllers.task_space import NumericTaskSpaceControl, TaskSpaceCon
 from fbl_pin.rotations import check_rotation, exp3_sx, log3_sx
 from fbl_pin.sim.compiled_loop import simulate_compiled
 from fbl_pin.task_kinematics import FrameKinematics
+from fbl_pin.task_trajectory import OrientationTrajectory, PoseTrajectory, RestToRestCircle
 from fbl_pin.toolchain.build import compile_c
 from fbl_pin.toolchain.c_source import generate_c
-from fbl_pin.task_trajectory import OrientationTrajectory, PoseTrajectory, RestToRestCircle
 
 pytestmark = pytest.mark.kernel
 
