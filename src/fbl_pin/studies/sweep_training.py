@@ -72,6 +72,7 @@ from .sweep_spec import (
     check_finite,
     check_int,
     check_number,
+    chunk_bounds,
     read_toml,
     trajectory_spec,
 )
@@ -374,10 +375,7 @@ class TrainingSweep:
 
     def iter_chunks(self, chunk_size: int) -> Iterator[tuple[int, int, int]]:
         """(chunk index, first run, stop run) of every chunk of ``chunk_size`` trainings."""
-        check_int("chunk_size", chunk_size, 1)
-        total = self.total_runs
-        for chunk, start in enumerate(range(0, total, chunk_size)):
-            yield chunk, start, min(start + chunk_size, total)
+        return chunk_bounds(self.total_runs, chunk_size)
 
     # -- identity -------------------------------------------------------------------------
 
@@ -392,11 +390,11 @@ class TrainingSweep:
 
     def check(self) -> None:
         """Load the robot once in the driver (raises :class:`~fbl_pin.RobotNotFound`)."""
-        load_robot(self.robot)
+        load_robot(self.robot, geometry=False)
 
     def schema(self) -> pa.Schema:
         """Columns of the table: the swept parameters, then the training's metrics."""
-        n = load_robot(self.robot).nq
+        n = load_robot(self.robot, geometry=False).nq
         return training_schema(n)
 
 
@@ -453,7 +451,7 @@ def weights_digest(data: bytes) -> str:
 
 def train_one(spec: TrainingSweep, run: TrainingRun) -> tuple[dict[str, Any], bytes]:
     """Train the network of ``run`` and check it in closed loop: its row and its file."""
-    plant = load_robot(spec.robot)
+    plant = load_robot(spec.robot, geometry=False)
     n = plant.nq
     kwargs = recipe_arguments(run.role, run.recipe)
     if spec.iterations is not None:
