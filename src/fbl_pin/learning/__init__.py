@@ -23,6 +23,9 @@ from .recipes import (
     DEFAULT_BACKPROP_EPOCHS,
     DEFAULT_NCTC_ITERATIONS,
     DEFAULT_NFL_ITERATIONS,
+    THESIS_RECIPE,
+    THESIS_RECIPE_WITH_BIASES,
+    train_literal_nfl,
     train_nctc,
     train_nfl,
 )
@@ -33,6 +36,8 @@ __all__ = [
     "DEFAULT_NFL_ITERATIONS",
     "DEFAULT_SAMPLES",
     "MAX_TRAINING_SAMPLES",
+    "THESIS_RECIPE",
+    "THESIS_RECIPE_WITH_BIASES",
     "MultiSine",
     "OperatingEnvelope",
     "PlantData",
@@ -45,6 +50,7 @@ __all__ = [
     "nctc_data",
     "nfl_data",
     "noisy_sine",
+    "train_literal_nfl",
     "train_nctc",
     "train_nfl",
 ]
