@@ -288,4 +288,3 @@ def test_cli_train_recipe_thesis(tmp_path, capsys):
     assert all(not net.biases(layer).any() for net in model.subnetworks for layer in range(3))
     assert main([*args, "--role", "nfl", "--out", str(tmp_path / "x.npz")]) != 0
     assert "--recipe thesis cannot be combined with --role nfl" in capsys.readouterr().err
-
