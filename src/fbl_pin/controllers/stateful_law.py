@@ -16,13 +16,10 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._buffered import BufferedFunction
 from .._validation import check_vector
 from ..exceptions import InvalidArgument
 from ..gains import Gains
 from ..robot import Robot
-from ..toolchain import compile_function
-from .base import check_gains
 from .symbolic_law import LAW_INPUTS, SymbolicLaw
 
 #: Name of the state input of a stateful law (after :data:`LAW_INPUTS`).
@@ -106,28 +103,12 @@ class StatefulLaw(SymbolicLaw):
             raise InvalidArgument(
                 f"law {law.name()!r}: state has {size} entries but state_next {int(law.nnz_out(1))}"
             )
-        self.law, self.output_function = law, output
-        self.robot, self.name = robot, name
-        self.nq = int(law.size1_in(0))
-        self.output_dimension = int(output.size1_out(0))
-        self.gains = check_gains(gains, self.output_dimension)
-        self.params = np.asarray(params, dtype=float)
-        self.max_condition = None
-        self._check = False
-        self._max_condition = np.inf
-        self.compiled = compiled
+        self._bind(law, output, robot, gains, params, name, None, compiled)
         self.dt = float(sample_time)  # [s]
         self.sample_time = self.dt
         self.initial_state = check_vector("initial_state", initial_state, size).copy()
         self.initial_state.setflags(write=False)
         self.state_labels = tuple(state_labels)
-        self._law = BufferedFunction(compile_function(law) if compiled else law)
-        self._law.set_input(5, self.gains.kp)
-        self._law.set_input(6, self.gains.kv)
-        self._law.set_input(7, self.params)
-        self._output = BufferedFunction(output)
-        self._state = np.zeros(2 * self.nq)
-        self._det_sign = 0.0
         self.reset()
 
     @property

@@ -71,6 +71,24 @@ class SymbolicLaw(Controller):
                 f"law {law.name()!r} has ports {names} -> {law.name_out()}; expected "
                 f"{LAW_INPUTS} -> ('tau', ...)"
             )
+        self._bind(law, output, robot, gains, params, name, max_condition, compiled)
+
+    def _bind(
+        self,
+        law: ca.Function,
+        output: ca.Function,
+        robot: Robot | None,
+        gains: Gains,
+        params: NDArray[np.float64],
+        name: str,
+        max_condition: float | None,
+        compiled: bool,
+    ) -> None:
+        """Hold the law, its output map, gains and parameters, with buffered evaluation.
+
+        The law's ports have been checked by the caller; the gains are checked here against
+        the output's dimension.
+        """
         self.law, self.output_function = law, output
         self.robot, self.name = robot, name
         self.nq = int(law.size1_in(0))
@@ -81,10 +99,7 @@ class SymbolicLaw(Controller):
         self._check = max_condition is not None and "decoupling" in law.name_out()
         self._max_condition = np.inf if max_condition is None else float(max_condition)
         self.compiled = compiled
-        if compiled:
-            self._law = BufferedFunction(compile_function(law))
-        else:
-            self._law = BufferedFunction(law)
+        self._law = BufferedFunction(compile_function(law) if compiled else law)
         self._law.set_input(5, self.gains.kp)
         self._law.set_input(6, self.gains.kv)
         self._law.set_input(7, self.params)
