@@ -19,18 +19,16 @@ Data: :func:`literal_nfl_features` of :class:`~fbl_pin.learning.PlantData` from
 
 from __future__ import annotations
 
-from collections.abc import Hashable
-from typing import Any
-
 import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
 from ..exceptions import InvalidArgument
 from ..gains import Gains
-from ..neural import ENVELOPE_MARGIN, EnvelopeMonitor, NeuralModel
-from .base import Controller, check_gains
-from .symbolic_law import LAW_INPUTS, SymbolicLaw, parameter_free_law
+from ..neural import ENVELOPE_MARGIN, NeuralModel
+from .base import check_gains
+from .network_law import NetworkLaw
+from .symbolic_law import SymbolicLaw
 
 
 def literal_nfl_feature_names(n: int) -> tuple[str, ...]:
@@ -38,7 +36,7 @@ def literal_nfl_feature_names(n: int) -> tuple[str, ...]:
     return tuple(f"{prefix}{i + 1}" for prefix in ("q", "dq", "v") for i in range(n))
 
 
-class LiteralNeuroFeedbackLinearization(Controller):
+class LiteralNeuroFeedbackLinearization(NetworkLaw):
     """τ = N(q, q̇, v) with a black-box network and v = K_D ė + K_p e (+ ÿ_d).
 
     Parameters
@@ -56,6 +54,8 @@ class LiteralNeuroFeedbackLinearization(Controller):
         Tolerance of the training-envelope check, as a fraction of each input's range.
     """
 
+    model: NeuralModel
+
     def __init__(
         self,
         model: NeuralModel,
@@ -66,8 +66,7 @@ class LiteralNeuroFeedbackLinearization(Controller):
     ) -> None:
         if not isinstance(model, NeuralModel):
             raise InvalidArgument(f"model must be a NeuralModel; got {type(model).__name__}")
-        if not model.is_fitted:
-            raise InvalidArgument("the network is not trained (its scalers are not fitted)")
+        self._check_trained(model)
         n = model.n_outputs
         if model.feature_names != literal_nfl_feature_names(n):
             raise InvalidArgument(
@@ -81,8 +80,7 @@ class LiteralNeuroFeedbackLinearization(Controller):
         self.feedforward = bool(feedforward)
         self.name = "nfl-literal-ff" if self.feedforward else "nfl-literal"
         self._kp, self._kd = self.gains.kp, self.gains.kv
-        self.envelope: EnvelopeMonitor = model.envelope_monitor(envelope_margin)
-        self._slot = self.envelope.slot
+        self._watch_envelope(envelope_margin)
 
     def compute(
         self,
@@ -104,27 +102,10 @@ class LiteralNeuroFeedbackLinearization(Controller):
             w += ddy_desired
         return self.model.predict_one(x)
 
-    def reset(self) -> None:
-        """Clear the envelope count (the simulator calls this at the start of every run)."""
-        self.envelope.reset()
-
-    def run_report(self) -> dict[str, Any]:
-        """The envelope check of the run (inputs ``q1 .. dq1 .. v1 ..``)."""
-        return self.envelope.report()
-
-    def symbolic_version(self) -> Hashable:
-        """Changes when the network is retrained (weights or scalers)."""
-        model = self.model
-        return (
-            id(model.input_scaler),
-            id(model.output_scaler),
-            *(net.revision for net in model.subnetworks),
-        )
-
     def symbolic(self) -> SymbolicLaw:
         """The same law as a CasADi Function (the network's SX export)."""
-        n = self.nq
-        q, v, y_d, dy_d, ddy_d, kp, kv = (ca.SX.sym(port, n) for port in LAW_INPUTS[:7])
+        ports = self._law_ports()
+        q, v, y_d, dy_d, ddy_d, kp, kv = ports
         w = kv * (dy_d - v) + kp * (y_d - q) + (ddy_d if self.feedforward else 0.0)
         tau = self.model.to_casadi()(ca.vertcat(q, v, w))
-        return parameter_free_law(self.name, [q, v, y_d, dy_d, ddy_d, kp, kv], tau, self.gains)
+        return self._as_law(ports, tau)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Hashable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import casadi as ca
@@ -11,13 +11,14 @@ from numpy.typing import NDArray
 
 from ..exceptions import InvalidArgument, NetworkMismatch
 from ..gains import Gains
-from ..neural import ENVELOPE_MARGIN, EnvelopeMonitor, NeuralModel
+from ..neural import ENVELOPE_MARGIN, NeuralModel
 from ..neural.inputs import check_continuous, wrap_positions, wrap_positions_sx
-from .base import Controller, check_gains
-from .symbolic_law import LAW_INPUTS, SymbolicLaw, parameter_free_law
+from .base import check_gains
+from .network_law import NetworkLaw
+from .symbolic_law import SymbolicLaw
 
 
-class NeuralComputedTorque(Controller):
+class NeuralComputedTorque(NetworkLaw):
     """τ = N(q, q̇, u) with u = q̈_d + K_v ė + K_p e: a network in place of M̂ u + Ĥ.
 
     The network maps the features ``[q, q̇, q̈]`` (the layout of
@@ -60,6 +61,8 @@ class NeuralComputedTorque(Controller):
 
     name = "nctc"
 
+    model: NeuralModel
+
     def __init__(
         self,
         model: NeuralModel,
@@ -76,8 +79,7 @@ class NeuralComputedTorque(Controller):
                 f"an NCTC network maps [q, dq, ddq] (3n features) to n torques; this one has "
                 f"{model.n_features} features and {n} outputs"
             )
-        if not model.is_fitted:
-            raise InvalidArgument("the network is not trained (its scalers are not fitted)")
+        self._check_trained(model)
         self.model = model
         self.nq = self.output_dimension = n
         # continuous joints: wrapped angle features and errors (see neural.inputs)
@@ -85,9 +87,8 @@ class NeuralComputedTorque(Controller):
         self.gains = check_gains(gains, n)
         self._kp, self._kv = self.gains.kp, self.gains.kv
         self._predict = model.predict_one
-        self.envelope: EnvelopeMonitor = model.envelope_monitor(envelope_margin)
         # the network inputs are built in the monitor's next row: recording costs no copy
-        self._slot = self.envelope.slot
+        self._watch_envelope(envelope_margin)
 
     def compute(
         self,
@@ -107,10 +108,6 @@ class NeuralComputedTorque(Controller):
         x[2 * n :] = ddy_desired + self._kv * (dy_desired - v) + self._kp * error
         return self._predict(x)
 
-    def reset(self) -> None:
-        """Clear the envelope count (the simulator calls this at the start of every run)."""
-        self.envelope.reset()
-
     def run_report(self) -> dict[str, Any]:
         """The envelope check of the run (:meth:`.EnvelopeMonitor.report`).
 
@@ -121,20 +118,11 @@ class NeuralComputedTorque(Controller):
         """
         return self.envelope.report()
 
-    def symbolic_version(self) -> Hashable:
-        """Changes when the network is retrained (weights or scalers)."""
-        model = self.model
-        return (
-            id(model.input_scaler),
-            id(model.output_scaler),
-            *(net.revision for net in model.subnetworks),
-        )
-
     def symbolic(self) -> SymbolicLaw:
         """The same law as a CasADi Function (the network's SX export), e.g. for C code."""
-        n = self.nq
-        q, v, y_d, dy_d, ddy_d, kp, kv = (ca.SX.sym(port, n) for port in LAW_INPUTS[:7])
+        ports = self._law_ports()
+        q, v, y_d, dy_d, ddy_d, kp, kv = ports
         wrapped = self._wrapped
         u = ddy_d + kv * (dy_d - v) + kp * wrap_positions_sx(y_d - q, wrapped)
         tau = self.model.to_casadi()(ca.vertcat(wrap_positions_sx(q, wrapped), v, u))
-        return parameter_free_law(self.name, [q, v, y_d, dy_d, ddy_d, kp, kv], tau, self.gains)
+        return self._as_law(ports, tau)

@@ -2,22 +2,21 @@
 
 from __future__ import annotations
 
-from collections.abc import Hashable, Sequence
-from typing import Any
+from collections.abc import Sequence
 
-import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
 from ..exceptions import InvalidArgument
 from ..gains import Gains
-from ..neural import ENVELOPE_MARGIN, AffineNeuralModel, EnvelopeMonitor
+from ..neural import ENVELOPE_MARGIN, AffineNeuralModel
 from ..neural.inputs import check_continuous, wrap_positions, wrap_positions_sx
-from .base import Controller, check_gains
-from .symbolic_law import LAW_INPUTS, SymbolicLaw, parameter_free_law
+from .base import check_gains
+from .network_law import NetworkLaw
+from .symbolic_law import SymbolicLaw
 
 
-class NeuroFeedbackLinearization(Controller):
+class NeuroFeedbackLinearization(NetworkLaw):
     """τ = α̂(x) + β̂(x) v with learned α̂, β̂ and a linear outer loop for v.
 
     The networks replace the feedback-linearizing law u = α(x) + β(x) v of thesis
@@ -53,6 +52,8 @@ class NeuroFeedbackLinearization(Controller):
         The check of the network's inputs against its training envelope.
     """
 
+    model: AffineNeuralModel
+
     def __init__(
         self,
         model: AffineNeuralModel,
@@ -64,8 +65,7 @@ class NeuroFeedbackLinearization(Controller):
     ):
         if not isinstance(model, AffineNeuralModel):
             raise InvalidArgument(f"model must be an AffineNeuralModel; got {type(model).__name__}")
-        if not model.is_fitted:
-            raise InvalidArgument("the network is not trained (its scalers are not fitted)")
+        self._check_trained(model)
         self.model = model
         self.nq = self.output_dimension = model.n_joints
         # continuous joints: wrapped angle features and errors (see neural.inputs)
@@ -75,9 +75,8 @@ class NeuroFeedbackLinearization(Controller):
         self.name = "nfl-ff" if self.feedforward else "nfl"
         self._kp, self._kd = self.gains.kp, self.gains.kv
         self._predict = model.predict_one
-        self.envelope: EnvelopeMonitor = model.envelope_monitor(envelope_margin)
         # the inputs [q, q̇, v] are written into the monitor's next row: no extra buffer
-        self._slot = self.envelope.slot
+        self._watch_envelope(envelope_margin)
 
     def compute(
         self,
@@ -101,29 +100,12 @@ class NeuroFeedbackLinearization(Controller):
             w += ddy_desired
         return self._predict(q_feature, v, w)
 
-    def reset(self) -> None:
-        """Clear the envelope count (the simulator calls this at the start of every run)."""
-        self.envelope.reset()
-
-    def run_report(self) -> dict[str, Any]:
-        """The envelope check of the run (:meth:`.EnvelopeMonitor.report`).
-
-        Inputs are named ``q1 .. qn dq1 .. dqn v1 .. vn`` (see the class docstring).
-        """
-        return self.envelope.report()
-
-    def symbolic_version(self) -> Hashable:
-        """Changes when the networks are retrained (weights or scalers)."""
-        model = self.model
-        scalers = (model.state_scaler, model.input_scaler, model.output_scaler)
-        return (*map(id, scalers), *(net.revision for net in (*model.alphas, *model.betas)))
-
     def symbolic(self) -> SymbolicLaw:
         """The same law as a CasADi Function (the networks' SX export), e.g. for C code."""
-        n = self.nq
-        q, v, y_d, dy_d, ddy_d, kp, kv = (ca.SX.sym(port, n) for port in LAW_INPUTS[:7])
+        ports = self._law_ports()
+        q, v, y_d, dy_d, ddy_d, kp, kv = ports
         wrapped = self._wrapped
         error = wrap_positions_sx(y_d - q, wrapped)
         w = kv * (dy_d - v) + kp * error + (ddy_d if self.feedforward else 0.0)
         tau = self.model.to_casadi()(wrap_positions_sx(q, wrapped), v, w)
-        return parameter_free_law(self.name, [q, v, y_d, dy_d, ddy_d, kp, kv], tau, self.gains)
+        return self._as_law(ports, tau)
