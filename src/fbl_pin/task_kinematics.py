@@ -129,4 +129,9 @@ class FrameKinematics:
 
     def rows(self, output: TaskOutput) -> slice:
         """Rows of :attr:`jacobian` and :attr:`velocity_product` that ``output`` uses."""
-        return {"position": slice(0, 3), "orientation": slice(3, 6), "pose": slice(0, 6)}[output]
+        return task_rows(output)
+
+
+def task_rows(output: TaskOutput) -> slice:
+    """Rows of a frame's 6-row Jacobian ([linear; angular]) that ``output`` uses."""
+    return {"position": slice(0, 3), "orientation": slice(3, 6), "pose": slice(0, 6)}[output]

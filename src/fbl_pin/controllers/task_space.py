@@ -62,6 +62,7 @@ from ..task_kinematics import (
     TaskOutput,
     check_task_output,
     output_labels,
+    task_rows,
 )
 from .base import Controller, check_gains
 from .symbolic_law import LAW_INPUTS, SymbolicLaw
@@ -103,35 +104,56 @@ def posture_configuration(robot: Robot, posture: ArrayLike) -> NDArray[np.float6
     return np.array(robot.configuration(angles), dtype=float)
 
 
-def _check_options(
-    robot: Robot,
-    output: Any,
-    posture: ArrayLike | None,
-    posture_gains: Gains | None,
-    damping: float | None,
-) -> tuple[TaskOutput, NDArray[np.float64] | None, Gains, float | None]:
-    output = check_task_output(output)
-    nv = robot.model.nv
-    dimension = TASK_DIMENSIONS[output]
-    if dimension > nv:
-        raise InvalidArgument(
-            f"output {output!r} has {dimension} components but {robot.name!r} has only {nv} "
-            "joints: choose an output with at most as many components as joints"
+class _TaskOptions:
+    """The options every task-space law checks and keeps (see :class:`TaskSpaceControl`)."""
+
+    frame: str
+    task_output: TaskOutput
+    posture: NDArray[np.float64] | None
+    posture_gains: Gains
+    damping: float | None
+    max_condition: float | None
+    output_labels: tuple[str, ...]
+
+    def _check_task_options(
+        self,
+        robot: Any,
+        frame: str | None,
+        output: Any,
+        posture: ArrayLike | None,
+        posture_gains: Gains | None,
+        damping: float | None,
+        max_condition: float,
+    ) -> None:
+        if not isinstance(robot, Robot):
+            raise InvalidArgument(f"robot must be a fbl_pin.Robot; got {type(robot).__name__}")
+        self.frame = _check_frame(robot, frame)
+        self.task_output: TaskOutput = check_task_output(output)
+        nv = robot.model.nv
+        dimension = TASK_DIMENSIONS[self.task_output]
+        if dimension > nv:
+            raise InvalidArgument(
+                f"output {self.task_output!r} has {dimension} components but {robot.name!r} "
+                f"has only {nv} joints: choose an output with at most as many components as "
+                "joints"
+            )
+        self.posture = None if posture is None else check_vector("posture", posture, nv)
+        if posture_gains is None:
+            posture_gains = Gains.from_natural_frequency(nv, DEFAULT_POSTURE_FREQUENCY)
+        elif not isinstance(posture_gains, Gains) or posture_gains.dimension != nv:
+            raise InvalidArgument(
+                f"posture_gains must be a fbl_pin.Gains of dimension {nv} (one per joint); got "
+                f"{posture_gains!r}"
+            )
+        self.posture_gains = posture_gains
+        self.damping = None if damping is None else check_positive("damping", damping)
+        self.max_condition = (
+            None if damping is not None else check_positive("max_condition", max_condition)
         )
-    angles = None if posture is None else check_vector("posture", posture, nv)
-    if posture_gains is None:
-        posture_gains = Gains.from_natural_frequency(nv, DEFAULT_POSTURE_FREQUENCY)
-    elif not isinstance(posture_gains, Gains) or posture_gains.dimension != nv:
-        raise InvalidArgument(
-            f"posture_gains must be a fbl_pin.Gains of dimension {nv} (one per joint); got "
-            f"{posture_gains!r}"
-        )
-    if damping is not None:
-        damping = check_positive("damping", damping)
-    return output, angles, posture_gains, damping
+        self.output_labels = output_labels(self.frame, self.task_output)
 
 
-class TaskSpaceControl(SymbolicLaw):
+class TaskSpaceControl(_TaskOptions, SymbolicLaw):
     """Operational-space feedback linearization of a frame as a CasADi law (see the module).
 
     Parameters
@@ -182,16 +204,11 @@ class TaskSpaceControl(SymbolicLaw):
         max_condition: float = DEFAULT_MAX_CONDITION,
         compiled: bool = True,
     ):
-        if not isinstance(robot, Robot):
-            raise InvalidArgument(f"robot must be a fbl_pin.Robot; got {type(robot).__name__}")
-        frame = _check_frame(robot, frame)
-        output, angles, posture_gains, damping = _check_options(
-            robot, output, posture, posture_gains, damping
+        self._check_task_options(
+            robot, frame, output, posture, posture_gains, damping, max_condition
         )
-        self.frame, self.task_output, self.posture = frame, output, angles
-        self.posture_gains, self.damping = posture_gains, damping
+        frame, output = self.frame, self.task_output
         self.joint_space = False
-        self.output_labels = output_labels(frame, output)
         m = TASK_DIMENSIONS[output]
         law, output_function, params = self._functions(robot, frame, output)
         super().__init__(
@@ -201,7 +218,7 @@ class TaskSpaceControl(SymbolicLaw):
             check_gains(gains, m),
             params,
             "fl-task",
-            None if damping is not None else check_positive("max_condition", max_condition),
+            self.max_condition,
             compiled,
         )
 
@@ -317,7 +334,7 @@ def _angular_reference(r: ca.SX, dr: ca.SX, ddr: ca.SX) -> tuple[ca.SX, ca.SX]:
     return omega, domega
 
 
-class NumericTaskSpaceControl(Controller):
+class NumericTaskSpaceControl(_TaskOptions, Controller):
     """The law of :class:`TaskSpaceControl`, evaluated with numeric Pinocchio.
 
     Per sample: ``computeFrameJacobian`` (``LOCAL_WORLD_ALIGNED``: linear and world
@@ -343,28 +360,18 @@ class NumericTaskSpaceControl(Controller):
         damping: float | None = None,
         max_condition: float = DEFAULT_MAX_CONDITION,
     ):
-        if not isinstance(robot, Robot):
-            raise InvalidArgument(f"robot must be a fbl_pin.Robot; got {type(robot).__name__}")
+        self._check_task_options(
+            robot, frame, output, posture, posture_gains, damping, max_condition
+        )
+        output, angles = self.task_output, self.posture
         self.robot = robot
-        self.frame = _check_frame(robot, frame)
-        output, angles, posture_gains, damping = _check_options(
-            robot, output, posture, posture_gains, damping
-        )
-        self.task_output, self.posture, self.posture_gains = output, angles, posture_gains
-        self.damping = damping
-        self.max_condition = (
-            None if damping is not None else check_positive("max_condition", max_condition)
-        )
         model = robot.model
         self.nq = model.nv
         self.output_dimension = TASK_DIMENSIONS[output]
         self.gains = check_gains(gains, self.output_dimension)
-        self.output_labels = output_labels(self.frame, output)
         self._model, self._data = model, model.createData()
         self._frame_id = model.getFrameId(self.frame)
-        self._rows = {"position": slice(0, 3), "orientation": slice(3, 6), "pose": slice(0, 6)}[
-            output
-        ]
+        self._rows = task_rows(output)
         self._posture_q = None if angles is None else posture_configuration(robot, angles)
         self._zero = np.zeros(model.nv)
         self._state = np.zeros(2 * model.nv)
