@@ -47,6 +47,7 @@ LAYERS: dict[str, int] = {
     "rotations": 3,
     "task_kinematics": 3,
     "task_trajectory": 3,
+    "urdf_physics": 3,
 }
 
 
