@@ -241,6 +241,42 @@ def test_training_rows(trained):
         np.testing.assert_allclose([row["max_error_1"], row["max_error_2"]], errors, rtol=1e-12)
 
 
+def test_a_diverging_training_is_a_row_not_a_failed_grid(monkeypatch, tmp_path):
+    # One training of the grid raises TrainingDiverged: the grid goes on, that row says so
+    # (no network, no metrics, infinite errors) and the others equal a clean run's rows.
+    from fbl_pin import TrainingDiverged
+    from fbl_pin.studies import sweep_training
+
+    grid = TrainingSweep(
+        roles=("nctc",),
+        recipes=("default",),
+        hidden=((4,),),
+        samples=(500,),
+        seeds=(0, 1),
+        iterations=4,
+        trajectory=TrajectorySpec(0.0, 1.0, 0.4),
+    )
+    real = sweep_training._TRAINERS["nctc"]
+
+    def diverging_on_seed_1(robot, *, seed, **kwargs):
+        if seed == 1:
+            raise TrainingDiverged("pattern back-propagation diverged at epoch 3")
+        return real(robot, seed=seed, **kwargs)
+
+    monkeypatch.setitem(sweep_training._TRAINERS, "nctc", diverging_on_seed_1)
+    run_sweep(grid, tmp_path, executor=ThreadExecutor(1), progress=False)
+    rows = {row["seed"]: row for row in read_sweep(tmp_path).to_pylist()}
+    bad, good = rows[1], rows[0]
+    assert bad["training_diverged"] and bad["diverged"]
+    assert bad["network"] is None and bad["weights_sha256"] is None
+    assert bad["train_loss"] is None and bad["iterations"] is None
+    assert bad["worst"] == bad["max_error_1"] == bad["max_error_2"] == np.inf
+    assert not good["training_diverged"] and np.isfinite(good["worst"])
+    assert sorted(p.name for p in (tmp_path / "networks").iterdir()) == [
+        good["network"].split("/")[-1]
+    ]
+
+
 def test_training_spec_from_toml_and_cli(tmp_path, capsys):
     path = tmp_path / "grid.toml"
     path.write_text(

@@ -59,7 +59,7 @@ import pyarrow as pa
 from threadpoolctl import threadpool_limits
 
 from ..controllers import make_controller
-from ..exceptions import InvalidArgument, SimulationDiverged
+from ..exceptions import InvalidArgument, SimulationDiverged, TrainingDiverged
 from ..gains import Gains
 from ..learning import DEFAULT_SAMPLES, MAX_TRAINING_SAMPLES, train_nctc, train_nfl
 from ..learning.recipes import RECIPES
@@ -111,7 +111,9 @@ class _OneBlasThread:
 
     :func:`threadpoolctl.threadpool_limits` changes the whole process: two trainings on
     the thread pool must not restore the limit while the other still runs, so the limit is
-    set by the first training to start and restored by the last to end.
+    restored by the last training to end. Every training sets it again as it starts: a
+    limit set from one thread did not hold in the others (measured: about 1 in 5 grids on
+    two threads rounded differently from one thread, at 1e-10; 0 in 10 with this).
     """
 
     def __init__(self) -> None:
@@ -122,8 +124,9 @@ class _OneBlasThread:
     @contextmanager
     def __call__(self) -> Iterator[None]:
         with self._lock:
+            limits = threadpool_limits(1)  # also in this thread, where a library keeps its own
             if self._users == 0:
-                self._limits = threadpool_limits(1)
+                self._limits = limits
             self._users += 1
         try:
             yield
@@ -416,6 +419,7 @@ def training_schema(n_joints: int) -> pa.Schema:
             *[(f"max_error_{k + 1}", pa.float64()) for k in range(n_joints)],
             ("worst", pa.float64()),
             ("diverged", pa.bool_()),
+            ("training_diverged", pa.bool_()),
             ("network", pa.string()),
             ("weights_sha256", pa.string()),
         ]
@@ -449,17 +453,33 @@ def weights_digest(data: bytes) -> str:
     return digest.hexdigest()
 
 
-def train_one(spec: TrainingSweep, run: TrainingRun) -> tuple[dict[str, Any], bytes]:
-    """Train the network of ``run`` and check it in closed loop: its row and its file."""
+def train_one(spec: TrainingSweep, run: TrainingRun) -> tuple[dict[str, Any], bytes | None]:
+    """Train the network of ``run`` and check it in closed loop: its row and its file.
+
+    A training that diverges (:class:`~fbl_pin.TrainingDiverged`) gives a row with
+    ``training_diverged`` set, no network file (``None``) and infinite errors, so one
+    unstable recipe does not stop the grid.
+    """
     plant = load_robot(spec.robot, geometry=False)
     n = plant.nq
     kwargs = recipe_arguments(run.role, run.recipe)
     if spec.iterations is not None:
         kwargs["iterations"] = spec.iterations
+    swept = {
+        "run": run.run,
+        "role": run.role,
+        "recipe": run.recipe,
+        "hidden": "-".join(map(str, run.hidden)),
+        "samples": run.samples,
+        "seed": run.seed,
+    }
     with _one_blas_thread():  # the same arithmetic in every process and thread
-        model, report = _TRAINERS[run.role](
-            plant, seed=run.seed, samples=run.samples, hidden=run.hidden, **kwargs
-        )
+        try:
+            model, report = _TRAINERS[run.role](
+                plant, seed=run.seed, samples=run.samples, hidden=run.hidden, **kwargs
+            )
+        except TrainingDiverged:
+            return _diverged_training_row(swept, n), None
         gains = Gains.from_natural_frequency(n, spec.natural_frequency)
         controller = make_controller(run.role, plant, gains, network=model, dt=spec.dt)
         t = spec.trajectory
@@ -472,12 +492,7 @@ def train_one(spec: TrainingSweep, run: TrainingRun) -> tuple[dict[str, Any], by
             errors, diverged = np.full(n, np.inf), True
     data = network_bytes(model, plant.name, n)
     row: dict[str, Any] = {
-        "run": run.run,
-        "role": run.role,
-        "recipe": run.recipe,
-        "hidden": "-".join(map(str, run.hidden)),
-        "samples": run.samples,
-        "seed": run.seed,
+        **swept,
         "iterations": int(report.iterations),
         "train_loss": float(report.train_loss),
         "validation_loss": None
@@ -490,10 +505,26 @@ def train_one(spec: TrainingSweep, run: TrainingRun) -> tuple[dict[str, Any], by
         **{f"max_error_{k + 1}": float(errors[k]) for k in range(n)},
         "worst": float(errors.max()),
         "diverged": diverged,
+        "training_diverged": False,
         "network": f"{NETWORKS_FOLDER}/{run.file_name}",
         "weights_sha256": weights_digest(data),
     }
     return row, data
+
+
+def _diverged_training_row(swept: dict[str, Any], n: int) -> dict[str, Any]:
+    """The row of a training that diverged: no metrics, no network, infinite errors."""
+    missing = ("iterations", "train_loss", "validation_loss", "train_rms", "validation_rms")
+    return {
+        **swept,
+        **dict.fromkeys(missing),
+        **{f"max_error_{k + 1}": np.inf for k in range(n)},
+        "worst": np.inf,
+        "diverged": True,
+        "training_diverged": True,
+        "network": None,
+        "weights_sha256": None,
+    }
 
 
 def run_training_chunk(
@@ -504,7 +535,8 @@ def run_training_chunk(
     for run in spec.runs_in(start, stop):
         row, data = train_one(spec, run)
         rows.append(row)
-        files[row["network"]] = data
+        if data is not None:
+            files[row["network"]] = data
     return pa.Table.from_pylist(rows, schema=spec.schema()), files
 
 
