@@ -1,0 +1,245 @@
+"""Mid-sample prediction: a sampled-data option that cancels the zero-order hold's first-order error.
+
+A digital controller computes a torque at each sampling instant t_k = k·dt and the hold
+keeps it until t_{k+1}. The plain law (``sampling="zoh"``) evaluates the continuous law
+κ(x, r) at the measured state x_k = (q_k, q̇_k) and the reference r(t_k).
+:class:`MidSamplePrediction` evaluates the same law at the state and reference *predicted
+half a sample ahead*, at t_k + dt/2, so that the held torque is the continuous law's
+torque at the middle of the interval it is held over (``sampling="mid-sample"``).
+
+Why the hold's first-order error cancels
+----------------------------------------
+Let τ_c(t) = κ(x(t), r(t)) be the continuous law along the actual motion. Over one sample
+the plant integrates M(q) q̈ + h(q, q̇) = τ with the held τ_k instead of τ_c(t). To first
+order in the state, what the hold changes in x_{k+1} is the integral of the torque error
+over the interval (its first moment changes q only at O(dt³)):
+
+    Δq̇_k = M⁻¹ ∫_{t_k}^{t_k+dt} (τ_k − τ_c(t)) dt + O(dt³).
+
+Expand τ_c about the middle t_m = t_k + dt/2: τ_c(t) = τ_c(t_m) + τ̇_c·(t − t_m) + O(dt²);
+the linear term integrates to zero (the midpoint rule), so the integral is
+dt·(τ_k − τ_c(t_m)) + O(dt³).
+
+- Plain hold: τ_k = τ_c(t_k) = τ_c(t_m) − τ̇_c·dt/2 + O(dt²), so every sample leaves an
+  error Δq̇_k ≈ −M⁻¹ τ̇_c dt²/2 in the velocity. Summed over the 1/dt samples of a motion
+  (and filtered by the closed loop) the tracking error is *first order* in dt: it halves
+  when dt halves. The hold acts as a delay of dt/2.
+- Mid-sample: τ_k = κ(x̂_m, r(t_m)) with the predicted state x̂_m = x(t_m) + O(dt²), so
+  τ_k − τ_c(t_m) = O(dt²), Δq̇_k = O(dt³) per sample and the tracking error is *second
+  order*: it falls by 4 when dt halves. In words: the average of the held torque over its
+  interval equals the average of the continuous law over the same interval to second
+  order.
+
+The prediction
+--------------
+The state is predicted with the controller's *own* model (never the plant's state):
+
+    a_k = FD_model(q_k, q̇_k, τ_{k−1}),        h = dt/2,
+    q̂_m = q_k + q̇_k h + a_k h²/2,    q̂̇_m = q̇_k + a_k h,
+
+with FD_model the model's forward dynamics (Pinocchio's ABA on the :class:`~fbl_pin.Robot`
+given) under the torque the law returned at the previous sample. That torque differs
+from the one about to be held by O(dt), so a_k is the interval's acceleration to O(dt) and
+q̂̇_m is right to O(dt²), as the analysis needs. At the first sample no torque has been
+held yet: a_0 = 0 (a one-sample O(dt) torque error, an O(dt²) contribution). A torque
+saturation or disturbance applied after the law is not seen by the prediction.
+
+The reference at t_m is extrapolated from the samples the law receives (the simulator
+and an embedded loop hand it r(t_k), ṙ(t_k), r̈(t_k)), with the jerk j_k estimated by the
+backward difference of the accelerations, (r̈_k − r̈_{k−1})/dt (0 at the first sample):
+
+    r_m = r + ṙ h + r̈ h²/2 + j_k h³/6,   ṙ_m = ṙ + r̈ h + j_k h²/2,   r̈_m = r̈ + j_k h.
+
+r̈_m is then right to O(dt²). Positions are never differenced, so a continuous joint's
+reference given wrapped to (−π, π] (a 2π jump) is extrapolated correctly.
+
+Cost: one ABA of the model per sample besides the law. The option needs the sample time
+(the controller carries it as :attr:`~fbl_pin.Controller.sample_time`, so the simulator
+refuses a run at another dt, and any evaluation but ``"sampled"``), and it runs in the
+Python loop only (no CasADi form).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from .._validation import check_positive
+from ..exceptions import InvalidArgument
+from ..robot import Robot
+from .base import Controller
+
+#: The sampled-data options of :func:`~fbl_pin.make_controller`: the plain zero-order hold
+#: of the law's torque at the sampling instant, or :class:`MidSamplePrediction`.
+Sampling = Literal["zoh", "mid-sample"]
+SAMPLINGS: tuple[str, ...] = ("zoh", "mid-sample")
+
+
+def check_sampling(sampling: object) -> str:
+    """Return ``sampling`` if it is one of :data:`SAMPLINGS`.
+
+    Raises
+    ------
+    InvalidArgument
+        Otherwise, naming the choices.
+    """
+    if not isinstance(sampling, str) or sampling not in SAMPLINGS:
+        raise InvalidArgument(
+            f"sampling must be one of {list(SAMPLINGS)}; got {sampling!r} ('zoh': the law at "
+            "the sampling instant, held; 'mid-sample': the law at the state and reference "
+            "predicted half a sample ahead)"
+        )
+    return sampling
+
+
+class MidSamplePrediction(Controller):
+    """A law evaluated at the state and reference predicted half a sample ahead.
+
+    Wraps any :class:`~fbl_pin.Controller` (joint or task space). Each :meth:`compute` at
+    t_k predicts the state and the reference at t_k + dt/2 (see the module notes) and
+    returns the wrapped law's torque there; held for the sample, it matches the
+    continuous law to second order in dt instead of first.
+
+    Parameters
+    ----------
+    law : Controller
+        The law to evaluate (``make_controller(..., sampling="zoh")`` builds it).
+    robot : Robot
+        The controller's model of the arm, whose forward dynamics predict the state (the
+        model handed to :func:`~fbl_pin.make_controller`, never the plant).
+    dt : float
+        Sample time of the loop [s].
+
+    Attributes
+    ----------
+    law : Controller
+        The wrapped law.
+    robot : Robot
+        The prediction's model.
+    dt : float
+        Sample time [s]; also :attr:`sample_time`, so the simulator refuses another dt.
+
+    Raises
+    ------
+    InvalidArgument
+        If ``law`` is not a controller (or already mid-sample), ``robot`` is not a robot
+        with as many joints as the law, ``dt`` is not positive, or the law was built for
+        another sample time.
+    """
+
+    def __init__(self, law: Controller, robot: Robot, dt: float):
+        if not isinstance(law, Controller):
+            raise InvalidArgument(f"law must be a fbl_pin.Controller; got {type(law).__name__}")
+        if isinstance(law, MidSamplePrediction):
+            raise InvalidArgument(f"controller {law.name!r} is already evaluated mid-sample")
+        if not isinstance(robot, Robot):
+            raise InvalidArgument(f"robot must be a fbl_pin.Robot; got {type(robot).__name__}")
+        if robot.nq != law.nq:
+            raise InvalidArgument(
+                f"robot {robot.name!r} has {robot.nq} joints but controller {law.name!r} "
+                f"drives {law.nq}; pass the controller's own model"
+            )
+        self.dt = check_positive("dt", dt)  # [s]
+        if law.sample_time is not None and abs(law.sample_time - self.dt) > 1e-12 * self.dt:
+            raise InvalidArgument(
+                f"controller {law.name!r} was built for dt = {law.sample_time} s; the "
+                f"mid-sample prediction was asked for dt = {self.dt} s: use the same dt"
+            )
+        self.law, self.robot = law, robot
+        self.name = f"{law.name}-mid-sample"
+        self.nq, self.output_dimension = law.nq, law.output_dimension
+        self.joint_space, self.output_labels = law.joint_space, law.output_labels
+        self.sample_time = self.dt
+        self._model, self._data = robot.model, robot.model.createData()
+        self._continuous = robot.has_continuous_joints
+        self._previous_tau: NDArray[np.float64] | None = None
+        self._previous_ddy: NDArray[np.float64] | None = None
+
+    def compute(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        y_desired: NDArray[np.float64],
+        dy_desired: NDArray[np.float64],
+        ddy_desired: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """Torque [N m] of the law at the state and reference predicted for t_k + dt/2.
+
+        Parameters
+        ----------
+        q, v : numpy.ndarray, shape (nq,)
+            Measured joint positions [rad] and velocities [rad/s] at t_k.
+        y_desired, dy_desired, ddy_desired : numpy.ndarray, shape (output_dimension,)
+            Reference of the output at t_k, its velocity and acceleration.
+
+        Returns
+        -------
+        numpy.ndarray, shape (nq,)
+            The torque to hold over [t_k, t_k + dt).
+        """
+        h = 0.5 * self.dt
+        if self._previous_tau is None:
+            acceleration = np.zeros(self.nq)
+        else:
+            configuration = self.robot.configuration(q) if self._continuous else q
+            acceleration = pin.aba(self._model, self._data, configuration, v, self._previous_tau)
+        q_mid = q + h * v + (0.5 * h * h) * acceleration
+        v_mid = v + h * acceleration
+        if self._previous_ddy is None:
+            jerk = np.zeros_like(ddy_desired)
+        else:
+            jerk = (ddy_desired - self._previous_ddy) / self.dt
+        y_mid = y_desired + h * dy_desired + (h * h / 2) * ddy_desired + (h**3 / 6) * jerk
+        dy_mid = dy_desired + h * ddy_desired + (h * h / 2) * jerk
+        ddy_mid = ddy_desired + h * jerk
+        tau = self.law.compute(q_mid, v_mid, y_mid, dy_mid, ddy_mid)
+        self._previous_tau = np.array(tau, dtype=float)
+        self._previous_ddy = np.array(ddy_desired, dtype=float)
+        return tau
+
+    def output(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The wrapped law's output y = h(q) (the measured, not the predicted, one)."""
+        return self.law.output(q)
+
+    def symbolic(self) -> Controller:
+        """Refused: the prediction keeps the previous sample's torque and reference.
+
+        Raises
+        ------
+        InvalidArgument
+            Always: the option runs in the Python loop; generated C and the compiled loop
+            take the plain law (``sampling="zoh"``).
+        """
+        raise InvalidArgument(
+            f"controller {self.name!r} has no CasADi form: the mid-sample prediction runs in "
+            "the Python loop only; use sampling='zoh' for generated C and the compiled engine"
+        )
+
+    def run_report(self) -> dict[str, Any]:
+        """The wrapped law's report, plus ``{"sampling": "mid-sample"}``."""
+        return {**self.law.run_report(), "sampling": "mid-sample"}
+
+    def reset(self) -> None:
+        """Forget the previous sample (and reset the wrapped law)."""
+        self.law.reset()
+        self._previous_tau = None
+        self._previous_ddy = None
+
+    def __repr__(self) -> str:
+        return f"MidSamplePrediction({self.law!r}, dt={self.dt})"
+
+
+def with_sampling(controller: Controller, robot: Robot, dt: float, sampling: str) -> Controller:
+    """``controller`` itself (``"zoh"``), or wrapped in :class:`MidSamplePrediction`.
+
+    Raises
+    ------
+    InvalidArgument
+        If ``sampling`` is not one of :data:`SAMPLINGS`, or as :class:`MidSamplePrediction`.
+    """
+    if check_sampling(sampling) == "zoh":
+        return controller
+    return MidSamplePrediction(controller, robot, dt)
