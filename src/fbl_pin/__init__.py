@@ -111,6 +111,7 @@ _PUBLIC: dict[str, str] = {
     "PoseTrajectory": "task_trajectory",
     "RestToRestCircle": "task_trajectory",
     "rotation_vector": "rotations",
+    "MidSamplePrediction": "controllers",
 }
 
 if TYPE_CHECKING:
@@ -122,6 +123,7 @@ if TYPE_CHECKING:
         ComputedTorque,
         Controller,
         FeedbackLinearization,
+        MidSamplePrediction,
         NeuralAdaptiveController,
         NeuralComputedTorque,
         NeuroFeedbackLinearization,
@@ -220,6 +222,7 @@ __all__ = [
     "LiteralNeuroFeedbackLinearization",
     "MassChange",
     "Metrics",
+    "MidSamplePrediction",
     "MissingDependency",
     "MuJoCoPlant",
     "NetworkMismatch",

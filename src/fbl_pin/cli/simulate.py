@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .._validation import check_positive
+from ..controllers.mid_sample import SAMPLINGS
 from ..controllers.registry import LAWS, get_law, make_controller
 from ..exceptions import InvalidArgument
 from ..results import Results
@@ -130,6 +131,14 @@ def add_command(commands: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--substeps", type=integer, default=None, help="RK4 steps per sample (default 1)"
     )
+    parser.add_argument(
+        "--sampling",
+        default=None,
+        choices=list(SAMPLINGS),
+        help="zoh: the law at the sampling instant, held (default); mid-sample: the law at "
+        "the state and reference predicted half a sample ahead with the controller's model, "
+        "which cancels the hold's first-order error (Python engine, --evaluation sampled)",
+    )
     add_gain_arguments(parser)
     add_task_space_arguments(parser)
     parser.add_argument(
@@ -228,6 +237,18 @@ def check_arguments(args: argparse.Namespace) -> None:
             "--no-compiled",
             "--engine compiled",
             "the compiled engine runs the law as generated C; drop one of them",
+        )
+    if args.sampling == "mid-sample" and args.engine == "compiled":
+        refuse_together(
+            "--sampling mid-sample",
+            "--engine compiled",
+            "the mid-sample prediction runs in the Python loop; use --engine python",
+        )
+    if args.sampling == "mid-sample" and args.evaluation != "sampled":
+        refuse_together(
+            "--sampling mid-sample",
+            f"--evaluation {args.evaluation}",
+            "it shapes the torque held over each sample; use --evaluation sampled",
         )
     if args.substeps is not None and args.integrator == "rk45":
         refuse_together(
@@ -331,6 +352,7 @@ def run(args: argparse.Namespace) -> int:
         frame=args.frame,
         network=args.network,
         dt=args.dt,
+        sampling=args.sampling or "zoh",
         **task_options,  # type: ignore[arg-type]
     )
     q0 = None if args.q0 is None else _joint_vector("q0", args.q0, plant.nq, 0.0)

@@ -48,6 +48,8 @@ _PUBLIC: dict[str, str] = {
     "NumericTaskSpaceControl": "task_space",
     "TaskSpaceControl": "task_space",
     "LiteralNeuroFeedbackLinearization": "literal_nfl",
+    "MidSamplePrediction": "mid_sample",
+    "SAMPLINGS": "mid_sample",
 }
 
 if TYPE_CHECKING:
@@ -56,6 +58,7 @@ if TYPE_CHECKING:
     from .computed_torque import ComputedTorque, SymbolicComputedTorque
     from .feedback_linearization import FeedbackLinearization
     from .literal_nfl import LiteralNeuroFeedbackLinearization
+    from .mid_sample import SAMPLINGS, MidSamplePrediction
     from .neural_computed_torque import NeuralComputedTorque
     from .neuro_feedback_linearization import NeuroFeedbackLinearization
     from .nn_adaptive import NeuralAdaptiveController
@@ -72,6 +75,7 @@ __all__ = [
     "LAWS",
     "LAW_INPUTS",
     "PD",
+    "SAMPLINGS",
     "STATEFUL_LAW_INPUTS",
     "AdaptiveComputedTorque",
     "ComputedTorque",
@@ -80,6 +84,7 @@ __all__ = [
     "Law",
     "LawRequest",
     "LiteralNeuroFeedbackLinearization",
+    "MidSamplePrediction",
     "NeuralAdaptiveController",
     "NeuralComputedTorque",
     "NeuroFeedbackLinearization",

@@ -20,6 +20,7 @@ from ..exceptions import InvalidArgument, NetworkMismatch
 from ..gains import Gains
 from ..robot import Robot
 from .base import Controller
+from .mid_sample import check_sampling, with_sampling
 
 # Each builder imports its law's module when the law is built, so that reading LAWS (the
 # command line's choices) does not import every law and what it needs (SciPy for the
@@ -365,6 +366,7 @@ def make_controller(
     output: str | None = None,
     posture: ArrayLike | None = None,
     dls_damping: float | None = None,
+    sampling: str = "zoh",
 ) -> Controller:
     """Build the registered controller called ``name`` on the model ``robot``.
 
@@ -397,6 +399,11 @@ def make_controller(
     dls_damping : float, optional
         For ``fl-task``: λ² of damped least squares instead of the exact inverse and its
         :class:`~fbl_pin.SingularDecoupling` check.
+    sampling : {"zoh", "mid-sample"}
+        ``"zoh"``: the law at the sampling instant, held for the sample. ``"mid-sample"``:
+        the law at the state and reference predicted half a sample ahead with this
+        model, which cancels the hold's first-order error
+        (:class:`~fbl_pin.MidSamplePrediction`; it is then built for ``dt``).
 
     Raises
     ------
@@ -407,6 +414,7 @@ def make_controller(
         If the network file is missing or was trained for another robot or role.
     """
     law = get_law(name)
+    check_sampling(sampling)
     if not isinstance(robot, Robot):
         raise InvalidArgument(f"robot must be a fbl_pin.Robot; got {type(robot).__name__}")
     if frame is not None and not law.task_space:
@@ -425,9 +433,10 @@ def make_controller(
             raise InvalidArgument(f"controller {name!r} uses no network; drop --network")
     else:
         model = _network(law, robot, network)
-    return law.build(
+    controller = law.build(
         LawRequest(robot, gains, compiled, frame, model, dt, output, posture_vector, dls_damping)
     )
+    return with_sampling(controller, robot, dt, sampling)
 
 
 def _network(law: Law, robot: Robot, network: str | Path | Network | None) -> Network:
