@@ -52,11 +52,18 @@ CONTINUOUS_BOUND = 1e-6
 SAMPLED_BOUND = 3e-4
 
 
-#: The SO-100 is the one arm over the bar at 1 ms: 4.1e-4 rad on its wrist roll (joint 6
-#: carries 20 g, so a held torque's error accelerates it most). It is the zero-order
-#: hold's error: it halves when the sample time halves (measured 4.09e-4, 2.05e-4, 1.03e-4
-#: at 1, 0.5, 0.25 ms), so it is checked at 0.5 ms, and its first order in dt is checked.
+#: The SO-100 is the one arm over the bar at 1 ms under the plain hold: 4.1e-4 rad on its
+#: wrist roll (joint 6 carries 20 g, so a held torque's error accelerates it most). It is
+#: the zero-order hold's error: it halves when the sample time halves (measured 4.09e-4,
+#: 2.05e-4, 1.03e-4 at 1, 0.5, 0.25 ms), so its plain hold is checked at 0.5 ms, and its
+#: first order in dt is checked.
 ZOH_AT_HALF_MS = ("so100",)
+#: With the mid-sample option (fbl_pin.MidSamplePrediction) the held torque is the law at
+#: the state and reference predicted for the middle of the sample, which cancels the hold's
+#: first-order term: every arm is within the bar at 1 ms (measured 4.1e-7 … 1.1e-5 rad, SO-100
+#: the largest). What is left is second order in dt: SO-100's error falls by 4 when dt
+#: halves (measured 1.111e-5, 2.777e-6, 6.94e-7 rad at 1, 0.5, 0.25 ms: ratio 4.00).
+MID_SAMPLE = "mid-sample"
 
 
 @pytest.fixture(scope="module")
@@ -80,17 +87,33 @@ def test_ctc_and_fl_track_every_arm(arms, name):
         ("bravo_finger1_joint", "bravo_finger2_joint") if name == "bravo7_gripper" else ()
     )
     gains = fp.Gains.from_natural_frequency(robot.nq, OMEGA)
-    for controller in (
-        fp.ComputedTorque(robot, gains),
-        FeedbackLinearization(robot, gains, compiled=False),
+    for law, controller in (
+        ("ctc", fp.ComputedTorque(robot, gains)),
+        ("fl", FeedbackLinearization(robot, gains, compiled=False)),
     ):
-        assert track(robot, controller, "continuous") <= CONTINUOUS_BOUND, controller.name
+        assert track(robot, controller, "continuous") <= CONTINUOUS_BOUND, law
+        # The same law, evaluated at the predicted mid-sample state and reference (the
+        # registry's option; its prediction uses the controller's model, here exact).
+        mid = fp.make_controller(law, robot, gains, compiled=False, sampling=MID_SAMPLE)
+        assert isinstance(mid, fp.MidSamplePrediction) and mid.sample_time == 1e-3
+        plain_1ms, mid_1ms = track(robot, controller, "sampled"), track(robot, mid, "sampled")
+        # printed with -s: the per-arm table of the report
+        print(f"\n{name:<28} {law:<3} 1 ms: ZOH {plain_1ms:.3e}  mid-sample {mid_1ms:.3e} rad")
+        assert mid_1ms <= SAMPLED_BOUND, law  # the issue's bar, on every arm
         if name not in ZOH_AT_HALF_MS:
-            assert track(robot, controller, "sampled") <= SAMPLED_BOUND, controller.name
+            assert plain_1ms <= SAMPLED_BOUND, law
             continue
-        at_1ms, at_half_ms = (track(robot, controller, "sampled", dt) for dt in (1e-3, 5e-4))
-        assert at_half_ms <= SAMPLED_BOUND, controller.name
-        assert at_1ms / at_half_ms == pytest.approx(2.0, rel=0.02), controller.name
+        at_half_ms = track(robot, controller, "sampled", 5e-4)
+        assert at_half_ms <= SAMPLED_BOUND, law
+        # the plain hold's error is first order in dt (2.00 measured; 2 % for the O(dt²)
+        # remainder), the mid-sample one second order (4.00 measured; 5 % for O(dt³))
+        assert plain_1ms / at_half_ms == pytest.approx(2.0, rel=0.02), law
+        mid_half = fp.make_controller(
+            law, robot, gains, compiled=False, sampling=MID_SAMPLE, dt=5e-4
+        )
+        mid_half_ms = track(robot, mid_half, "sampled", 5e-4)
+        assert mid_1ms / mid_half_ms == pytest.approx(4.0, rel=0.05), law
+        print(f"{name:<28} {law:<3} 0.5 ms: ZOH {at_half_ms:.3e}  mid-sample {mid_half_ms:.3e} rad")
 
 
 def random_columns(function: ca.Function, params: np.ndarray, count: int, seed: int) -> list:

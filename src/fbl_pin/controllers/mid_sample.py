@@ -1,4 +1,4 @@
-"""Mid-sample prediction: a sampled-data option that cancels the zero-order hold's first-order error.
+"""Mid-sample prediction: a sampling option that cancels the zero-order hold's first-order error.
 
 A digital controller computes a torque at each sampling instant t_k = k·dt and the hold
 keeps it until t_{k+1}. The plain law (``sampling="zoh"``) evaluates the continuous law
