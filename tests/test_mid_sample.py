@@ -1,0 +1,181 @@
+"""The mid-sample option (``sampling="mid-sample"``, fbl_pin.MidSamplePrediction).
+
+The law is evaluated at the state and reference predicted half a sample ahead, with the
+controller's own model, which cancels the zero-order hold's first-order error
+(controllers/mid_sample.py). The catalogue test (tests/test_catalogue.py) checks it on the
+24 arms of example-robot-data and its second order in dt on the SO-100; here: what it
+computes, a continuous joint through ±π, a model that differs from the plant, the command
+line, and bad input.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fbl_pin as fp
+from fbl_pin.cli import main
+from fbl_pin.controllers import SAMPLINGS, FeedbackLinearization
+from fbl_pin.controllers.mid_sample import MidSamplePrediction
+
+OMEGA = 20.0
+
+
+@pytest.fixture(scope="module")
+def two_link() -> fp.Robot:
+    return fp.load_robot("two_link")
+
+
+def max_error(run: fp.Results) -> float:
+    return float(np.max(run.metrics.max_abs_error))
+
+
+class Recorder(fp.Controller):
+    """A law that records what it is asked at and returns a fixed torque [N m]."""
+
+    def __init__(self, nq: int, tau: np.ndarray):
+        self.nq = self.output_dimension = nq
+        self.tau, self.calls = tau, []
+
+    def compute(self, q, v, y_desired, dy_desired, ddy_desired):  # type: ignore[no-untyped-def]
+        self.calls.append([np.array(x) for x in (q, v, y_desired, dy_desired, ddy_desired)])
+        return self.tau.copy()
+
+
+class WrappedReference(fp.Trajectory):
+    """A reference whose continuous joints' angles are given wrapped to (−π, π]."""
+
+    def __init__(self, robot: fp.Robot, inner: fp.Trajectory):
+        self.robot, self.inner = robot, inner
+        self.dimension, self.duration = inner.dimension, inner.duration
+
+    def _evaluate(self, t):  # type: ignore[no-untyped-def]
+        reference = self.inner._evaluate(t)
+        return reference._replace(position=self.robot.wrapped(reference.position))
+
+
+def test_the_law_is_asked_at_the_predicted_mid_sample_state_and_reference(two_link):
+    # Two samples of a recording law: the first predicts with zero acceleration and no jerk
+    # (nothing held yet), the second with the model's ABA under the first torque and the
+    # backward difference of the reference acceleration. The same formulas evaluated
+    # here: equal to rounding.
+    dt, h = 1e-3, 5e-4
+    tau = np.array([3.0, -1.0])
+    inner = Recorder(2, tau)
+    law = MidSamplePrediction(inner, two_link, dt)
+    q, v = np.array([0.3, -0.2]), np.array([0.5, 1.5])
+    y, dy, ddy = np.array([0.1, 0.2]), np.array([0.3, -0.4]), np.array([2.0, -1.0])
+    law.compute(q, v, y, dy, ddy)
+    expected = [q + h * v, v, y + h * dy + h * h / 2 * ddy, dy + h * ddy, ddy]
+    for got, want in zip(inner.calls[0], expected, strict=True):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-15)
+    ddy_next = ddy + np.array([0.01, 0.03])  # a jerk of (10, 30) rad/s³
+    law.compute(q, v, y, dy, ddy_next)
+    a = two_link.forward_dynamics(q, v, tau)
+    jerk = (ddy_next - ddy) / dt
+    expected = [
+        q + h * v + h * h / 2 * a,
+        v + h * a,
+        y + h * dy + h * h / 2 * ddy_next + h**3 / 6 * jerk,
+        dy + h * ddy_next + h * h / 2 * jerk,
+        ddy_next + h * jerk,
+    ]
+    for got, want in zip(inner.calls[1], expected, strict=True):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-13)
+    # reset forgets the previous sample: the next call predicts as the first did
+    law.reset()
+    law.compute(q, v, y, dy, ddy)
+    for got, want in zip(inner.calls[2], inner.calls[0], strict=True):
+        np.testing.assert_array_equal(got, want)
+
+
+def test_mid_sample_tracks_better_and_repeats_itself(two_link):
+    # Two-link CTC on the CLI's default reference (quintic, ω_n = 10): the hold's
+    # first-order error is gone, what is left is second order. Measured 3.5e-4 rad plain,
+    # 5.2e-6 mid-sample at 1 ms (68x); at least 20x is what cancelling the first order
+    # must give at dt·ω_n = 0.01. A second run is bit-identical (reset clears the history).
+    gains = fp.Gains.from_natural_frequency(2, 10.0)
+    reference = fp.Quintic(np.zeros(2), np.array([1.0, 1.0]), 1.0)
+    plain = fp.simulate(two_link, fp.make_controller("ctc", two_link, gains), reference)
+    mid = fp.make_controller("ctc", two_link, gains, sampling="mid-sample")
+    first, second = (fp.simulate(two_link, mid, reference) for _ in range(2))
+    assert max_error(first) <= max_error(plain) / 20
+    np.testing.assert_array_equal(first.q, second.q)
+    assert first.info["controller"] == "ctc-mid-sample"
+
+
+def test_a_continuous_joint_through_pi_and_a_wrong_model():
+    # kinova with its reference given wrapped to (−π, π] (2π jumps): positions are never
+    # differenced, so the run equals that of the smooth reference to rounding, and it
+    # keeps the catalogue's bar (3e-4 rad; measured 1.0e-6, 3.9e-5 under the plain hold).
+    robot = fp.load_robot("kinova", geometry=False)
+    start = np.array([3.0, 0.5, 0.5, -3.0, 0.5, 3.0])
+    smooth = fp.Quintic(start, start + np.array([0.3, 0.3, 0.3, -0.3, 0.3, 0.3]), 1.0)
+    gains = fp.Gains.from_natural_frequency(6, OMEGA)
+    law = fp.make_controller("ctc", robot, gains, sampling="mid-sample")
+    wrapped = fp.simulate(robot, law, WrappedReference(robot, smooth), q0=start)
+    unwrapped = fp.simulate(robot, law, smooth, q0=start)
+    np.testing.assert_allclose(wrapped.q, unwrapped.q, atol=1e-9)
+    assert max_error(wrapped) <= 3e-4
+    # A model 20 % light on every body: the prediction uses it (never the plant), so the
+    # error is the model error's (measured 2.94e-2 rad plain, 2.99e-2 mid-sample): the
+    # prediction under a wrong model is off by O(dt) times the model error, which adds
+    # 2 % here; 5 % is the margin.
+    light = robot.with_masses(0.8 * robot.masses)
+    plain = fp.simulate(robot, fp.make_controller("ctc", light, gains), smooth, q0=start)
+    mid = fp.make_controller("ctc", light, gains, sampling="mid-sample")
+    assert max_error(fp.simulate(robot, mid, smooth, q0=start)) <= 1.05 * max_error(plain)
+
+
+def test_cli_simulate_takes_the_option(capsys):
+    def worst(argv: list[str]) -> float:
+        assert main(["simulate", "--duration", "1", *argv]) == 0
+        out = capsys.readouterr().out
+        rows = [line.split() for line in out.splitlines() if line.startswith("joint")]
+        return max(abs(float(row[1])) for row in rows)
+
+    plain, mid = worst([]), worst(["--sampling", "mid-sample"])
+    assert mid <= plain / 20  # as the Python test above: the CLI builds the same law
+    for argv, message in (
+        (["--engine", "compiled"], "--sampling mid-sample cannot be combined with --engine"),
+        (["--evaluation", "continuous"], "cannot be combined with --evaluation continuous"),
+    ):
+        assert main(["simulate", "--sampling", "mid-sample", *argv]) != 0
+        assert message in capsys.readouterr().err
+
+
+def test_bad_input_is_refused_with_the_library_errors(two_link):
+    gains = fp.Gains.from_natural_frequency(2, OMEGA)
+    assert SAMPLINGS == ("zoh", "mid-sample")
+    for bad in ("foh", "MID-SAMPLE", 3, None):
+        with pytest.raises(fp.InvalidArgument, match="sampling must be one of"):
+            fp.make_controller("ctc", two_link, sampling=bad)  # type: ignore[arg-type]
+    ctc = fp.ComputedTorque(two_link, gains)
+    with pytest.raises(fp.InvalidArgument, match=r"law must be a fbl_pin\.Controller"):
+        MidSamplePrediction("ctc", two_link, 1e-3)  # type: ignore[arg-type]
+    with pytest.raises(fp.InvalidArgument, match=r"robot must be a fbl_pin\.Robot"):
+        MidSamplePrediction(ctc, "two_link", 1e-3)  # type: ignore[arg-type]
+    kinova = fp.load_robot("kinova", geometry=False)
+    with pytest.raises(fp.InvalidArgument, match="has 6 joints but controller 'ctc' drives 2"):
+        MidSamplePrediction(ctc, kinova, 1e-3)
+    for dt in (0.0, -1e-3, float("nan")):
+        with pytest.raises(fp.InvalidArgument, match="dt"):
+            MidSamplePrediction(ctc, two_link, dt)
+    mid = MidSamplePrediction(ctc, two_link, 1e-3)
+    with pytest.raises(fp.InvalidArgument, match="already evaluated mid-sample"):
+        MidSamplePrediction(mid, two_link, 1e-3)
+    adaptive = fp.make_controller("adaptive", two_link, dt=2e-3)
+    with pytest.raises(fp.InvalidArgument, match=r"built for dt = 0\.002 s"):
+        MidSamplePrediction(adaptive, two_link, 1e-3)
+    # the simulator refuses another dt and continuous evaluation (it carries sample_time)
+    reference = fp.Quintic(np.zeros(2), np.ones(2), 0.1)
+    with pytest.raises(fp.InvalidArgument, match="dt"):
+        fp.simulate(two_link, mid, reference, dt=5e-4)
+    with pytest.raises(fp.InvalidArgument, match="evaluation='sampled'"):
+        fp.simulate(two_link, mid, reference, evaluation="continuous")
+    # no CasADi form: generated C and the compiled engine take the plain law
+    with pytest.raises(fp.InvalidArgument, match="no CasADi form"):
+        mid.symbolic()
+    fl = FeedbackLinearization(two_link, gains)
+    with pytest.raises(fp.InvalidArgument, match=r"'fl-mid-sample' .*has none"):
+        fp.simulate_compiled(two_link, MidSamplePrediction(fl, two_link, 1e-3), reference)
