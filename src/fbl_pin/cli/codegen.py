@@ -7,7 +7,7 @@ import shutil
 from dataclasses import replace
 from pathlib import Path
 
-from ..codegen import LAWS, STRICT_FLAGS, compile_c, generate_law, write_example
+from ..codegen import CONFIGURATIONS, LAWS, STRICT_FLAGS, compile_c, generate_law, write_example
 from ..codegen.embedded import TARGETS, resource_report, with_report
 from ..codegen.laws import EXAMPLE_SOURCE
 from ..robot import load_robot
@@ -71,6 +71,14 @@ def add_command(commands: argparse._SubParsersAction) -> None:
         help="C type of the law's numbers: double, or single (float, libm's f functions; "
         "for an FPU such as the Cortex-M4F's). Default: double",
     )
+    parser.add_argument(
+        "--configuration",
+        default="angles",
+        choices=list(CONFIGURATIONS),
+        help="what the q port takes: angles (one per joint, nv entries; default) or "
+        "pinocchio (Pinocchio's configuration, nq entries: cos, sin of each continuous "
+        "joint); the header states the sizes",
+    )
     add_gain_arguments(parser)
     parser.add_argument(
         "--masses",
@@ -127,6 +135,7 @@ def run(args: argparse.Namespace) -> int:
         name=args.name,
         network=args.network,
         precision=args.precision,
+        configuration=args.configuration,
     )
     if args.report:
         reports = []

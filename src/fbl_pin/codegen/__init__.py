@@ -26,6 +26,7 @@ from ..toolchain import (
 )
 from ..toolchain.c_source import PRECISIONS
 from .laws import (
+    CONFIGURATIONS,
     LAWS,
     GeneratedLaw,
     default_name,
@@ -34,10 +35,12 @@ from .laws import (
     generate_law,
     law_controller,
     law_function,
+    pinocchio_configuration_port,
     write_example,
 )
 
 __all__ = [
+    "CONFIGURATIONS",
     "LAWS",
     "PRECISIONS",
     "STRICT_FLAGS",
@@ -56,5 +59,6 @@ __all__ = [
     "generate_law",
     "law_controller",
     "law_function",
+    "pinocchio_configuration_port",
     "write_example",
 ]

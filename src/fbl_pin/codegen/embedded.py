@@ -252,7 +252,8 @@ def firmware_states(generated: GeneratedLaw, states: ArrayLike) -> str:
     generated : GeneratedLaw
         A single-precision law.
     states : array_like
-        One row per state: q, v, y_d, dy_d, ddy_d (the example's input line).
+        One row per state: q, v, y_d, dy_d, ddy_d (the example's input line; q has the
+        law's configuration size).
 
     Raises
     ------
@@ -265,7 +266,8 @@ def firmware_states(generated: GeneratedLaw, states: ArrayLike) -> str:
     controller, function, name = generated.controller, generated.function, generated.name
     nq, ny = controller.nq, controller.output_dimension
     rows = np.atleast_2d(np.asarray(states, dtype=float))
-    width = 2 * nq + 3 * ny
+    nc = generated.configuration_size  # q: nq angles, or Pinocchio's configuration
+    width = nc + nq + 3 * ny
     if rows.ndim != 2 or rows.shape[1] != width or rows.shape[0] == 0:
         raise InvalidArgument(f"states must have {width} numbers per row; got {rows.shape}")
     if "state" in function.name_in():
@@ -274,7 +276,7 @@ def firmware_states(generated: GeneratedLaw, states: ArrayLike) -> str:
             "firmware replays independent recorded states: use export_law(..., example=True), "
             "whose example carries the state"
         )
-    offsets = {"q": 0, "v": nq, "y_d": 2 * nq, "dy_d": 2 * nq + ny, "ddy_d": 2 * nq + 2 * ny}
+    offsets = {"q": 0, "v": nc, "y_d": nc + nq, "dy_d": nc + nq + ny, "ddy_d": nc + nq + 2 * ny}
     constants, arguments = [], []
     for port in function.name_in():
         if port in offsets:

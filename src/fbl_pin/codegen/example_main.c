@@ -6,7 +6,8 @@
  * and the "actuators" are lines printed on stdout.
  *
  * Files: law_config.h (written by fbl_pin next to this file) includes the generated
- * header <law>.h and defines FBL_NQ, FBL_NY and fbl_law(q, v, y_d, dy_d, ddy_d, tau),
+ * header <law>.h and defines FBL_NQ, FBL_NCONFIG, FBL_NY and
+ * fbl_law(q, v, y_d, dy_d, ddy_d, tau),
  * which calls <law>_eval with the gains and inertial parameters that are not baked in.
  * With a single-precision law (fbl-pin codegen --precision single) law_config.h converts
  * the double samples to float for the law and its float torques back to double.
@@ -19,7 +20,9 @@
  * Rate: 0 (as fast as possible) or a number of Hz from FBL_RATE_MIN to FBL_RATE_MAX
  *       (1e-3 to 1e6); anything else (text, nan, inf, negative, out of range) is refused.
  * Input: one sample per line, whitespace-separated finite numbers
- *        q[FBL_NQ] v[FBL_NQ] y_d[FBL_NY] dy_d[FBL_NY] ddy_d[FBL_NY]
+ *        q[FBL_NCONFIG] v[FBL_NQ] y_d[FBL_NY] dy_d[FBL_NY] ddy_d[FBL_NY]
+ *        (FBL_NCONFIG = FBL_NQ when q holds the joint angles; Pinocchio's nq when the law
+ *        was generated with --configuration pinocchio: (cos, sin) per continuous joint)
  *        in [rad], [rad/s], and the output's units (joint angles, or metres in task space).
  *        Blank lines are skipped. A line with nan or inf, with too few or too many numbers,
  *        with text, or longer than FBL_LINE_MAX characters stops the program.
@@ -40,7 +43,10 @@
 
 #include "law_config.h"
 
-#define FBL_NIN (2 * FBL_NQ + 3 * FBL_NY) /* numbers per input line */
+#ifndef FBL_NCONFIG /* a law_config.h written before the option: q holds the angles */
+#define FBL_NCONFIG FBL_NQ
+#endif
+#define FBL_NIN (FBL_NCONFIG + FBL_NQ + 3 * FBL_NY) /* numbers per input line */
 #define FBL_LINE_MAX (64 * FBL_NIN + 256) /* characters per input line, newline excluded */
 #define FBL_NS_PER_S 1000000000LL
 #define FBL_RATE_MIN 1e-3 /* Hz: one sample every 1000 s */
@@ -181,7 +187,7 @@ int main(int argc, char** argv) {
   clock_gettime(CLOCK_MONOTONIC, &next);
   while ((status = fbl_read_sample(in, program, &line, sample)) == 1) {
     const double* q = sample;
-    const double* v = q + FBL_NQ;
+    const double* v = q + FBL_NCONFIG;
     const double* y_d = v + FBL_NQ;
     const double* dy_d = y_d + FBL_NY;
     const double* ddy_d = dy_d + FBL_NY;

@@ -65,6 +65,11 @@ LAWS: dict[str, str] = {
     name: REGISTERED_LAWS[name].description for name in law_names(casadi_form=True)
 }
 
+#: What the ``q`` port of a generated law takes: the joint angles (``"angles"``, nv
+#: entries, what an encoder gives and what the rest of the library takes) or Pinocchio's
+#: configuration (``"pinocchio"``, nq entries: (cos θ, sin θ) per continuous joint).
+CONFIGURATIONS: tuple[str, ...] = ("angles", "pinocchio")
+
 #: File name of the standalone C example shipped with the package.
 EXAMPLE_SOURCE = "example_main.c"
 #: Header binding the example to one generated law (written by :func:`export_law`).
@@ -138,6 +143,7 @@ def law_function(
     lie_form: bool = False,
     name: str | None = None,
     network: str | Path | NeuralModel | AffineNeuralModel | None = None,
+    configuration: str = "angles",
 ) -> ca.Function:
     """A law as an SX Function with named ports, ready for :func:`~fbl_pin.codegen.generate_c`.
 
@@ -166,21 +172,29 @@ def law_function(
     network : str or Path, optional
         Trained network file of the neural laws. Their Function has no ``params`` port
         (a network has no inertial parameters).
+    configuration : {"angles", "pinocchio"}
+        What the ``q`` port takes (:data:`CONFIGURATIONS`): the joint angles, nv entries
+        (the default), or Pinocchio's configuration vector, nq entries, with (cos θ, sin θ)
+        for each continuous joint (see :func:`pinocchio_configuration_port`). The same
+        for an arm without continuous joints (nq = nv).
 
     Returns
     -------
     casadi.Function
         ``name(q, v, y_d, dy_d, ddy_d[, kp, kv][, params]) -> tau[, decoupling]``:
-        q [rad], v [rad/s], references of the controlled output (joint angles, or the
-        frame's position [m] for ``fl-task``), kp [1/s²], kv [1/s], tau [N m].
+        q [rad] (or Pinocchio's configuration), v [rad/s], references of the controlled
+        output (joint angles, or the frame's position [m] for ``fl-task``), kp [1/s²],
+        kv [1/s], tau [N m].
 
     Raises
     ------
     InvalidArgument
         If the law is unknown, ``decoupling`` is asked of a closed-form law, ``network`` is
-        given to a law that uses none, or ``name`` (or the default one) is not a C
-        identifier or is reserved (a C keyword, a standard-library name, one of CasADi's).
+        given to a law that uses none, ``configuration`` is not one of
+        :data:`CONFIGURATIONS`, or ``name`` (or the default one) is not a C identifier or
+        is reserved (a C keyword, a standard-library name, one of CasADi's).
     """
+    check_configuration(configuration)
     controller = law_controller(robot, law, gains, frame=frame, network=network)
     if name is None:
         name = check_c_identifier(
@@ -219,12 +233,94 @@ def law_function(
     out_names = ["tau", "decoupling"] if decoupling else ["tau"]
     if stateful:
         out_names = list(STATEFUL_LAW_OUTPUTS)
-    return ca.Function(
+    function = ca.Function(
         name,
         [symbol for _, symbol in kept],
         outputs[: len(out_names)],
         [port for port, _ in kept],
         out_names,
+    )
+    if configuration == "pinocchio":
+        return pinocchio_configuration_port(function, robot)
+    return function
+
+
+def check_configuration(configuration: object) -> str:
+    """Return ``configuration`` if it is one of :data:`CONFIGURATIONS`.
+
+    Raises
+    ------
+    InvalidArgument
+        Otherwise, naming the choices.
+    """
+    if not isinstance(configuration, str) or configuration not in CONFIGURATIONS:
+        raise InvalidArgument(
+            f"configuration must be one of {list(CONFIGURATIONS)}; got {configuration!r} "
+            "('angles': q holds one angle or length per joint, nv entries; 'pinocchio': "
+            "q is Pinocchio's configuration, nq entries, (cos, sin) per continuous joint)"
+        )
+    return configuration
+
+
+def pinocchio_configuration_port(function: ca.Function, robot: Robot) -> ca.Function:
+    """``function`` with its ``q`` port taking Pinocchio's configuration (nq entries).
+
+    Pinocchio's configuration of a continuous joint is the pair (cos θ, sin θ); of the
+    other joints, the coordinate itself. The new ``q`` port holds those nq numbers in
+    Pinocchio's order (``model.joints[i].idx_q``); the law is ``function`` at the angles
+    θ = atan2(sin, cos), so v, the references and tau keep one entry per joint (nv).
+
+    A pair off the unit circle is read as its angle: (r cos θ, r sin θ) gives the torque
+    of θ for any r > 0 (the direction counts, its length is ignored; Pinocchio's
+    ``normalize`` would give the same). (0, 0) has no direction and reads as θ = 0
+    (C99's atan2(0, 0)). So any finite q gives a finite torque, never a NaN; a NaN or an
+    infinity in q gives a non-finite torque, as in every other port (the shipped example
+    refuses to send one).
+
+    Parameters
+    ----------
+    function : casadi.Function
+        A law whose port ``q`` takes the joint angles (nv entries).
+    robot : Robot
+        The arm: which joints are continuous and where Pinocchio keeps their pair.
+
+    Returns
+    -------
+    casadi.Function
+        The same name and ports, ``q`` of size ``robot.configuration_size``.
+
+    Raises
+    ------
+    InvalidArgument
+        If ``function`` has no port ``q`` of nv entries.
+    """
+    ports = list(function.name_in())
+    if "q" not in ports or function.nnz_in(ports.index("q")) != robot.nv:
+        raise InvalidArgument(
+            f"function {function.name()!r} needs a port 'q' of {robot.nv} joint angles to "
+            f"take Pinocchio's configuration; its ports are {ports}"
+        )
+    model = robot.model
+    configuration = ca.SX.sym("q", model.nq)
+    angles = []
+    for index in range(1, model.njoints):
+        start = model.joints[index].idx_q
+        if model.joints[index].nq == 2:  # continuous: (cos θ, sin θ)
+            angles.append(ca.atan2(configuration[start + 1], configuration[start]))
+        else:
+            angles.append(configuration[start])
+    symbols = function.sx_in()
+    position = ports.index("q")
+    arguments = list(symbols)
+    arguments[position] = ca.vertcat(*angles)
+    inputs = list(symbols)
+    inputs[position] = configuration
+    return ca.Function(
+        function.name(),
+        inputs,
+        function.call(arguments),
+        ports,
+        list(function.name_out()),
     )
 
 
@@ -244,6 +340,8 @@ class GeneratedLaw:
         The law's name (see :data:`LAWS`).
     precision : str
         ``"double"`` or ``"single"``: the C type of ``casadi_real`` (double or float).
+    configuration : str
+        What the ``q`` port takes: ``"angles"`` (nv entries) or ``"pinocchio"`` (nq).
     """
 
     function: ca.Function
@@ -251,6 +349,12 @@ class GeneratedLaw:
     controller: SymbolicLaw
     law: str
     precision: str = "double"
+    configuration: str = "angles"
+
+    @property
+    def configuration_size(self) -> int:
+        """Number of entries of the ``q`` port."""
+        return int(self.function.nnz_in(self.function.index_in("q")))
 
     @property
     def name(self) -> str:
@@ -275,11 +379,14 @@ def generate_law(
     name: str | None = None,
     network: str | Path | NeuralModel | AffineNeuralModel | None = None,
     precision: str = "double",
+    configuration: str = "angles",
 ) -> GeneratedLaw:
     """C code of a law; the arguments are those of :func:`law_function`.
 
     ``precision`` is ``"double"`` or ``"single"`` (``casadi_real`` is ``float``, libm's
     ``f`` functions, float literals; see :func:`~fbl_pin.codegen.generate_c`).
+    ``configuration`` is what the ``q`` port takes, ``"angles"`` (nv entries) or
+    ``"pinocchio"`` (nq entries); the header states the sizes of q, v and tau.
 
     Raises
     ------
@@ -288,6 +395,7 @@ def generate_law(
         single precision (a constant, such as a network's scaling, overflows float).
     """
     check_precision(precision)
+    check_configuration(configuration)
     controller = law_controller(robot, law, gains, frame=frame, network=network)
     function = law_function(
         robot,
@@ -300,12 +408,14 @@ def generate_law(
         lie_form=lie_form,
         name=name,
         network=network,
+        configuration=configuration,
     )
     output = (
         "joint positions [rad]" if controller.joint_space else ", ".join(controller.output_labels)
     )
     notes = {
         **_NOTES,
+        **({"q": _PINOCCHIO_Q_NOTE} if configuration == "pinocchio" else {}),
         "y_d": f"desired output: {output}",
         "dy_d": "desired output velocity [rad/s or m/s]",
         "ddy_d": "desired output acceleration [rad/s^2 or m/s^2]",
@@ -317,7 +427,11 @@ def generate_law(
         + ", ".join(f"'{joint}'" for joint in robot.joint_names)
         + ".",
     ]
-    description.append(_joint_coordinates_note(robot))
+    description.append(
+        _joint_coordinates_note(robot)
+        if configuration == "angles"
+        else _pinocchio_configuration_note(robot)
+    )
     if bake_gains:
         description.append(
             "Gains baked in: kp = "
@@ -337,7 +451,7 @@ def generate_law(
         port_notes=notes,
         precision=precision,
     )
-    return GeneratedLaw(function, code, controller, law, precision)
+    return GeneratedLaw(function, code, controller, law, precision, configuration)
 
 
 def _joint_coordinates_note(robot: Robot) -> str:
@@ -361,6 +475,32 @@ def _joint_coordinates_note(robot: Robot) -> str:
     return note
 
 
+_PINOCCHIO_Q_NOTE = (
+    "Pinocchio's configuration: (cos, sin) of each continuous joint, the angle [rad] or "
+    "length [m] of the others"
+)
+
+
+def _pinocchio_configuration_note(robot: Robot) -> str:
+    """What q and v hold when q is Pinocchio's configuration, for the generated header."""
+    model = robot.model
+    layout = []
+    for index in range(1, model.njoints):
+        start, name = model.joints[index].idx_q, model.names[index]
+        if model.joints[index].nq == 2:
+            layout.append(f"q[{start}], q[{start + 1}] = cos, sin of '{name}'")
+        else:
+            layout.append(f"q[{start}] = '{name}'")
+    return (
+        f"q is Pinocchio's configuration, nq = {robot.configuration_size} entries: "
+        + "; ".join(layout)
+        + f". v, tau (and the references of a joint-space law) have nv = {robot.nv} "
+        "entries, one per joint. A continuous joint's pair is read as its angle "
+        "atan2(sin, cos): a pair off the unit circle counts by its direction only, (0, 0) "
+        "reads as angle 0; any finite q gives a finite torque."
+    )
+
+
 def export_law(
     robot: Robot,
     law: str,
@@ -376,6 +516,7 @@ def export_law(
     example: bool = False,
     network: str | Path | NeuralModel | AffineNeuralModel | None = None,
     precision: str = "double",
+    configuration: str = "angles",
 ) -> tuple[Path, Path]:
     """Write a law's C99 source and header into ``folder``.
 
@@ -393,6 +534,9 @@ def export_law(
     precision : {"double", "single"}
         C type of the law's numbers (see :func:`generate_law`); the example converts its
         double samples to the law's type and back.
+    configuration : {"angles", "pinocchio"}
+        What the ``q`` port takes (see :func:`law_function`); the example reads q of
+        that size.
 
     Returns
     -------
@@ -411,6 +555,7 @@ def export_law(
         name=name,
         network=network,
         precision=precision,
+        configuration=configuration,
     )
     paths = generated.code.write(folder)
     if example:
@@ -504,7 +649,10 @@ def _example_config(generated: GeneratedLaw) -> str:
         f'#include "{check_c_identifier(name)}.h"',
         "",
         f"#define FBL_LAW_NAME {c_string_literal(name)}",
-        f"#define FBL_NQ {nq} /* joints: q, v and tau have this size */",
+        f"#define FBL_NQ {nq} /* joints: v and tau have this size */",
+        f"#define FBL_NCONFIG {generated.configuration_size} /* q has this size ("
+        + ("Pinocchio's configuration" if generated.configuration == "pinocchio" else "angles")
+        + ") */",
         f"#define FBL_NY {ny} /* outputs: y_d, dy_d and ddy_d have this size */",
         "",
         *constants,
@@ -546,7 +694,7 @@ def _example_config(generated: GeneratedLaw) -> str:
     else:  # the law computes in float: convert the samples in, the torques out
         note = f" * Precision: {generated.precision} (the law computes in {real})."
         lines.insert(lines.index(" */"), note)
-        samples = {"q": "FBL_NQ", "v": "FBL_NQ", "y_d": "FBL_NY", "dy_d": "FBL_NY"}
+        samples = {"q": "FBL_NCONFIG", "v": "FBL_NQ", "y_d": "FBL_NY", "dy_d": "FBL_NY"}
         samples["ddy_d"] = "FBL_NY"
         lines.append("  int i, status;")
         for port, length in samples.items():
