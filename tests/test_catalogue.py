@@ -5,7 +5,10 @@ the desk-mounted SO-100/101 included. On each, computed torque (numeric Pinocchi
 feedback linearization (Lie derivatives of the symbolic kernel, CasADi's virtual machine)
 track a 1-s quintic of +0.3 per joint (rad; m for the prismatic fingers of panda and
 baxter, whose joint limits the simulation does not model) from the neutral configuration,
-with ω_n = 20 rad/s (K_p = 400, K_v = 40).
+with ω_n = 20 rad/s (K_p = 400, K_v = 40): continuously evaluated, sampled at 1 ms under
+the plain zero-order hold, and sampled at 1 ms with the mid-sample option
+(``make_controller(..., sampling="mid-sample")``, controllers/mid_sample.py). ``-s`` prints
+each arm's max error with and without the option.
 
 Then the continuous-joint wrap on kinova, the floating-base refusal, and ``fbl-pin robots``.
 
