@@ -4,8 +4,8 @@ The law is evaluated at the state and reference predicted half a sample ahead, w
 controller's own model, which cancels the zero-order hold's first-order error
 (controllers/mid_sample.py). The catalogue test (tests/test_catalogue.py) checks it on the
 24 arms of example-robot-data and its second order in dt on the SO-100; here: what it
-computes, a continuous joint through ±π, a model that differs from the plant, the command
-line, and bad input.
+computes, a continuous joint through ±π, a model that differs from the plant, its CasADi
+form in the Python loop and in the compiled engine, the command line, and bad input.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import pytest
 
 import fbl_pin as fp
 from fbl_pin.cli import main
-from fbl_pin.controllers import SAMPLINGS, FeedbackLinearization
+from fbl_pin.controllers import SAMPLINGS
 from fbl_pin.controllers.mid_sample import MidSamplePrediction
 
 OMEGA = 20.0
@@ -136,12 +136,36 @@ def test_cli_simulate_takes_the_option(capsys):
 
     plain, mid = worst([]), worst(["--sampling", "mid-sample"])
     assert mid <= plain / 20  # as the Python test above: the CLI builds the same law
-    for argv, message in (
-        (["--engine", "compiled"], "--sampling mid-sample cannot be combined with --engine"),
-        (["--evaluation", "continuous"], "cannot be combined with --evaluation continuous"),
-    ):
-        assert main(["simulate", "--sampling", "mid-sample", *argv]) != 0
-        assert message in capsys.readouterr().err
+    # the compiled engine runs the option's CasADi form: the same run to rounding
+    assert worst(["--sampling", "mid-sample", "--engine", "compiled"]) == pytest.approx(
+        mid, rel=1e-9, abs=1e-12
+    )
+    assert main(["simulate", "--sampling", "mid-sample", "--evaluation", "continuous"]) != 0
+    assert "cannot be combined with --evaluation continuous" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("law", ["ctc", "fl"])
+def test_the_casadi_form_and_the_compiled_loop_equal_the_python_form(law):
+    # The option's stateful CasADi Function (state: the previous torque, reference
+    # acceleration and a started flag) in the Python loop and in the compiled engine
+    # (generated C of the plant's RK4 step and of the law), on kinova through ±π, against
+    # the Python form: the same arithmetic in another order (measured 1e-16 rad on q,
+    # 3e-14 N m on tau).
+    robot = fp.load_robot("kinova", geometry=False)
+    start = np.array([3.0, 0.5, 0.5, -3.0, 0.5, 3.0])
+    reference = WrappedReference(robot, fp.Quintic(start, start + 0.3, 1.0))
+    gains = fp.Gains.from_natural_frequency(6, OMEGA)
+    mid = fp.make_controller(law, robot, gains, compiled=False, sampling="mid-sample")
+    form = mid.symbolic()
+    assert isinstance(form, fp.StatefulLaw) and form.sample_time == 1e-3
+    python = fp.simulate(robot, mid, reference, q0=start)
+    symbolic = fp.simulate(robot, form, reference, q0=start)
+    compiled = fp.simulate_compiled(robot, mid, reference, q0=start)
+    for run in (symbolic, compiled):
+        assert np.max(np.abs(run.q - python.q)) <= 1e-12
+        assert np.max(np.abs(run.tau - python.tau)) <= 1e-9
+    assert compiled.info["controller"] == f"{law}-mid-sample"
+    assert max_error(compiled) <= 3e-4
 
 
 def test_bad_input_is_refused_with_the_library_errors(two_link):
@@ -173,9 +197,9 @@ def test_bad_input_is_refused_with_the_library_errors(two_link):
         fp.simulate(two_link, mid, reference, dt=5e-4)
     with pytest.raises(fp.InvalidArgument, match="evaluation='sampled'"):
         fp.simulate(two_link, mid, reference, evaluation="continuous")
-    # no CasADi form: generated C and the compiled engine take the plain law
-    with pytest.raises(fp.InvalidArgument, match="no CasADi form"):
-        mid.symbolic()
-    fl = FeedbackLinearization(two_link, gains)
-    with pytest.raises(fp.InvalidArgument, match=r"'fl-mid-sample' .*has none"):
-        fp.simulate_compiled(two_link, MidSamplePrediction(fl, two_link, 1e-3), reference)
+    # the CasADi form needs a stateless wrapped law with a CasADi form
+    with pytest.raises(fp.InvalidArgument, match="keeps a state of its own"):
+        MidSamplePrediction(fp.make_controller("adaptive", two_link), two_link, 1e-3).symbolic()
+    online = fp.make_controller("pd", two_link, sampling="mid-sample")
+    # PD's CasADi form has no params: the state is still τ_prev, ÿ_d,prev and the flag
+    assert online.symbolic().state_size == 2 + 2 + 1

@@ -137,7 +137,7 @@ def add_command(commands: argparse._SubParsersAction) -> None:
         choices=list(SAMPLINGS),
         help="zoh: the law at the sampling instant, held (default); mid-sample: the law at "
         "the state and reference predicted half a sample ahead with the controller's model, "
-        "which cancels the hold's first-order error (Python engine, --evaluation sampled)",
+        "which cancels the hold's first-order error (--evaluation sampled; either engine)",
     )
     add_gain_arguments(parser)
     add_task_space_arguments(parser)
@@ -237,12 +237,6 @@ def check_arguments(args: argparse.Namespace) -> None:
             "--no-compiled",
             "--engine compiled",
             "the compiled engine runs the law as generated C; drop one of them",
-        )
-    if args.sampling == "mid-sample" and args.engine == "compiled":
-        refuse_together(
-            "--sampling mid-sample",
-            "--engine compiled",
-            "the mid-sample prediction runs in the Python loop; use --engine python",
         )
     if args.sampling == "mid-sample" and args.evaluation != "sampled":
         refuse_together(

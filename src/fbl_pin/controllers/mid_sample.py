@@ -55,8 +55,9 @@ reference given wrapped to (−π, π] (a 2π jump) is extrapolated correctly.
 
 Cost: one ABA of the model per sample besides the law. The option needs the sample time
 (the controller carries it as :attr:`~fbl_pin.Controller.sample_time`, so the simulator
-refuses a run at another dt, and any evaluation but ``"sampled"``), and it runs in the
-Python loop only (no CasADi form).
+refuses a run at another dt, and any evaluation but ``"sampled"``). Its CasADi form
+(:meth:`MidSamplePrediction.symbolic`) is a stateful law whose state is the previous
+torque and reference acceleration, so it also runs in the compiled loop.
 """
 
 from __future__ import annotations
@@ -205,17 +206,75 @@ class MidSamplePrediction(Controller):
         return self.law.output(q)
 
     def symbolic(self) -> Controller:
-        """Refused: the prediction keeps the previous sample's torque and reference.
+        """The same prediction and law as a stateful CasADi Function (a :class:`StatefulLaw`).
+
+        The state the Python form keeps between samples becomes the law's explicit
+        ``state`` port: the previous torque (nq entries [N m]), the previous reference
+        acceleration (output_dimension entries) and a flag that is 0 before the first
+        sample and 1 after. The model's forward dynamics are the symbolic kernel's ABA at
+        the inertial parameters of :attr:`robot` (constants of the Function). So the option
+        runs in the compiled loop too; the wrapped law must have a CasADi form without a
+        state of its own, and its singularity check (``decoupling``) is not carried over.
 
         Raises
         ------
         InvalidArgument
-            Always: the option runs in the Python loop; generated C and the compiled loop
-            take the plain law (``sampling="zoh"``).
+            If the wrapped law has no CasADi form, or a stateful one.
         """
-        raise InvalidArgument(
-            f"controller {self.name!r} has no CasADi form: the mid-sample prediction runs in "
-            "the Python loop only; use sampling='zoh' for generated C and the compiled engine"
+        # CasADi and the symbolic kernel are loaded only when the form is asked for, as the
+        # registry loads each law's module only when it is built.
+        import casadi as ca
+
+        from ..symbolic import dynamic_parameters, symbolic_dynamics
+        from .stateful_law import STATEFUL_LAW_INPUTS, STATEFUL_LAW_OUTPUTS, StatefulLaw
+        from .symbolic_law import LAW_INPUTS, symbolic_form
+
+        inner = symbolic_form(self.law)
+        if tuple(inner.law.name_in()) != LAW_INPUTS:
+            raise InvalidArgument(
+                f"controller {self.name!r}: the wrapped law {self.law.name!r} keeps a state "
+                "of its own; its mid-sample prediction has no CasADi form (use the Python "
+                "loop, or sampling='zoh')"
+            )
+        nq, ny, h = self.nq, self.output_dimension, 0.5 * self.dt
+        q, v, y, dy, ddy, kp, kv, params = inner.law.sx_in()
+        state = ca.SX.sym("state", nq + ny + 1)
+        tau_previous, ddy_previous, started = state[:nq], state[nq : nq + ny], state[nq + ny]
+        dynamics = symbolic_dynamics(self.robot.model)
+        model = ca.DM(dynamic_parameters(self.robot.model))
+        acceleration = started * dynamics.aba(q, v, tau_previous, model)
+        jerk = started * (ddy - ddy_previous) / self.dt
+        predicted = [
+            q + h * v + (0.5 * h * h) * acceleration,
+            v + h * acceleration,
+            y + h * dy + (h * h / 2) * ddy + (h**3 / 6) * jerk,
+            dy + h * ddy + (h * h / 2) * jerk,
+            ddy + h * jerk,
+        ]
+        tau = inner.law.call([*predicted, kp, kv, params])[0]
+        function = ca.Function(
+            f"{inner.law.name()}_mid_sample",
+            [q, v, y, dy, ddy, kp, kv, params, state],
+            [tau, ca.vertcat(tau, ddy, ca.SX(1.0))],
+            list(STATEFUL_LAW_INPUTS),
+            list(STATEFUL_LAW_OUTPUTS),
+        )
+        labels = (
+            *(f"tau_previous[{i}]" for i in range(nq)),
+            *(f"ddy_d_previous[{i}]" for i in range(ny)),
+            "started",
+        )
+        return StatefulLaw(
+            function,
+            inner.output_function,
+            self.robot,
+            inner.gains,
+            inner.params,
+            np.zeros(nq + ny + 1),
+            self.name,
+            self.dt,
+            labels,
+            inner.compiled,
         )
 
     def run_report(self) -> dict[str, Any]:
