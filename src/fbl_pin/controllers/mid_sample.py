@@ -62,7 +62,7 @@ torque and reference acceleration, so it also runs in the compiled loop.
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import pinocchio as pin
@@ -72,6 +72,9 @@ from .._validation import check_positive
 from ..exceptions import InvalidArgument
 from ..robot import Robot
 from .base import Controller
+
+if TYPE_CHECKING:  # CasADi is imported when a CasADi form is built, not with this module
+    import casadi as ca
 
 #: The sampled-data options of :func:`~fbl_pin.make_controller`: the plain zero-order hold
 #: of the law's torque at the sampling instant, or :class:`MidSamplePrediction`.
@@ -221,12 +224,9 @@ class MidSamplePrediction(Controller):
         InvalidArgument
             If the wrapped law has no CasADi form, or a stateful one.
         """
-        # CasADi and the symbolic kernel are loaded only when the form is asked for, as the
-        # registry loads each law's module only when it is built.
-        import casadi as ca
-
-        from ..symbolic import dynamic_parameters, symbolic_dynamics
-        from .stateful_law import STATEFUL_LAW_INPUTS, STATEFUL_LAW_OUTPUTS, StatefulLaw
+        # CasADi is loaded only when the form is asked for, as the registry loads each
+        # law's module only when it is built.
+        from .stateful_law import StatefulLaw
         from .symbolic_law import LAW_INPUTS, symbolic_form
 
         inner = symbolic_form(self.law)
@@ -236,34 +236,8 @@ class MidSamplePrediction(Controller):
                 "of its own; its mid-sample prediction has no CasADi form (use the Python "
                 "loop, or sampling='zoh')"
             )
-        nq, ny, h = self.nq, self.output_dimension, 0.5 * self.dt
-        q, v, y, dy, ddy, kp, kv, params = inner.law.sx_in()
-        state = ca.SX.sym("state", nq + ny + 1)
-        tau_previous, ddy_previous, started = state[:nq], state[nq : nq + ny], state[nq + ny]
-        dynamics = symbolic_dynamics(self.robot.model)
-        model = ca.DM(dynamic_parameters(self.robot.model))
-        acceleration = started * dynamics.aba(q, v, tau_previous, model)
-        jerk = started * (ddy - ddy_previous) / self.dt
-        predicted = [
-            q + h * v + (0.5 * h * h) * acceleration,
-            v + h * acceleration,
-            y + h * dy + (h * h / 2) * ddy + (h**3 / 6) * jerk,
-            dy + h * ddy + (h * h / 2) * jerk,
-            ddy + h * jerk,
-        ]
-        tau = inner.law.call([*predicted, kp, kv, params])[0]
-        function = ca.Function(
-            f"{inner.law.name()}_mid_sample",
-            [q, v, y, dy, ddy, kp, kv, params, state],
-            [tau, ca.vertcat(tau, ddy, ca.SX(1.0))],
-            list(STATEFUL_LAW_INPUTS),
-            list(STATEFUL_LAW_OUTPUTS),
-        )
-        labels = (
-            *(f"tau_previous[{i}]" for i in range(nq)),
-            *(f"ddy_d_previous[{i}]" for i in range(ny)),
-            "started",
-        )
+        nq, ny = self.nq, self.output_dimension
+        function = mid_sample_function(inner.law, self.robot, self.dt)
         return StatefulLaw(
             function,
             inner.output_function,
@@ -273,7 +247,7 @@ class MidSamplePrediction(Controller):
             np.zeros(nq + ny + 1),
             self.name,
             self.dt,
-            labels,
+            mid_sample_state_labels(nq, ny),
             inner.compiled,
         )
 
@@ -302,3 +276,75 @@ def with_sampling(controller: Controller, robot: Robot, dt: float, sampling: str
     if check_sampling(sampling) == "zoh":
         return controller
     return MidSamplePrediction(controller, robot, dt)
+
+
+def mid_sample_state_labels(nq: int, ny: int) -> tuple[str, ...]:
+    """Labels of the state of :func:`mid_sample_function`, entry by entry."""
+    return (
+        *(f"tau_previous[{i}]" for i in range(nq)),
+        *(f"ddy_d_previous[{i}]" for i in range(ny)),
+        "started",
+    )
+
+
+def mid_sample_function(law: ca.Function, robot: Robot, dt: float) -> ca.Function:
+    """A law's CasADi Function evaluated at the predicted mid-sample state and reference.
+
+    Parameters
+    ----------
+    law : casadi.Function
+        (q, v, y_d, dy_d, ddy_d, kp, kv, params) -> (tau, ...), a stateless law.
+    robot : Robot
+        The model whose forward dynamics (the symbolic kernel's ABA at its inertial
+        parameters, baked in as constants) predict the state.
+    dt : float
+        Sample time [s].
+
+    Returns
+    -------
+    casadi.Function
+        ``<law>_mid_sample(q, v, y_d, dy_d, ddy_d, kp, kv, params, state) -> (tau,
+        state_next)``: the prediction of the module notes, with ``state`` = (previous
+        torque [N m], previous reference acceleration, started flag: 0 at the first
+        sample, 1 after; :func:`mid_sample_state_labels`), all zeros to start.
+
+    Raises
+    ------
+    InvalidArgument
+        If ``law`` lacks the ports of a stateless law, or ``dt`` is not positive.
+    """
+    import casadi as ca
+
+    from ..symbolic import dynamic_parameters, symbolic_dynamics
+    from .stateful_law import STATEFUL_LAW_INPUTS, STATEFUL_LAW_OUTPUTS
+    from .symbolic_law import LAW_INPUTS
+
+    dt = check_positive("dt", dt)
+    if tuple(law.name_in()) != LAW_INPUTS or law.name_out()[0] != "tau":
+        raise InvalidArgument(
+            f"law {law.name()!r} has ports {tuple(law.name_in())} -> {tuple(law.name_out())}; "
+            f"the mid-sample prediction needs {LAW_INPUTS} -> ('tau', ...)"
+        )
+    nq, ny, h = int(law.nnz_in(0)), int(law.nnz_in(2)), 0.5 * dt
+    q, v, y, dy, ddy, kp, kv, params = law.sx_in()
+    state = ca.SX.sym("state", nq + ny + 1)
+    tau_previous, ddy_previous, started = state[:nq], state[nq : nq + ny], state[nq + ny]
+    dynamics = symbolic_dynamics(robot.model)
+    model = ca.DM(dynamic_parameters(robot.model))
+    acceleration = started * dynamics.aba(q, v, tau_previous, model)
+    jerk = started * (ddy - ddy_previous) / dt
+    predicted = [
+        q + h * v + (0.5 * h * h) * acceleration,
+        v + h * acceleration,
+        y + h * dy + (h * h / 2) * ddy + (h**3 / 6) * jerk,
+        dy + h * ddy + (h * h / 2) * jerk,
+        ddy + h * jerk,
+    ]
+    tau = law.call([*predicted, kp, kv, params])[0]
+    return ca.Function(
+        f"{law.name()}_mid_sample",
+        [q, v, y, dy, ddy, kp, kv, params, state],
+        [tau, ca.vertcat(tau, ddy, ca.SX(1.0))],
+        list(STATEFUL_LAW_INPUTS),
+        list(STATEFUL_LAW_OUTPUTS),
+    )
