@@ -10,11 +10,15 @@ form in the Python loop and in the compiled engine, the command line, and bad in
 
 from __future__ import annotations
 
+import subprocess
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 import fbl_pin as fp
 from fbl_pin.cli import main
+from fbl_pin.codegen import compile_c, export_law, generate_law
 from fbl_pin.controllers import SAMPLINGS
 from fbl_pin.controllers.mid_sample import MidSamplePrediction
 
@@ -203,3 +207,45 @@ def test_bad_input_is_refused_with_the_library_errors(two_link):
     online = fp.make_controller("pd", two_link, sampling="mid-sample")
     # PD's CasADi form has no params: the state is still τ_prev, ÿ_d,prev and the flag
     assert online.symbolic().state_size == 2 + 2 + 1
+
+
+@pytest.mark.parametrize("configuration", ["angles", "pinocchio"])
+def test_generated_c_of_the_option_carries_its_state_and_equals_python(
+    tmp_path: Path, configuration: str
+):
+    # The C example of a mid-sample FL (stateful: law_config.h carries the state from line
+    # to line) replays a Python run of the same option sample by sample, on kinova (its q
+    # as angles or as Pinocchio's configuration); its torques are the run's. C has the
+    # closed form RNEA(q, v, w), Python the Lie form: rounding (measured 3e-15 relative).
+    robot = fp.load_robot("kinova", geometry=False)
+    mid = fp.make_controller("fl", robot, compiled=False, sampling="mid-sample")
+    run = fp.simulate(robot, mid, fp.Quintic(np.zeros(6), np.full(6, 0.3), 0.1))
+    source, header = export_law(
+        robot, "fl", tmp_path, example=True, sampling="mid-sample", configuration=configuration
+    )
+    text = header.read_text()
+    assert "Sampling: mid-sample" in text and "13 numbers" in text  # τ, ÿ_d and the flag
+    executable = compile_c(
+        [tmp_path / "example_main.c", source], tmp_path / "example", shared=False, flags=("-O2",)
+    )
+    positions = run.q if configuration == "angles" else [robot.configuration(q) for q in run.q]
+    rows = np.column_stack([positions, run.v, run.y_desired, run.dy_desired, run.ddy_desired])
+    np.savetxt(tmp_path / "states.txt", rows, fmt="%.17g")
+    printed = subprocess.run(
+        [str(executable), str(tmp_path / "states.txt"), "0"],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=60,
+    ).stdout.splitlines()
+    tau = np.loadtxt(printed, ndmin=2)
+    assert tau.shape == run.tau.shape
+    assert np.max(np.abs(tau - run.tau)) <= 1e-12 * (1.0 + np.max(np.abs(run.tau)))
+    # and the CLI generates the same law
+    assert main(["codegen", "--robot", "kinova", "--law", "fl", "--sampling", "mid-sample",
+                 "--out", str(tmp_path / "cli"), "--name", "kinova_fl"]) == 0  # fmt: skip
+    assert "Sampling: mid-sample" in (tmp_path / "cli" / "kinova_fl.h").read_text()
+    with pytest.raises(fp.InvalidArgument, match="dt"):
+        generate_law(robot, "fl", sampling="mid-sample", dt=0.0)
+    with pytest.raises(fp.InvalidArgument, match="keeps a state of its own"):
+        generate_law(robot, "nn-adaptive", sampling="mid-sample")

@@ -10,6 +10,7 @@ from pathlib import Path
 from ..codegen import CONFIGURATIONS, LAWS, STRICT_FLAGS, compile_c, generate_law, write_example
 from ..codegen.embedded import TARGETS, resource_report, with_report
 from ..codegen.laws import EXAMPLE_SOURCE
+from ..controllers.mid_sample import SAMPLINGS
 from ..robot import load_robot
 from ..toolchain.identifiers import check_c_identifier
 from .arguments import add_gain_arguments, floats, gains_from_arguments
@@ -79,6 +80,20 @@ def add_command(commands: argparse._SubParsersAction) -> None:
         "pinocchio (Pinocchio's configuration, nq entries: cos, sin of each continuous "
         "joint); the header states the sizes",
     )
+    parser.add_argument(
+        "--sampling",
+        default="zoh",
+        choices=list(SAMPLINGS),
+        help="zoh: the law at the sampling instant (default); mid-sample: the law at the "
+        "state and reference predicted half a sample ahead, a stateful law for --dt",
+    )
+    parser.add_argument(
+        "--dt",
+        type=float,
+        default=1e-3,
+        help="sample time [s] the law is generated for (mid-sample and the laws that "
+        "learn from their samples; default 1 ms)",
+    )
     add_gain_arguments(parser)
     parser.add_argument(
         "--masses",
@@ -136,6 +151,8 @@ def run(args: argparse.Namespace) -> int:
         network=args.network,
         precision=args.precision,
         configuration=args.configuration,
+        sampling=args.sampling,
+        dt=args.dt,
     )
     if args.report:
         reports = []

@@ -37,6 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._files import output_folder
+from .._validation import check_positive
 from ..controllers import (
     LAW_INPUTS,
     SymbolicComputedTorque,
@@ -46,6 +47,7 @@ from ..controllers import (
     symbolic_form,
 )
 from ..controllers import LAWS as REGISTERED_LAWS
+from ..controllers.mid_sample import mid_sample_function
 from ..controllers.stateful_law import (
     STATEFUL_LAW_INPUTS,
     STATEFUL_LAW_OUTPUTS,
@@ -95,6 +97,8 @@ def law_controller(
     *,
     frame: str | None = None,
     network: str | Path | NeuralModel | AffineNeuralModel | None = None,
+    sampling: str = "zoh",
+    dt: float = 1e-3,
 ) -> SymbolicLaw:
     """The symbolic controller (CasADi virtual machine, no C) behind a law name.
 
@@ -111,18 +115,26 @@ def law_controller(
         must be ``None`` for the joint-space laws.
     network : str, Path, NeuralModel or AffineNeuralModel, optional
         Trained network of the neural laws (a file written by ``fbl-pin train``).
+    sampling : {"zoh", "mid-sample"}
+        The law at the sampling instant, or at the state and reference predicted half a
+        sample ahead (:class:`~fbl_pin.MidSamplePrediction`: a stateful law).
+    dt : float
+        Sample time [s] of the loop the law is generated for (the laws that learn from
+        their samples, and the mid-sample prediction).
 
     Raises
     ------
     InvalidArgument
-        If the law is unknown, ``frame`` is given to a joint-space law, or a neural law has
-        no network.
+        If the law is unknown, ``frame`` is given to a joint-space law, a neural law has
+        no network, or ``sampling`` is unknown.
     NetworkNotFound, NetworkMismatch
         If the network file is missing or was trained for another robot or role.
     """
     if law not in LAWS:
         raise InvalidArgument(f"unknown law {law!r}; choose one of {sorted(LAWS)}")
-    controller = make_controller(law, robot, gains, compiled=False, frame=frame, network=network)
+    controller = make_controller(
+        law, robot, gains, compiled=False, frame=frame, network=network, dt=dt, sampling=sampling
+    )
     return symbolic_form(controller)
 
 
@@ -144,6 +156,8 @@ def law_function(
     name: str | None = None,
     network: str | Path | NeuralModel | AffineNeuralModel | None = None,
     configuration: str = "angles",
+    sampling: str = "zoh",
+    dt: float = 1e-3,
 ) -> ca.Function:
     """A law as an SX Function with named ports, ready for :func:`~fbl_pin.codegen.generate_c`.
 
@@ -177,6 +191,13 @@ def law_function(
         (the default), or Pinocchio's configuration vector, nq entries, with (cos θ, sin θ)
         for each continuous joint (see :func:`pinocchio_configuration_port`). The same
         for an arm without continuous joints (nq = nv).
+    sampling : {"zoh", "mid-sample"}
+        ``"mid-sample"``: the law evaluated at the state and reference predicted half a
+        sample ahead (:func:`~fbl_pin.controllers.mid_sample.mid_sample_function`); the
+        Function is then stateful (ports ``state`` and ``state_next``: the previous torque,
+        reference acceleration and a started flag; start from zeros).
+    dt : float
+        Sample time [s] the law is generated for (see :func:`law_controller`).
 
     Returns
     -------
@@ -195,7 +216,10 @@ def law_function(
         is reserved (a C keyword, a standard-library name, one of CasADi's).
     """
     check_configuration(configuration)
-    controller = law_controller(robot, law, gains, frame=frame, network=network)
+    dt = check_positive("dt", dt)
+    controller = law_controller(
+        robot, law, gains, frame=frame, network=network, sampling=sampling, dt=dt
+    )
     if name is None:
         name = check_c_identifier(
             default_name(robot, law), "the default name (<robot>_<law>; pass name to choose one)"
@@ -213,6 +237,8 @@ def law_function(
         )
     if closed_form:  # A = M⁻¹, b = −M⁻¹h exactly: A⁻¹(w − b) = RNEA(q, v, w)
         base = SymbolicComputedTorque(robot, controller.gains, feedforward=law == "fl").law
+        if sampling == "mid-sample":  # the same prediction around the closed form
+            base = mid_sample_function(base, robot, dt)
     else:
         base = controller.law
     symbols = base.sx_in()
@@ -380,6 +406,8 @@ def generate_law(
     network: str | Path | NeuralModel | AffineNeuralModel | None = None,
     precision: str = "double",
     configuration: str = "angles",
+    sampling: str = "zoh",
+    dt: float = 1e-3,
 ) -> GeneratedLaw:
     """C code of a law; the arguments are those of :func:`law_function`.
 
@@ -387,6 +415,8 @@ def generate_law(
     ``f`` functions, float literals; see :func:`~fbl_pin.codegen.generate_c`).
     ``configuration`` is what the ``q`` port takes, ``"angles"`` (nv entries) or
     ``"pinocchio"`` (nq entries); the header states the sizes of q, v and tau.
+    ``sampling="mid-sample"`` generates the law at the predicted mid-sample state and
+    reference, a stateful law for the sample time ``dt`` [s].
 
     Raises
     ------
@@ -396,7 +426,9 @@ def generate_law(
     """
     check_precision(precision)
     check_configuration(configuration)
-    controller = law_controller(robot, law, gains, frame=frame, network=network)
+    controller = law_controller(
+        robot, law, gains, frame=frame, network=network, sampling=sampling, dt=dt
+    )
     function = law_function(
         robot,
         law,
@@ -409,6 +441,8 @@ def generate_law(
         name=name,
         network=network,
         configuration=configuration,
+        sampling=sampling,
+        dt=dt,
     )
     output = (
         "joint positions [rad]" if controller.joint_space else ", ".join(controller.output_labels)
@@ -442,6 +476,13 @@ def generate_law(
         )
     if bake_params:
         description.append("Inertial parameters baked in (the model's nominal values).")
+    if sampling == "mid-sample":
+        description.append(
+            f"Sampling: mid-sample. The law is evaluated at the state and reference "
+            f"predicted half a sample ahead (dt = {dt!r} s) with the model's forward "
+            "dynamics under the previous torque, so the held torque matches the continuous "
+            "law to second order in dt (fbl_pin.MidSamplePrediction)."
+        )
     if isinstance(controller, StatefulLaw):
         description += _state_description(controller)
     code = generate_c(
@@ -517,6 +558,8 @@ def export_law(
     network: str | Path | NeuralModel | AffineNeuralModel | None = None,
     precision: str = "double",
     configuration: str = "angles",
+    sampling: str = "zoh",
+    dt: float = 1e-3,
 ) -> tuple[Path, Path]:
     """Write a law's C99 source and header into ``folder``.
 
@@ -537,6 +580,9 @@ def export_law(
     configuration : {"angles", "pinocchio"}
         What the ``q`` port takes (see :func:`law_function`); the example reads q of
         that size.
+    sampling, dt
+        As in :func:`law_function`; a mid-sample law is stateful and the example carries
+        its state.
 
     Returns
     -------
@@ -556,6 +602,8 @@ def export_law(
         network=network,
         precision=precision,
         configuration=configuration,
+        sampling=sampling,
+        dt=dt,
     )
     paths = generated.code.write(folder)
     if example:
