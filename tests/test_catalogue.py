@@ -141,7 +141,13 @@ def random_columns(function: ca.Function, params: np.ndarray, count: int, seed: 
 
 def test_generated_fl_of_every_arm_compiles_strictly_and_matches_python(arms, tmp_path: Path):
     generated = {name: generate_law(arms[name], "fl", name=f"{name}_fl") for name in CATALOGUE}
+    # the continuous arms also with q as Pinocchio's configuration (nq entries)
+    by_configuration = {
+        name: generate_law(arms[name], "fl", name=f"{name}_fl_pin", configuration="pinocchio")
+        for name in CONTINUOUS
+    }
     sources = [generated[name].code.write(tmp_path)[0] for name in CATALOGUE]
+    sources += [by_configuration[name].code.write(tmp_path)[0] for name in CONTINUOUS]
     halves = [sources[0::2], sources[1::2]]
     libraries = [tmp_path / "catalogue_a.so", tmp_path / "catalogue_b.so"]
     # compile_c always adds -std=c99 -Wall -Wextra -Werror -pedantic: a warning fails it
@@ -161,6 +167,17 @@ def test_generated_fl_of_every_arm_compiles_strictly_and_matches_python(arms, tm
         # The same expression compiled without -ffast-math or FMA contraction: the same
         # operations in the same order, so equal to rounding; 1e-12 is the bar.
         assert np.max(np.abs(got - expected)) <= 1e-12, name
+        if name in CONTINUOUS:
+            # The same law taking Pinocchio's q: it reads each (cos θ, sin θ) as
+            # atan2(sin θ, cos θ), θ to rounding up to whole turns, which cos, sin and the
+            # wrapped error do not see; so the same bar.
+            index = len(CATALOGUE) + CONTINUOUS.index(name)
+            by_q = ca.external(f"{name}_fl_pin", str(libraries[index % 2]))
+            robot = arms[name]
+            configurations = np.column_stack([robot.configuration(q) for q in columns[0].T])
+            got = np.array(by_q.map(200)(configurations, *columns[1:]))
+            assert robot.configuration_size == by_q.nnz_in(0) > robot.nv, name
+            assert np.max(np.abs(got - expected)) <= 1e-12, name
     header = generated["kinova"].code.header
     assert "nv = 6 entries, one per joint" in header and "configuration has nq = 9" in header
     assert (
