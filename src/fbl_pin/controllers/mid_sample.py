@@ -57,7 +57,14 @@ Cost: one ABA of the model per sample besides the law. The option needs the samp
 (the controller carries it as :attr:`~fbl_pin.Controller.sample_time`, so the simulator
 refuses a run at another dt, and any evaluation but ``"sampled"``). Its CasADi form
 (:meth:`MidSamplePrediction.symbolic`) is a stateful law whose state is the previous
-torque and reference acceleration, so it also runs in the compiled loop.
+torque and reference acceleration, so it also runs in the compiled loop and as generated
+C (``fbl_pin.codegen.generate_law(..., sampling="mid-sample")``).
+
+Measured (``tests/test_catalogue.py -s``: CTC and FL on the 24 arms of example-robot-data,
+a 1-s quintic of +0.3 rad per joint, ω_n = 20 rad/s, dt = 1 ms): 4.1e-7 … 1.1e-5 rad with
+the option, against 1.1e-5 … 4.1e-4 rad under the plain hold. On the SO-100, 1.111e-5,
+2.777e-6 and 6.94e-7 rad at 1, 0.5 and 0.25 ms (ratio 4.00 per halving; the plain hold's
+4.09e-4, 2.05e-4, 1.03e-4: ratio 2).
 """
 
 from __future__ import annotations
