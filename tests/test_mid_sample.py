@@ -249,3 +249,22 @@ def test_generated_c_of_the_option_carries_its_state_and_equals_python(
         generate_law(robot, "fl", sampling="mid-sample", dt=0.0)
     with pytest.raises(fp.InvalidArgument, match="keeps a state of its own"):
         generate_law(robot, "nn-adaptive", sampling="mid-sample")
+
+
+def test_a_task_space_law_gains_as_much():
+    # The prediction is in joint space and the reference extrapolation works on any vector
+    # output: UR5's tool position (operational-space fl-task with a posture task) on a
+    # 5-cm quintic in 1 s, ω_n = 20. Measured 4.1e-6 m plain, 1.3e-7 m mid-sample (32x);
+    # at least 10x is what removing the first-order term must give at ω_n·dt = 0.02.
+    robot = fp.load_robot("ur5", geometry=False)
+    q0 = np.array([0.3, -1.2, 1.5, -1.0, -1.5, 0.2])
+    errors = {}
+    for sampling in SAMPLINGS:
+        law = fp.make_controller(
+            "fl-task", robot, fp.Gains.from_natural_frequency(3, OMEGA), output="position",
+            posture=q0, sampling=sampling,
+        )  # fmt: skip
+        start = law.output(q0)
+        reference = fp.Quintic(start, start + np.array([0.05, 0.05, -0.05]), 1.0)
+        errors[sampling] = max_error(fp.simulate(robot, law, reference, q0=q0))
+    assert errors["mid-sample"] <= errors["zoh"] / 10
