@@ -7,9 +7,10 @@ import shutil
 from dataclasses import replace
 from pathlib import Path
 
-from ..codegen import LAWS, STRICT_FLAGS, compile_c, generate_law, write_example
+from ..codegen import CONFIGURATIONS, LAWS, STRICT_FLAGS, compile_c, generate_law, write_example
 from ..codegen.embedded import TARGETS, resource_report, with_report
 from ..codegen.laws import EXAMPLE_SOURCE
+from ..controllers.mid_sample import SAMPLINGS
 from ..robot import load_robot
 from ..toolchain.identifiers import check_c_identifier
 from .arguments import add_gain_arguments, floats, gains_from_arguments
@@ -71,6 +72,28 @@ def add_command(commands: argparse._SubParsersAction) -> None:
         help="C type of the law's numbers: double, or single (float, libm's f functions; "
         "for an FPU such as the Cortex-M4F's). Default: double",
     )
+    parser.add_argument(
+        "--configuration",
+        default="angles",
+        choices=list(CONFIGURATIONS),
+        help="what the q port takes: angles (one per joint, nv entries; default) or "
+        "pinocchio (Pinocchio's configuration, nq entries: cos, sin of each continuous "
+        "joint); the header states the sizes",
+    )
+    parser.add_argument(
+        "--sampling",
+        default="zoh",
+        choices=list(SAMPLINGS),
+        help="zoh: the law at the sampling instant (default); mid-sample: the law at the "
+        "state and reference predicted half a sample ahead, a stateful law for --dt",
+    )
+    parser.add_argument(
+        "--dt",
+        type=float,
+        default=1e-3,
+        help="sample time [s] the law is generated for (mid-sample and the laws that "
+        "learn from their samples; default 1 ms)",
+    )
     add_gain_arguments(parser)
     parser.add_argument(
         "--masses",
@@ -127,6 +150,9 @@ def run(args: argparse.Namespace) -> int:
         name=args.name,
         network=args.network,
         precision=args.precision,
+        configuration=args.configuration,
+        sampling=args.sampling,
+        dt=args.dt,
     )
     if args.report:
         reports = []
