@@ -1,0 +1,394 @@
+"""Sphinx extension: the "Choosing a controller" table, built from the comparison study.
+
+The page ``choosing.md`` holds no number typed by hand. At build time this extension runs
+the comparison study (:func:`fbl_pin.compare`) once, on a reduced, stated subset, and the
+page's directive and role read its rows:
+
+- ``{fbl-choosing-table}``: one row per controller: the model and the data it needs, its
+  error under the thesis's mass change, its compute time per sample and whether it
+  generates C (the registry's ``casadi_form``);
+- ``{fbl-choosing-figure}``: the comparison's figure of that run (worst-joint error);
+- ``{fbl-choosing-command}``: the command that produced the numbers (a literal block);
+- ``{fbl-compare}`\\`ctc/max\\```: one number of the table in the prose (``max``: max
+  error over the run [rad], ``final``: over the last 0.5 s [rad], ``compute``: compute time
+  per sample [µs], ``torque``: peak torque [N m]).
+
+What runs (and why this subset)
+-------------------------------
+The scenario ``mass-change-0`` (the thesis's two-link arm and quintic, masses 2/3 → 2.5/1 kg
+from t = 0, controllers keeping the nominal model) on the Pinocchio plant, with every
+joint-space law of the registry and each network law's ``-retrained`` twin: 16 runs of
+2 s. That is the scenario the issue asks for ("error under a mass change"); the other
+scenarios (payload, drives, MuJoCo) are in ``benchmarks/README.md`` and ``fbl-pin compare``.
+The networks are trained with 10,000 measured samples and 200 Levenberg-Marquardt
+iterations (``fbl-pin compare --quick``), not the recipes' 500 / 300: four networks
+(NCTC and NFL, nominal and changed plant) then train in about 40 CPU-s on a cold network
+cache, and are read back from the cache (``~/.cache/fbl_pin/networks``) on every later
+build. Measured 2026-12-15 on the shared 2-core machine under load: cold network cache
+85 s wall (30 CPU-s) at 5000 samples; the runs alone, networks cached, a few seconds.
+``-D fbl_pin_compare_iterations=0`` uses the recipes' defaults (the full study, about
+90 CPU-s to train cold).
+
+Nothing is computed when ``fbl_pin_studies`` is ``"skip"`` (``-D fbl_pin_studies=skip``):
+the directives then say so on the page.
+
+Everything from the study reaches the page as docutils text nodes (escaped by the writer),
+never as raw HTML.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from docutils import nodes
+from sphinx.application import Sphinx
+from sphinx.util import logging
+from sphinx.util.docutils import SphinxDirective, SphinxRole
+
+import fbl_pin as fp
+from fbl_pin.controllers import LAWS
+from fbl_pin.studies.compare import FINAL_WINDOW, RETRAINED, SCENARIOS
+
+logger = logging.getLogger(__name__)
+
+#: The scenario of the table.
+SCENARIO = "mass-change-0"
+#: The plant of the table.
+PLANT = "pinocchio"
+#: Training samples per network (the study's default, the thesis's 10,000).
+SAMPLES = 10_000
+#: Levenberg-Marquardt iterations per network (``fbl-pin compare --quick``).
+QUICK_ITERATIONS = 200
+
+#: What each law needs of the arm's model (the registry says which laws use a network).
+MODEL_NEEDED: dict[str, str] = {
+    "pd": "none",
+    "pd-gravity": "gravity torque G(q)",
+    "ctc": "full rigid-body model M, h (URDF)",
+    "fl": "full model: Lie derivatives of f, g (URDF)",
+    "fl-thesis": "full model: Lie derivatives of f, g (URDF)",
+    "nctc": "none: a network replaces M u + h",
+    "nctc-online": "none: a network replaces M u + h",
+    "nfl": "none: networks replace α(x), β(x)",
+    "nfl-ff": "none: networks replace α(x), β(x)",
+    "adaptive": "kinematics and parameter bounds; inertias estimated online",
+    "robust": "nominal model and an uncertainty bound",
+    "nn-adaptive": "size and inertia scale only",
+}
+
+
+@dataclass(frozen=True)
+class Choice:
+    """One row of the choosing table.
+
+    Attributes
+    ----------
+    controller : str
+        The comparison's entry (a registry law, or a network law with ``-retrained``).
+    law : str
+        The registry name.
+    model : str
+        What the law needs of the model.
+    data : str
+        What measured data it needs before the run.
+    max_error : float or None
+        Max error over the run, worst joint [rad]; ``None`` if it diverged.
+    final_error : float or None
+        Max error over the last 0.5 s, worst joint [rad].
+    compute_us : float or None
+        Mean compute time of one sample [µs].
+    peak_torque : float or None
+        Largest commanded |τ| [N m].
+    generates_c : bool
+        The law has a fixed CasADi form: ``fbl-pin codegen`` exports it as C99.
+    """
+
+    controller: str
+    law: str
+    model: str
+    data: str
+    max_error: float | None
+    final_error: float | None
+    compute_us: float | None
+    peak_torque: float | None
+    generates_c: bool
+
+
+def entries() -> list[str]:
+    """Every joint-space law the comparison trains for, then the network laws retrained."""
+    names = [
+        name
+        for name, law in LAWS.items()
+        if not law.task_space and law.network in (None, "nctc", "nfl")
+    ]
+    return names + [name + RETRAINED for name in names if LAWS[name].network is not None]
+
+
+def _data_needed(law_name: str, retrained: bool, samples: int) -> str:
+    law = LAWS[law_name]
+    where = "the changed arm" if retrained else "the nominal arm"
+    offline = f"{samples:,} measured samples of {where}" if law.network else "none"
+    if law.needs_sample_time:
+        return f"{offline}; adapts online" if law.network else "none: adapts online"
+    return offline
+
+
+def choices(comparison: fp.Comparison) -> list[Choice]:
+    """The table's rows: one per controller of ``comparison``'s scenario and plant."""
+    samples = int(comparison.settings.get("training_samples") or SAMPLES)
+    rows = []
+    for row in comparison.rows:
+        if (row.scenario, row.plant) != (SCENARIO, PLANT):
+            continue
+        retrained = row.controller.endswith(RETRAINED) and row.controller not in LAWS
+        law = row.controller[: -len(RETRAINED)] if retrained else row.controller
+        rows.append(
+            Choice(
+                controller=row.controller,
+                law=law,
+                model=MODEL_NEEDED.get(law, "see the law's page"),
+                data=_data_needed(law, retrained, samples),
+                max_error=None if row.diverged else row.worst_error,
+                final_error=None if row.diverged else row.worst_final_error,
+                compute_us=None if row.compute_time is None else row.compute_time * 1e6,
+                peak_torque=None if row.peak_torque is None else max(row.peak_torque),
+                generates_c=LAWS[law].casadi_form,
+            )
+        )
+    return rows
+
+
+def number(value: float | None) -> str:
+    """A table cell: three significant digits; "diverged" for no value."""
+    return "diverged" if value is None else format(value, ".3g")
+
+
+#: Columns: heading, width, cell of a Choice.
+COLUMNS: list[tuple[str, int, Any]] = [
+    ("controller", 12, lambda c: nodes.literal(text=c.controller)),
+    ("model needed", 22, lambda c: nodes.Text(c.model)),
+    ("data needed", 20, lambda c: nodes.Text(c.data)),
+    ("max error [rad]", 9, lambda c: nodes.Text(number(c.max_error))),
+    (f"max error, last {FINAL_WINDOW:g} s [rad]", 9, lambda c: nodes.Text(number(c.final_error))),
+    ("compute per sample [µs]", 9, lambda c: nodes.Text(number(c.compute_us))),
+    ("generates C", 7, lambda c: nodes.Text("yes" if c.generates_c else "no")),
+]
+
+
+def table_node(rows: list[Choice], caption: str) -> nodes.table:
+    """A docutils table of ``rows`` (text nodes only: the writer escapes them)."""
+    table = nodes.table(classes=["fbl-choosing"])
+    table += nodes.title(text=caption)
+    group = nodes.tgroup(cols=len(COLUMNS))
+    table += group
+    for _, width, _ in COLUMNS:
+        group += nodes.colspec(colwidth=width)
+    head = nodes.thead()
+    group += head
+    head += _row([nodes.Text(heading) for heading, _, _ in COLUMNS])
+    body = nodes.tbody()
+    group += body
+    for choice in rows:
+        body += _row([cell(choice) for _, _, cell in COLUMNS])
+    return table
+
+
+def _row(cells: list[nodes.Node]) -> nodes.row:
+    row = nodes.row()
+    for content in cells:
+        entry = nodes.entry()
+        entry += nodes.paragraph("", "", content)
+        row += entry
+    return row
+
+
+def iterations_of(config: Any) -> int | None:
+    """LM iterations of the build's networks: ``None`` (the recipes' defaults) if 0."""
+    value = int(config.fbl_pin_compare_iterations)
+    return None if value == 0 else value
+
+
+def command(iterations: int | None) -> str:
+    """The command line that makes the same numbers."""
+    quick = " --quick" if iterations == QUICK_ITERATIONS else ""
+    return (
+        f"fbl-pin compare --scenarios {SCENARIO} --plants {PLANT}{quick} "
+        f"--samples {SAMPLES} --controllers {','.join(entries())} --out out/choosing"
+    )
+
+
+def python_call(iterations: int | None) -> str:
+    """The Python call the extension makes."""
+    return (
+        f'fp.compare(["{SCENARIO}"], {entries()!r}, plants=["{PLANT}"], '
+        f"samples={SAMPLES}, iterations={iterations})"
+    )
+
+
+#: One comparison per build process, by iterations.
+_COMPARISONS: dict[int | None, fp.Comparison] = {}
+#: Wall time of each comparison [s].
+_SECONDS: dict[int | None, float] = {}
+
+
+def comparison_for(iterations: int | None) -> fp.Comparison:
+    """The build's comparison (run once per process and setting)."""
+    if iterations not in _COMPARISONS:
+        logger.info(
+            "fbl_pin docs: running %s (networks missing from the network cache are trained "
+            "first: about 40 CPU-s cold)",
+            python_call(iterations),
+        )
+        start = time.perf_counter()
+        _COMPARISONS[iterations] = fp.compare(
+            [SCENARIO],
+            entries(),
+            plants=[PLANT],
+            samples=SAMPLES,
+            iterations=iterations,
+            progress=True,
+        )
+        _SECONDS[iterations] = time.perf_counter() - start
+        logger.info("fbl_pin docs: the comparison took %.1f s", _SECONDS[iterations])
+    return _COMPARISONS[iterations]
+
+
+def _skipped() -> list[nodes.Node]:
+    note = nodes.note()
+    note += nodes.paragraph(
+        text="This build skipped the studies (fbl_pin_studies = 'skip'): no comparison "
+        "was run, so the numbers are missing. Build without -D fbl_pin_studies=skip."
+    )
+    return [note]
+
+
+def _studies_skipped(config: Any) -> bool:
+    return str(config.fbl_pin_studies) == "skip"
+
+
+class ChoosingTable(SphinxDirective):
+    """``{fbl-choosing-table}``: the table of the comparison's controllers."""
+
+    has_content = False
+
+    def run(self) -> list[nodes.Node]:
+        """The table, captioned with the scenario and the training settings."""
+        if _studies_skipped(self.config):
+            return _skipped()
+        iterations = iterations_of(self.config)
+        comparison = comparison_for(iterations)
+        scenario = SCENARIOS[SCENARIO]
+        caption = (
+            f"{scenario.name}: {scenario.description}; {PLANT} plant; networks trained on "
+            f"{SAMPLES:,} measured samples, "
+            f"{iterations or 'the recipes default'} Levenberg-Marquardt iterations, seed "
+            f"{comparison.settings.get('seed')}; compute time measured on the build machine"
+        )
+        return [table_node(choices(comparison), caption)]
+
+
+class ChoosingFigure(SphinxDirective):
+    """``{fbl-choosing-figure}``: the comparison's error figure of the scenario."""
+
+    has_content = False
+
+    def run(self) -> list[nodes.Node]:
+        """An image node of the figure, written next to the doctrees."""
+        if _studies_skipped(self.config):
+            return _skipped()
+        comparison = comparison_for(iterations_of(self.config))
+        folder = Path(self.env.app.doctreedir) / "fbl_pin_studies" / "choosing"
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"{SCENARIO}.png"
+        comparison.figure(SCENARIO).savefig(path, dpi=100)
+        figure = nodes.figure()
+        figure += nodes.image(uri=image_uri(path, self.env), alt=f"errors of {SCENARIO}")
+        figure += nodes.caption(
+            text=f"Worst-joint tracking error of every controller in {SCENARIO} (log scale)."
+        )
+        return [figure]
+
+
+class ChoosingCommand(SphinxDirective):
+    """``{fbl-choosing-command}``: the command and the Python call behind the numbers."""
+
+    has_content = False
+
+    def run(self) -> list[nodes.Node]:
+        """Two literal blocks and the build's run time."""
+        iterations = iterations_of(self.config)
+        shell = nodes.literal_block(text=command(iterations), language="console")
+        python = nodes.literal_block(text=python_call(iterations), language="python")
+        out: list[nodes.Node] = [shell, python]
+        if iterations in _SECONDS:
+            out.append(
+                nodes.paragraph(
+                    text=f"This build ran it in {_SECONDS[iterations]:.1f} s (wall, including "
+                    "any training of networks missing from the cache)."
+                )
+            )
+        return out
+
+
+#: The fields the ``{fbl-compare}`` role reads.
+FIELDS = {
+    "max": "max_error",
+    "final": "final_error",
+    "compute": "compute_us",
+    "torque": "peak_torque",
+}
+
+
+def value(rows: list[Choice], text: str) -> str:
+    """``"ctc/max"`` → the formatted number of that row and field.
+
+    Raises
+    ------
+    ValueError
+        For an unknown controller or field.
+    """
+    controller, _, field = text.partition("/")
+    if field not in FIELDS:
+        raise ValueError(f"{text!r}: the field must be one of {list(FIELDS)}")
+    for choice in rows:
+        if choice.controller == controller:
+            return number(getattr(choice, FIELDS[field]))
+    raise ValueError(f"{text!r}: no controller {controller!r} in the comparison")
+
+
+class CompareValue(SphinxRole):
+    """``{fbl-compare}`ctc/max```: one number of the table, in the prose."""
+
+    def run(self) -> tuple[list[nodes.Node], list[nodes.system_message]]:
+        """A text node with the number (``…`` when the studies are skipped)."""
+        if _studies_skipped(self.config):
+            return [nodes.Text("…")], []
+        rows = choices(comparison_for(iterations_of(self.config)))
+        try:
+            return [nodes.Text(value(rows, self.text))], []
+        except ValueError as error:
+            message = self.inliner.reporter.error(str(error), line=self.lineno)
+            return [nodes.problematic(self.rawtext, self.rawtext)], [message]
+
+
+def image_uri(path: Path, env: Any) -> str:
+    """``path`` relative to the current document's folder (how Sphinx finds images)."""
+    import os
+
+    document_folder = Path(env.doc2path(env.docname)).parent
+    return Path(os.path.relpath(path, document_folder)).as_posix()
+
+
+def setup(app: Sphinx) -> dict[str, Any]:
+    """Register the directives, the role and the settings."""
+    if "fbl_pin_studies" not in app.config:
+        app.add_config_value("fbl_pin_studies", "run", "env", [str])
+    app.add_config_value("fbl_pin_compare_iterations", QUICK_ITERATIONS, "env", [int])
+    app.add_directive("fbl-choosing-table", ChoosingTable)
+    app.add_directive("fbl-choosing-figure", ChoosingFigure)
+    app.add_directive("fbl-choosing-command", ChoosingCommand)
+    app.add_role("fbl-compare", CompareValue())
+    return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
