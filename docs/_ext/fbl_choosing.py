@@ -9,9 +9,9 @@ page's directive and role read its rows:
   generates C (the registry's ``casadi_form``);
 - ``{fbl-choosing-figure}``: the comparison's figure of that run (worst-joint error);
 - ``{fbl-choosing-command}``: the command that produced the numbers (a literal block);
-- ``{fbl-compare}`\\`ctc/max\\```: one number of the table in the prose (``max``: max
-  error over the run [rad], ``final``: over the last 0.5 s [rad], ``compute``: compute time
-  per sample [µs], ``torque``: peak torque [N m]).
+- the role ``fbl-compare``, written ``{fbl-compare}`ctc/max``` in MyST: one number of the
+  table in the prose (``max``: max error over the run [rad], ``final``: over the last
+  0.5 s [rad], ``compute``: compute time per sample [µs], ``torque``: peak torque [N m]).
 
 What runs (and why this subset)
 -------------------------------
@@ -21,13 +21,14 @@ joint-space law of the registry and each network law's ``-retrained`` twin: 16 r
 2 s. That is the scenario the issue asks for ("error under a mass change"); the other
 scenarios (payload, drives, MuJoCo) are in ``benchmarks/README.md`` and ``fbl-pin compare``.
 The networks are trained with 10,000 measured samples and 200 Levenberg-Marquardt
-iterations (``fbl-pin compare --quick``), not the recipes' 500 / 300: four networks
-(NCTC and NFL, nominal and changed plant) then train in about 40 CPU-s on a cold network
-cache, and are read back from the cache (``~/.cache/fbl_pin/networks``) on every later
-build. Measured 2026-12-15 on the shared 2-core machine under load: cold network cache
-85 s wall (30 CPU-s) at 5000 samples; the runs alone, networks cached, a few seconds.
-``-D fbl_pin_compare_iterations=0`` uses the recipes' defaults (the full study, about
-90 CPU-s to train cold).
+iterations (``fbl-pin compare --quick``), not the recipes' 500 / 300, to bound the cost on
+a cold network cache: the four networks (NCTC and NFL, nominal and changed plant) train in
+about 50 CPU-s (measured 2026-12-15: 51 CPU-s, 173 s wall on the shared 2-core machine at
+load 8; the recipes' defaults: 88 CPU-s). They are kept in the network cache
+(``~/.cache/fbl_pin/networks``), and ``tests/test_docs_pages.py`` runs this very
+comparison (and checks the table against it), so in CI, where the docs are built after the
+tests, the build reads them back: the comparison then takes about 4 s (measured: 3.7 s).
+``-D fbl_pin_compare_iterations=0`` uses the recipes' defaults.
 
 Nothing is computed when ``fbl_pin_studies`` is ``"skip"`` (``-D fbl_pin_studies=skip``):
 the directives then say so on the page.
@@ -258,10 +259,14 @@ def comparison_for(iterations: int | None) -> fp.Comparison:
 
 def _skipped() -> list[nodes.Node]:
     note = nodes.note()
-    note += nodes.paragraph(
-        text="This build skipped the studies (fbl_pin_studies = 'skip'): no comparison "
-        "was run, so the numbers are missing. Build without -D fbl_pin_studies=skip."
+    text = nodes.paragraph()
+    text += nodes.Text(
+        "This build skipped the studies (fbl_pin_studies = 'skip'): no comparison was run, "
+        "so the numbers are missing. Build without "
     )
+    text += nodes.literal(text="-D fbl_pin_studies=skip")
+    text += nodes.Text(".")
+    note += text
     return [note]
 
 
@@ -300,7 +305,7 @@ class ChoosingFigure(SphinxDirective):
         if _studies_skipped(self.config):
             return _skipped()
         comparison = comparison_for(iterations_of(self.config))
-        folder = Path(self.env.app.doctreedir) / "fbl_pin_studies" / "choosing"
+        folder = Path(self.env.doctreedir) / "fbl_pin_studies" / "choosing"
         folder.mkdir(parents=True, exist_ok=True)
         path = folder / f"{SCENARIO}.png"
         comparison.figure(SCENARIO).savefig(path, dpi=100)

@@ -48,11 +48,16 @@ def read_layers(path: Path = LAYERS_TEST) -> dict[str, int]:
     """
     tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
     for node in tree.body:
-        target = node.target if isinstance(node, ast.AnnAssign) else None
-        if isinstance(node, ast.Assign) and len(node.targets) == 1:
-            target = node.targets[0]
-        if isinstance(target, ast.Name) and target.id == "LAYERS" and node.value is not None:
-            layers = ast.literal_eval(node.value)
+        target: ast.expr
+        value: ast.expr | None
+        if isinstance(node, ast.AnnAssign):
+            target, value = node.target, node.value
+        elif isinstance(node, ast.Assign) and len(node.targets) == 1:
+            target, value = node.targets[0], node.value
+        else:
+            continue
+        if isinstance(target, ast.Name) and target.id == "LAYERS" and value is not None:
+            layers = ast.literal_eval(value)
             return {str(name): int(layer) for name, layer in layers.items()}
     raise ValueError(f"{path} assigns no LAYERS dict")
 
@@ -139,7 +144,9 @@ class Plants(SphinxDirective):
         rows: list[list[nodes.Node]] = []
         for name, builder in fp.PLANTS.items():
             summary = (builder.__doc__ or "").strip().splitlines()
-            rows.append([nodes.literal(text=name), nodes.Text(plain(summary[0]) if summary else "")])
+            rows.append(
+                [nodes.literal(text=name), nodes.Text(plain(summary[0]) if summary else "")]
+            )
         return [table(["name", "builder"], rows, [10, 60])]
 
 

@@ -41,7 +41,7 @@ from __future__ import annotations
 import os
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from docutils import nodes
 from docutils.parsers.rst import directives
@@ -57,16 +57,27 @@ logger = logging.getLogger(__name__)
 #: The parts of the page the directive renders.
 PARTS = ("how", "table", "notes", "figures")
 
-#: What each figure shows, by the thesis's figure numbers (the study's figure keys).
+#: Caption of each figure, by the study's figure key (the thesis's figure numbers).
 CAPTIONS: dict[str, str] = {
-    "5.1-5.2": "Position errors of CTC and NCTC on the nominal plant.",
-    "5.3": "Positions of CTC and NCTC against the reference.",
-    "5.4-5.6": "CTC keeping the nominal model after the mass change m = (2.5, 1) kg.",
-    "5.7-5.9": "NCTC retrained on the changed plant's data (both recipes).",
-    "5.10-5.12": "The thesis's feedback-linearized law (outer loop K_D ė + K_p e).",
-    "5.13-5.14": "The measured positions NFL is trained on.",
-    "5.15-5.19": "Neuro feedback linearization: errors, positions and velocities.",
+    "5.1-5.2": "Thesis Fig. 5.1-5.2. Position errors of CTC and NCTC on the nominal plant.",
+    "5.3": "Thesis Fig. 5.3. Positions of CTC and NCTC against the reference.",
+    "5.4-5.6": "Thesis Fig. 5.4-5.6. CTC keeping the nominal model after the mass change "
+    "m = (2.5, 1) kg.",
+    "5.7-5.9": "Thesis Fig. 5.7-5.9. NCTC retrained on the changed plant's data (both recipes).",
+    "5.10-5.12": "Thesis Fig. 5.10-5.12. The thesis's feedback-linearized law (outer loop "
+    "K_D ė + K_p e).",
+    "5.13-5.14": "Thesis Fig. 5.13-5.14. The measured positions NFL is trained on.",
+    "4.5-literal": "Thesis §4.5, read literally: the black-box NFL (q, q̇, v) → τ beside "
+    "the structured NFL α̂ + β̂ v (no thesis figure).",
+    "5.15-5.19": "Thesis Fig. 5.15-5.19. Neuro feedback linearization: errors, positions "
+    "and velocities.",
 }
+
+
+def caption_of(key: str) -> str:
+    """The figure's caption; a figure the page does not know yet is named by its key."""
+    return CAPTIONS.get(key, f"Thesis Fig. {key}.")
+
 
 #: Table columns: heading and the Row attribute (``None``: the measurement or why mark).
 COLUMNS: list[tuple[str, str]] = [
@@ -144,8 +155,7 @@ def figure_nodes(reproduction: Reproduction, document_folder: Path) -> list[node
         figure = nodes.figure(ids=[nodes.make_id(f"thesis-fig-{key}")])
         uri = Path(os.path.relpath(Path(path).resolve(), document_folder.resolve())).as_posix()
         figure += nodes.image(uri=uri, alt=f"thesis Fig. {key}")
-        caption = CAPTIONS.get(key, "")
-        figure += nodes.caption(text=f"Thesis Fig. {key}. {caption}".rstrip())
+        figure += nodes.caption(text=caption_of(key))
         out.append(figure)
     return out
 
@@ -154,31 +164,29 @@ def how_nodes(reproduction: Reproduction, seconds: float | None) -> list[nodes.N
     """How the numbers were made: the command, the settings, the cache, the run time."""
     settings = reproduction.settings
     quick = bool(settings.get("quick"))
-    cmd = f"fbl-pin reproduce{' --quick' if quick else ''} --seed {settings.get('seed')} --out DIR"
+    command = f"fbl-pin reproduce{' --quick' if quick else ''} --seed {settings.get('seed')}"
     out: list[nodes.Node] = [
         nodes.paragraph(text="This build made the numbers and figures below with:"),
-        nodes.literal_block(text=cmd, language="console"),
+        nodes.literal_block(text=f"{command} --out DIR", language="console"),
     ]
     recipe = settings.get("default_recipe", {})
     thesis = settings.get("thesis_recipe", {})
-    out.append(
-        nodes.paragraph(
-            text=(
-                f"{'Quick' if quick else 'Full'} training: library default "
-                f"{recipe.get('nctc_lm_iterations')} Levenberg-Marquardt iterations for NCTC "
-                f"and {recipe.get('nfl_lm_iterations')} for NFL; thesis recipe "
-                f"{thesis.get('max_epochs')} epochs of pattern back-propagation; "
-                f"{settings.get('training_samples'):,} measured samples per network; seed "
-                f"{settings.get('seed')}."
-                + (
-                    " The README's table is the full study (fbl-pin reproduce without "
-                    "--quick): its network rows differ from these."
-                    if quick
-                    else ""
-                )
-            )
-        )
+    training = nodes.paragraph()
+    training += nodes.Text(
+        f"{'Quick' if quick else 'Full'} training: library default "
+        f"{recipe.get('nctc_lm_iterations')} Levenberg-Marquardt iterations for NCTC and "
+        f"{recipe.get('nfl_lm_iterations')} for NFL; thesis recipe "
+        f"{thesis.get('max_epochs')} epochs of pattern back-propagation; "
+        f"{settings.get('training_samples'):,} measured samples per network; seed "
+        f"{settings.get('seed')}."
     )
+    if quick:
+        training += nodes.Text(" The README's table is the full study (")
+        training += nodes.literal(text="fbl-pin reproduce")
+        training += nodes.Text(" without ")
+        training += nodes.literal(text="--quick")
+        training += nodes.Text("): its network rows differ from these.")
+    out.append(training)
     cached = settings.get("networks_from_cache", {})
     trained = [name for name, hit in cached.items() if not hit]
     summary = (
@@ -227,20 +235,25 @@ class ReproductionPart(SphinxDirective):
     """``{fbl-reproduction}`` with ``:part: how|table|notes|figures``."""
 
     has_content = False
-    option_spec = {"part": lambda text: directives.choice(text, PARTS)}
+    option_spec: ClassVar[dict[str, Any]] = {"part": lambda text: directives.choice(text, PARTS)}
 
     def run(self) -> list[nodes.Node]:
         """The part's nodes, or a note that the studies were skipped."""
         part = self.options.get("part", "table")
         if str(self.config.fbl_pin_studies) == "skip":
             note = nodes.note()
-            note += nodes.paragraph(
-                text=f"This build skipped the studies (fbl_pin_studies = 'skip'): the "
-                f"reproduction's {part} is missing. Build without -D fbl_pin_studies=skip, "
-                "or run fbl-pin reproduce --out DIR and open DIR/report.html."
+            text = nodes.paragraph()
+            text += nodes.Text(
+                f"This build skipped the studies (fbl_pin_studies = 'skip'): the "
+                f"reproduction's {part} is missing. Build without "
             )
+            text += nodes.literal(text="-D fbl_pin_studies=skip")
+            text += nodes.Text(", or run ")
+            text += nodes.literal(text="fbl-pin reproduce --out DIR")
+            text += nodes.Text(" and open DIR/report.html.")
+            note += text
             return [note]
-        folder = Path(self.env.app.doctreedir) / "fbl_pin_studies" / "reproduce"
+        folder = Path(self.env.doctreedir) / "fbl_pin_studies" / "reproduce"
         reproduction, seconds = reproduction_for(folder, quick_of(self.config))
         if part == "how":
             return how_nodes(reproduction, seconds)
