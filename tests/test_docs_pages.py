@@ -135,10 +135,10 @@ def test_choosing_rows_say_what_each_law_needs():
     )
     rows = {row.controller: row for row in choosing.choices(comparison)}
     assert rows["ctc"].data == "none"
-    assert rows["nctc"].data == "1,234 measured samples of the nominal arm"
-    assert rows["nctc-retrained"].data == "1,234 measured samples of the changed arm"
+    assert rows["nctc"].data == "1,234 samples, nominal arm"
+    assert rows["nctc-retrained"].data == "1,234 samples, changed arm"
     assert rows["nctc-retrained"].law == "nctc"
-    assert rows["adaptive"].data == "none: adapts online"
+    assert rows["adaptive"].data == "none (online)"
     assert rows["ctc"].max_error == 0.01 and rows["ctc"].final_error == 0.001
     assert rows["ctc"].compute_us == pytest.approx(20.0)
     # a diverged run is said so, not shown as a number

@@ -67,17 +67,17 @@ QUICK_ITERATIONS = 200
 #: What each law needs of the arm's model (the registry says which laws use a network).
 MODEL_NEEDED: dict[str, str] = {
     "pd": "none",
-    "pd-gravity": "gravity torque G(q)",
-    "ctc": "full rigid-body model M, h (URDF)",
-    "fl": "full model: Lie derivatives of f, g (URDF)",
-    "fl-thesis": "full model: Lie derivatives of f, g (URDF)",
-    "nctc": "none: a network replaces M u + h",
-    "nctc-online": "none: a network replaces M u + h",
-    "nfl": "none: networks replace α(x), β(x)",
-    "nfl-ff": "none: networks replace α(x), β(x)",
-    "adaptive": "kinematics and parameter bounds; inertias estimated online",
-    "robust": "nominal model and an uncertainty bound",
-    "nn-adaptive": "size and inertia scale only",
+    "pd-gravity": "gravity G(q)",
+    "ctc": "full: M, h",
+    "fl": "full: Lie derivatives of f, g",
+    "fl-thesis": "full: Lie derivatives of f, g",
+    "nctc": "none (network)",
+    "nctc-online": "none (network)",
+    "nfl": "none (networks α, β)",
+    "nfl-ff": "none (networks α, β)",
+    "adaptive": "kinematics, parameter bounds",
+    "robust": "nominal + error bound",
+    "nn-adaptive": "inertia scale only",
 }
 
 
@@ -130,10 +130,10 @@ def entries() -> list[str]:
 
 def _data_needed(law_name: str, retrained: bool, samples: int) -> str:
     law = LAWS[law_name]
-    where = "the changed arm" if retrained else "the nominal arm"
-    offline = f"{samples:,} measured samples of {where}" if law.network else "none"
+    where = "changed" if retrained else "nominal"
+    offline = f"{samples:,} samples, {where} arm" if law.network else "none"
     if law.needs_sample_time:
-        return f"{offline}; adapts online" if law.network else "none: adapts online"
+        return f"{offline}; online" if law.network else "none (online)"
     return offline
 
 
@@ -170,12 +170,12 @@ def number(value: float | None) -> str:
 #: Columns: heading, width, cell of a Choice.
 COLUMNS: list[tuple[str, int, Any]] = [
     ("controller", 12, lambda c: nodes.literal(text=c.controller)),
-    ("model needed", 22, lambda c: nodes.Text(c.model)),
-    ("data needed", 20, lambda c: nodes.Text(c.data)),
-    ("max error [rad]", 9, lambda c: nodes.Text(number(c.max_error))),
-    (f"max error, last {FINAL_WINDOW:g} s [rad]", 9, lambda c: nodes.Text(number(c.final_error))),
-    ("compute per sample [µs]", 9, lambda c: nodes.Text(number(c.compute_us))),
-    ("generates C", 7, lambda c: nodes.Text("yes" if c.generates_c else "no")),
+    ("model needed", 14, lambda c: nodes.Text(c.model)),
+    ("data needed", 14, lambda c: nodes.Text(c.data)),
+    ("max error [rad]", 8, lambda c: nodes.Text(number(c.max_error))),
+    (f"last {FINAL_WINDOW:g} s [rad]", 8, lambda c: nodes.Text(number(c.final_error))),
+    ("µs per sample", 7, lambda c: nodes.Text(number(c.compute_us))),
+    ("C", 4, lambda c: nodes.Text("yes" if c.generates_c else "no")),
 ]
 
 
@@ -240,7 +240,7 @@ def comparison_for(iterations: int | None) -> fp.Comparison:
     if iterations not in _COMPARISONS:
         logger.info(
             "fbl_pin docs: running %s (networks missing from the network cache are trained "
-            "first: about 40 CPU-s cold)",
+            "first: about 50 CPU-s cold)",
             python_call(iterations),
         )
         start = time.perf_counter()
@@ -287,10 +287,9 @@ class ChoosingTable(SphinxDirective):
         comparison = comparison_for(iterations)
         scenario = SCENARIOS[SCENARIO]
         caption = (
-            f"{scenario.name}: {scenario.description}; {PLANT} plant; networks trained on "
-            f"{SAMPLES:,} measured samples, "
-            f"{iterations or 'the recipes default'} Levenberg-Marquardt iterations, seed "
-            f"{comparison.settings.get('seed')}; compute time measured on the build machine"
+            f"{scenario.name} on the {PLANT} plant; networks: {SAMPLES:,} samples, "
+            f"{iterations or 'the recipes default'} LM iterations, seed "
+            f"{comparison.settings.get('seed')}"
         )
         return [table_node(choices(comparison), caption)]
 

@@ -114,7 +114,6 @@ def table_node(rows: list[Row]) -> nodes.table:
     """The reproduction table (text nodes only: the writer escapes them)."""
     notes = notes_of(rows)
     table = nodes.table(classes=["fbl-reproduction"])
-    table += nodes.title(text="The thesis's numbers and ours")
     group = nodes.tgroup(cols=len(COLUMNS))
     table += group
     for heading, _ in COLUMNS:
