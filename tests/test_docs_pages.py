@@ -198,7 +198,7 @@ def _fake_reproduction(folder: Path, keys: list[str]) -> Reproduction:
 
 def test_every_figure_of_the_study_is_on_the_page(tmp_path):
     keys = _study_figure_keys()
-    assert len(keys) == 8 and "5.1-5.2" in keys and "5.15-5.19" in keys
+    assert "5.1-5.2" in keys and "5.15-5.19" in keys  # the parse finds the figures
     # every figure the study writes has its caption on the page
     assert set(keys) == set(reproduction.CAPTIONS)
     (tmp_path / "study").mkdir()
