@@ -374,7 +374,7 @@ class LieFormulas:
         """LaTeX ``label = ...`` of an attribute (e.g. ``"Lg_Lf_h"``) or of ``expression``.
 
         Each entry is written as one fraction whose numerator is grouped by the monomials
-        of the velocities and other non-angle, non-mass symbols (:func:`group_terms`), e.g.
+        of the velocities and other non-angle, non-mass symbols (``group_terms``), e.g.
         L_f² h(1) = (... q̇_1² + ... q̇_1 q̇_2 + ... + gravity terms) / (m_1 + m_2 sin² q_2).
 
         Parameters

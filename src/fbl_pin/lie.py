@@ -153,7 +153,7 @@ class OutputLinearization:
         ------
         InvalidArgument
             If ``h`` is not a column of expressions in ``system.x`` (and the parameters),
-            or a component does not meet the input within :data:`MAX_RELATIVE_DEGREE`
+            or a component does not meet the input within ``MAX_RELATIVE_DEGREE``
             derivatives.
         """
         if not isinstance(h, ca.SX) or h.shape[1] != 1:

@@ -100,13 +100,13 @@ class Metrics:
     Attributes
     ----------
     max_abs_error : list of float
-        max_t |e(t)| [rad or m].
+        ``max_t |e(t)|`` [rad or m].
     rms_error : list of float
         Root mean square of e(t) over the run [rad or m].
     final_error : list of float
         e at the last sample (signed) [rad or m].
     peak_time : list of float
-        Time of the largest |e| [s].
+        Time of the largest ``|e|`` [s].
     """
 
     max_abs_error: list[float]

@@ -164,7 +164,7 @@ class Robot:
         base (free-flyer or planar root joint; fbl_pin controls fixed-base arms), a joint
         other than revolute, continuous or prismatic (spherical, composite), or a
         body whose mass is negative or not finite, whose centre of mass is not finite, or
-        whose rotational inertia is not physical (see :data:`INERTIA_TOLERANCE`).
+        whose rotational inertia is not physical (see ``INERTIA_TOLERANCE``).
     """
 
     def __init__(
@@ -600,7 +600,7 @@ def load_robot(source: str | Path, *, max_joints: int = MAX_JOINTS, geometry: bo
     source : str or Path
         ``"two_link"`` (the thesis's arm), a path to a ``.urdf`` file, or an
         example-robot-data name such as ``"ur5"``, ``"panda"``, ``"double_pendulum"``
-        (optionally prefixed ``"example-robot-data:"``, as in :attr:`Robot.source`).
+        (optionally prefixed ``"example-robot-data:"``, as in ``Robot.source``).
     max_joints : int, optional
         Most movable joints the robot may have (:data:`MAX_JOINTS` by default).
     geometry : bool

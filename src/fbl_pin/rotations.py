@@ -74,7 +74,7 @@ def rotation_vector(rotation: Any, name: str = "rotation") -> NDArray[np.float64
     Raises
     ------
     InvalidArgument
-        If ``rotation`` is not a rotation matrix (:func:`check_rotation`).
+        If ``rotation`` is not a rotation matrix (``check_rotation``).
     """
     return np.asarray(pin.log3(check_rotation(name, rotation)), dtype=float)
 

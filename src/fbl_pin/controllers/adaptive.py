@@ -117,7 +117,7 @@ class AdaptiveComputedTorque(Controller, StateHistory):
     ------
     InvalidRobot
         If the regressor cannot represent the robot (see
-        :func:`~fbl_pin.controllers.slotine_li.check_regressor_robot`).
+        ``check_regressor_robot``).
     InvalidArgument
         If Γ is not symmetric positive definite, the bounds exclude the nominal parameters
         or allow a non-positive mass, or a K_v is not positive.
@@ -162,7 +162,7 @@ class AdaptiveComputedTorque(Controller, StateHistory):
 
     @property
     def estimate(self) -> NDArray[np.float64]:
-        """The current estimate θ̂ (a copy), laid out as :func:`dynamic_parameters`."""
+        """The current estimate θ̂ (a copy), laid out as ``dynamic_parameters``."""
         return self._estimate.copy()
 
     @property
@@ -219,9 +219,9 @@ class AdaptiveComputedTorque(Controller, StateHistory):
         """Estimates of the last run and which parameters are not identifiable.
 
         ``estimated_masses`` (at the end), ``estimated_masses_trajectory`` (every
-        :data:`REPORT_STRIDE`-th sample: the trajectory of the mass estimates), ``estimate``
+        ``REPORT_STRIDE``-th sample: the trajectory of the mass estimates), ``estimate``
         (every parameter by label) and ``identifiability``
-        (:func:`~fbl_pin.controllers.slotine_li.identifiability`: how many combinations of
+        (``identifiability``: how many combinations of
         θ the regressor can identify, and which parameters have no effect at all, so that
         no motion moves their estimate toward the truth).
         """

@@ -80,7 +80,7 @@ class Controller(ABC):
     def symbolic(self) -> Controller:
         """The same law as a CasADi Function, for code generation and the compiled simulator.
 
-        Laws with a CasADi form return a :class:`~fbl_pin.controllers.SymbolicLaw` (a
+        Laws with a CasADi form return a :class:`~fbl_pin.SymbolicLaw` (a
         controller itself); the interface names the base class so that it does not depend
         on its subclass.
 

@@ -21,17 +21,17 @@ class NeuralComputedTorque(Controller):
     """τ = N(q, q̇, u) with u = q̈_d + K_v ė + K_p e: a network in place of M̂ u + Ĥ.
 
     The network maps the features ``[q, q̇, q̈]`` (the layout of
-    :func:`~fbl_pin.neural.nctc_input_indices`) to the joint torques. It was trained on
-    measured plant data (:func:`~fbl_pin.learning.nctc_data`), so at run time the
+    ``nctc_input_indices``) to the joint torques. It was trained on
+    measured plant data (:func:`~fbl_pin.nctc_data`), so at run time the
     commanded acceleration ``u`` takes the place of ``q̈``; with a perfect network the loop
     is that of computed torque, ë + K_v ė + K_p e = 0 (thesis eq. 3.24).
 
     Training envelope: the network is only as good as its data. Every sample's network
     inputs ``[q, q̇, u]`` are checked against the per-input range of the training data
-    (:attr:`NeuralModel.training_envelope <fbl_pin.neural.NeuralModel.training_envelope>`)
+    (:attr:`NeuralModel.training_envelope <fbl_pin.NeuralModel.training_envelope>`)
     widened by ``envelope_margin`` of that range on each side; :meth:`run_report` gives
     the fraction of the run's samples outside and which inputs left (see
-    :class:`~fbl_pin.neural.EnvelopeMonitor`), and :meth:`reset` clears the count.
+    ``EnvelopeMonitor``), and :meth:`reset` clears the count.
     Note that ``u`` includes the feedback: a large tracking error (a start-up transient
     from rest onto a moving reference, say) also drives it out.
 
@@ -112,7 +112,7 @@ class NeuralComputedTorque(Controller):
         self.envelope.reset()
 
     def run_report(self) -> dict[str, Any]:
-        """The envelope check of the run (:meth:`.EnvelopeMonitor.report`).
+        """The envelope check of the run (``EnvelopeMonitor.report``).
 
         ``out_of_envelope_fraction`` is the fraction of the samples since :meth:`reset`
         with some network input more than ``envelope_margin`` of its training range

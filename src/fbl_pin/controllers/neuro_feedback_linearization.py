@@ -22,7 +22,7 @@ class NeuroFeedbackLinearization(Controller):
 
     The networks replace the feedback-linearizing law u = α(x) + β(x) v of thesis
     eq. 4.62-4.64 (for the joint output α = h(q, q̇), β = M(q)); they were trained with
-    ``v`` the acceleration each torque realised (:func:`~fbl_pin.learning.nfl_data`),
+    ``v`` the acceleration each torque realised (:func:`~fbl_pin.nfl_data`),
     so the inner loop makes q̈ ≈ v. The outer loop is
 
     - ``feedforward=False`` (thesis eq. 4.42): v = K_D ė + K_p e. Even with exact α, β the
@@ -31,7 +31,7 @@ class NeuroFeedbackLinearization(Controller):
 
     Training envelope: every sample's network inputs ``[q, q̇, v]`` are checked against
     the per-input range of the training data (:attr:`AffineNeuralModel.training_envelope
-    <fbl_pin.neural.AffineNeuralModel.training_envelope>`) widened by ``envelope_margin``
+    <fbl_pin.AffineNeuralModel.training_envelope>`) widened by ``envelope_margin``
     of that range on each side; :meth:`run_report` gives the fraction of the run's samples
     outside and which inputs left (names ``q1 .. dq1 .. v1 ..``), :meth:`reset` clears it.
 
@@ -106,7 +106,7 @@ class NeuroFeedbackLinearization(Controller):
         self.envelope.reset()
 
     def run_report(self) -> dict[str, Any]:
-        """The envelope check of the run (:meth:`.EnvelopeMonitor.report`).
+        """The envelope check of the run (``EnvelopeMonitor.report``).
 
         Inputs are named ``q1 .. qn dq1 .. dqn v1 .. vn`` (see the class docstring).
         """

@@ -95,7 +95,7 @@ class OnlineNeuralComputedTorque(NeuralComputedTorque):
     at zero (the offline controller) and is refitted every ``update_every`` samples by
     weighted ridge regression on a buffer of measured records ``(φ(q̄_j, q̇_j), τ_j −
     N(q̄_j, q̇_j, q̈_j))``, built with the same backward differences as the offline data
-    (:mod:`fbl_pin.learning.experiment`) from the measured positions and the applied torques — the
+    (``fbl_pin.learning.experiment``) from the measured positions and the applied torques — the
     dynamic model is never used. Everything is deterministic.
 
     Why this design (the earlier version fine-tuned all of ``N``'s weights by a few

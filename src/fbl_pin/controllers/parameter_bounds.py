@@ -121,8 +121,8 @@ class ParameterBounds:
         """Bounds of ±``relative`` of each body's scale around the nominal parameters.
 
         Per body, the mass may range over [max(1 − relative, min_mass_fraction) m,
-        (1 + relative) m], each first moment over ± relative · max(|m c|, m · 0.01 m),
-        each inertia entry over ± relative · max(largest |Ī| entry, m · (0.01 m)²):
+        (1 + relative) m], each first moment over ± relative · ``max(|m c|, m · 0.01 m)``,
+        each inertia entry over ± relative · ``max(largest |Ī| entry, m · (0.01 m)²)``:
         parameters that are zero at the nominal (off-diagonal inertia, out-of-plane
         moments) may still move.
 

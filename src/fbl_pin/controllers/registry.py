@@ -393,7 +393,7 @@ def make_controller(
         first ``nq`` of its (x, z, y) components (square feedback linearization).
     posture : array_like, shape (nv,), optional
         For ``fl-task``: joint posture [rad or m] of the null-space task
-        (:mod:`fbl_pin.controllers.task_space`); none: the null space is only damped.
+        (:class:`~fbl_pin.TaskSpaceControl`); none: the null space is only damped.
     dls_damping : float, optional
         For ``fl-task``: λ² of damped least squares instead of the exact inverse and its
         :class:`~fbl_pin.SingularDecoupling` check.

@@ -133,7 +133,7 @@ class RobustComputedTorque(Controller):
         return regressor @ (self.nominal + u) - self._damping * s
 
     def error_bound(self, configurations: ArrayLike) -> NDArray[np.float64]:
-        """The stated bound on |e_i| [rad] for every plant within the uncertainty.
+        """The stated bound on ``|e_i|`` [rad] for every plant within the uncertainty.
 
         Parameters
         ----------

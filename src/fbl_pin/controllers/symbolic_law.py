@@ -19,12 +19,12 @@ LAW_INPUTS = ("q", "v", "y_d", "dy_d", "ddy_d", "kp", "kv", "params")
 
 
 class SymbolicLaw(Controller):
-    """A controller whose law is a CasADi Function with the ports :data:`LAW_INPUTS`.
+    """A controller whose law is a CasADi Function with the ports ``LAW_INPUTS``.
 
     The gains and the inertial parameters are bound once; each sample copies the state and
     the reference into preallocated buffers and triggers the function (no numpy → DM
     conversion). The same object works for a Function built from SX expressions, one
-    loaded from generated C (:mod:`fbl_pin.codegen`), or a neural network's export.
+    loaded from generated C (``fbl_pin.codegen``), or a neural network's export.
 
     Parameters
     ----------

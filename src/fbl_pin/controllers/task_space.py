@@ -220,7 +220,7 @@ class TaskSpaceControl(SymbolicLaw):
         (λ_max ≤ tr, λ_min ≥ det / λ_max^(m−1)), and det > 0 keeps its sign; for the pose
         (m = 6) cond₂ = λ_max / λ_min from ``eigvalsh``. When that is below half
         ``max_condition`` the state is certainly accepted; otherwise
-        :func:`~fbl_pin.lie.check_decoupling` (numpy's SVD) decides, as everywhere else.
+        ``check_decoupling`` (numpy's SVD) decides, as everywhere else.
 
         Raises
         ------

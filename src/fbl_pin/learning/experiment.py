@@ -238,7 +238,7 @@ class PlantData:
         return int(self.q.shape[1])
 
     def nctc_features(self) -> NDArray[np.float64]:
-        """NCTC inputs ``[q, q̇, q̈]`` (N, 3n), the layout of :func:`nctc_input_indices`."""
+        """NCTC inputs ``[q, q̇, q̈]`` (N, 3n), the layout of ``nctc_input_indices``."""
         return np.hstack([self.q, self.dq, self.ddq])
 
     def nfl_state(self) -> NDArray[np.float64]:
@@ -367,13 +367,13 @@ def collect_plant_data(
         measured on MuJoCo, say). For retraining data: the changed plant, e.g.
         ``plant.with_masses([2.5, 1.0])``.
     reference : Trajectory
-        Excitation reference, e.g. :meth:`MultiSine.random` or :func:`noisy_sine`.
+        Excitation reference, e.g. ``MultiSine.random`` or ``noisy_sine``.
     samples : int
-        Number of samples N kept, 2 to :data:`MAX_TRAINING_SAMPLES`.
+        Number of samples N kept, 2 to ``MAX_TRAINING_SAMPLES``.
     dt : float
         Sampling period [s].
     gains : Gains, optional
-        PD gains of the experiment; :func:`default_excitation_gains` by default: ω_n = 30
+        PD gains of the experiment; ``default_excitation_gains`` by default: ω_n = 30
         rad/s, ρ = 1 (stiff enough that gravity sag stays ~0.1 rad on the two-link arm),
         scaled per joint by the joint's inertia on arms with small inertias such as the
         UR5's wrist (the sampled PD loop needs ``K_v dt < 2 λ_min(M)``).
@@ -404,7 +404,7 @@ def collect_plant_data(
     Raises
     ------
     InvalidArgument
-        For a bad argument, or an experiment too large (:func:`check_experiment_size`).
+        For a bad argument, or an experiment too large (``check_experiment_size``).
     SimulationDiverged
         If the PD loop cannot hold the arm (lower the excitation or raise the gains).
     """
@@ -485,7 +485,7 @@ def nctc_data(
 ) -> PlantData:
     """NCTC training data (thesis Fig. 3.5): seeded random moves through a PD loop.
 
-    The excitation is :meth:`QuinticMoves.random` over ``[low, high]`` [rad] per joint with
+    The excitation is ``QuinticMoves.random`` over ``[low, high]`` [rad] per joint with
     peaks ``max_velocity`` [rad/s] and ``max_acceleration`` [rad/s²]; the defaults cover
     and exceed the thesis's evaluation move (0 → 1 rad, ≤ 0.94 rad/s, ≤ 1.44 rad/s²) on
     every joint without containing it. See :func:`collect_plant_data` for the rest
@@ -543,7 +543,7 @@ def nfl_data(
     positions sweep a Lissajous figure that fills the square instead of one curve. The first
     ``discard`` intervals (the transient from rest onto the moving sine) are dropped, and
     every ``stride``-th interval is kept (see :func:`collect_plant_data`). See
-    :func:`noisy_sine` for the reference and :func:`collect_plant_data` for
+    ``noisy_sine`` for the reference and :func:`collect_plant_data` for
     ``differences``.
     """
     seed = _check_seed(seed)

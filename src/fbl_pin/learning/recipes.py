@@ -103,7 +103,7 @@ class ThesisRecipe:
         }
 
 
-#: The thesis recipe (:class:`ThesisRecipe`'s defaults).
+#: The thesis recipe (``fbl_pin.learning.recipes.ThesisRecipe``'s defaults).
 THESIS_RECIPE = ThesisRecipe()
 #: The thesis recipe with the one change that brings it near the thesis's NCTC accuracy
 #: (4.5e-3 rad): biases, and a longer budget (300 epochs, MSE goal 1e-5). Bias-free, the
@@ -230,26 +230,26 @@ def train_nctc(
         LM iterations (500 by default) or back-propagation epochs (1000 by default: at
         300 epochs the network's torque error, ~3 N m RMS, still destabilises the loop).
     data : PlantData, optional
-        Use these measurements instead of running :func:`~fbl_pin.learning.nctc_data`.
+        Use these measurements instead of running :func:`~fbl_pin.nctc_data`.
     excitation_gains : Gains, optional
         PD gains of the data experiment; by default
-        :func:`~fbl_pin.learning.default_excitation_gains`: ω_n = 30 rad/s on the
+        ``default_excitation_gains``: ω_n = 30 rad/s on the
         two-link arm, scaled per joint by the joint's inertia on arms with small link
         inertias such as the UR5's wrist (the sampled PD loop needs K_v dt < 2 λ_min(M)).
     progress : bool
         Show a progress bar.
     envelope : OperatingEnvelope, Trajectory or sequence of Trajectory, optional
         The operating envelope the data must cover: per-joint ranges of q [rad], q̇ [rad/s]
-        and q̈ [rad/s²] (:class:`~fbl_pin.learning.envelope.OperatingEnvelope`), or the
+        and q̈ [rad/s²] (:class:`~fbl_pin.OperatingEnvelope`), or the
         trajectories to serve (their box, :meth:`OperatingEnvelope.covering
-        <fbl_pin.learning.envelope.OperatingEnvelope.covering>`). The data then come from
-        :func:`~fbl_pin.learning.envelope.envelope_data` (unless ``data`` is given) and
+        <fbl_pin.OperatingEnvelope.covering>`). The data then come from
+        ``envelope_data`` (unless ``data`` is given) and
         ``model.training_info["envelope"]`` holds the box and the coverage of each input
         (:meth:`OperatingEnvelope.coverage
-        <fbl_pin.learning.envelope.OperatingEnvelope.coverage>`, plus ``"box"``). Without
-        it the default excitation of :func:`~fbl_pin.learning.nctc_data` is used.
+        <fbl_pin.OperatingEnvelope.coverage>`, plus ``"box"``). Without
+        it the default excitation of :func:`~fbl_pin.nctc_data` is used.
     recipe : {"default", "thesis"}
-        ``"thesis"``: the thesis's network and training (:class:`ThesisRecipe`): bipolar
+        ``"thesis"``: the thesis's network and training (``ThesisRecipe``): bipolar
         output, no biases, pattern back-propagation, backward-difference data of
         ``samples`` samples; ``method``, ``hidden`` and ``envelope`` must then keep their
         defaults and ``iterations`` is the epoch budget.
@@ -404,13 +404,13 @@ def train_literal_nfl(
 ) -> tuple[NeuralModel, TrainingReport]:
     """Train the thesis's NFL as stated: a network ``(q, q̇, v) → τ``, v the PD output.
 
-    The data are :func:`~fbl_pin.learning.nfl_data` (the thesis's noisy-sine PD
+    The data are :func:`~fbl_pin.nfl_data` (the thesis's noisy-sine PD
     experiment, §4.5) and ``v`` is the PD loop's output, which equals the applied torque
     ("the output of the PD controller v is taken to be equal to the torque value"). One
     10-5-1 sub-network per joint sees all ``3 n`` inputs. Trained by Levenberg–Marquardt
     (``iterations``), so that what the controller does is the reading's doing, not a
     training shortfall: the network learns ``τ ≈ v`` (see
-    :mod:`fbl_pin.controllers.literal_nfl`).
+    :class:`~fbl_pin.LiteralNeuroFeedbackLinearization`).
     """
     n = plant.nq
     if data is None:

@@ -59,7 +59,7 @@ class AffineNeuralModel:
         Description of the last training.
     metadata : dict
         Robot, joint count and role read from file by
-        :func:`~fbl_pin.neural.load_affine_model`.
+        ``load_affine_model``.
     """
 
     def __init__(
@@ -120,7 +120,7 @@ class AffineNeuralModel:
         )
 
     def envelope_monitor(self, margin: float = ENVELOPE_MARGIN) -> EnvelopeMonitor:
-        """A fresh :class:`~fbl_pin.neural.EnvelopeMonitor` of :attr:`training_envelope`.
+        """A fresh ``EnvelopeMonitor`` of :attr:`training_envelope`.
 
         Parameters
         ----------

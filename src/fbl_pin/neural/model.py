@@ -90,7 +90,7 @@ class NeuralModel:
     Sub-network ``k`` sees the scaled features ``input_indices[k]`` and predicts the
     scaled output ``k`` (thesis §3.5: one sub-network per joint torque, inputs and outputs
     scaled to about ±1). The scalers are fitted by the trainers on the training data
-    (:mod:`fbl_pin.neural.model_training`) or set with :meth:`fit_scalers`.
+    (``fbl_pin.neural.model_training``) or set with :meth:`fit_scalers`.
 
     Parameters
     ----------
@@ -98,11 +98,11 @@ class NeuralModel:
         Length of the feature vector.
     input_indices : sequence of sequence of int
         Features of each sub-network; its length is the number of outputs. See
-        :func:`~fbl_pin.neural.nctc_input_indices`.
+        ``nctc_input_indices``.
     hidden : sequence of int, optional
         Hidden-layer sizes of every sub-network; the thesis uses (10, 5).
     output_activation : {"linear", "bipolar"}, optional
-        Output layer of every sub-network; see :class:`~fbl_pin.neural.MLP` for why linear is
+        Output layer of every sub-network; see ``MLP`` for why linear is
         the default. With "bipolar" the outputs are scaled to ±0.9 instead of ±1.
     seed : int, optional
         Seed of ``numpy.random.default_rng`` for the initial weights.
@@ -159,7 +159,7 @@ class NeuralModel:
         self.output_scaler: MinMaxScaler | None = None
         #: Description of the last training (method, seed, losses), set by the trainers.
         self.training_info: dict[str, Any] = {}
-        #: Metadata read from file by :func:`~fbl_pin.neural.load_model`, else None.
+        #: Metadata read from file by ``load_model``, else None.
         self.metadata: ModelMetadata | None = None
         self._folded: list[_FoldedGroup] = []
         self._folded_key: tuple[Any, ...] | None = None
@@ -195,7 +195,7 @@ class NeuralModel:
     def training_envelope(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Per-feature (low, high) of the training data, physical units (copies).
 
-        The range the input scaler was fitted on: :attr:`feature_names` order.
+        The range the input scaler was fitted on: ``feature_names`` order.
 
         Raises
         ------
@@ -206,7 +206,7 @@ class NeuralModel:
         return input_scaler.low.copy(), input_scaler.high.copy()
 
     def envelope_monitor(self, margin: float = ENVELOPE_MARGIN) -> EnvelopeMonitor:
-        """A fresh :class:`EnvelopeMonitor` of this model's :attr:`training_envelope`.
+        """A fresh ``EnvelopeMonitor`` of this model's :attr:`training_envelope`.
 
         Parameters
         ----------

@@ -838,7 +838,7 @@ def load_network(
     Parameters
     ----------
     path : Path
-        File written by ``fbl-pin train`` (or :func:`save_model`, :func:`save_affine_model`).
+        File written by ``fbl-pin train`` (or ``save_model``, ``save_affine_model``).
     robot : str
         Name of the robot the network must have been trained for.
     n_joints : int

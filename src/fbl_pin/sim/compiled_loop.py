@@ -681,8 +681,8 @@ def simulate_compiled(
     so another engine's plant is refused.
 
     When no event changes the plant's inertias, the run uses the loop specialised to them
-    and to the controller's params (``fixed_params`` of :class:`CompiledClosedLoop`:
-    constants folded into the C, built with :data:`FAST_LOOP_FLAGS`; one library per
+    and to the controller's params (``fixed_params`` of ``CompiledClosedLoop``:
+    constants folded into the C, built with ``FAST_LOOP_FLAGS``; one library per
     law, robot and inertias, cached on disk like the other). A mass change runs the
     parameterised loop, whose inertias are inputs.
 
@@ -692,7 +692,7 @@ def simulate_compiled(
         Use the specialised loop when the inertias are constant (default); ``False``
         always uses the parameterised one (no build per new set of inertias, e.g. when
         calling this function over many payloads: a Monte Carlo should rather call
-        :meth:`CompiledClosedLoop.run` with ``plant_params``).
+        ``CompiledClosedLoop.run`` with ``plant_params``).
 
     The other arguments are those of :func:`~fbl_pin.simulate`.
 

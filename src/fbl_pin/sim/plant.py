@@ -92,7 +92,7 @@ class Plant(ABC):
         """Joint velocities now [rad/s or m/s]."""
 
     def reset(self, q: NDArray[np.float64], v: NDArray[np.float64]) -> None:
-        """Start a run: the nominal inertias of :attr:`robot`, state ``(q, v)``, time 0.
+        """Start a run: the nominal inertias of ``robot``, state ``(q, v)``, time 0.
 
         Parameters
         ----------
@@ -151,7 +151,7 @@ class Plant(ABC):
     def check_change(self, robot: Robot) -> None:
         """Refuse, before a run starts, a parameter change this plant cannot apply.
 
-        The default accepts any ``robot`` with the same kinematics as :attr:`robot`.
+        The default accepts any ``robot`` with the same kinematics as ``robot``.
 
         Raises
         ------
@@ -175,7 +175,7 @@ class Plant(ABC):
         Raises
         ------
         InvalidArgument
-            If ``integrator`` is not :attr:`integrator`, or ``continuous`` is asked of a
+            If ``integrator`` is not ``integrator``, or ``continuous`` is asked of a
             plant without :attr:`supports_stage_torque`.
         """
         if integrator != self.integrator:

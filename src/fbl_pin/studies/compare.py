@@ -516,7 +516,7 @@ class Comparison:
         return folder
 
     def figure(self, scenario: str) -> Figure:
-        """Worst-joint |e(t)| of every controller, one panel per plant (log scale)."""
+        """Worst-joint ``|e(t)|`` of every controller, one panel per plant (log scale)."""
         plants = [p for p in PLANT_NAMES if any(k[:2] == (scenario, p) for k in self.runs)]
         if not plants:
             raise InvalidArgument(f"the comparison has no run of the scenario {scenario!r}")
@@ -616,10 +616,10 @@ def compare(
     Parameters
     ----------
     scenarios : sequence of str, optional
-        Names from :data:`SCENARIOS`; all by default.
+        Names from ``SCENARIOS``; all by default.
     controllers : sequence of str, optional
         Registry names, or network laws with ``-retrained`` (module notes);
-        :func:`default_controllers` by default.
+        ``default_controllers`` by default.
     plants : sequence of str
         ``"pinocchio"`` and/or ``"mujoco"``; a scenario runs on those it supports.
     out : str or Path, optional

@@ -147,7 +147,7 @@ def unmodelled_plant(
     robot : Robot
         The arm (its URDF is compiled by MuJoCo).
     drive : GearedDrive
-        The drive of every joint; :data:`SMALL_ARM_DRIVE` by default.
+        The drive of every joint; ``SMALL_ARM_DRIVE`` by default.
     dt : float
         Sample period [s].
     substeps : int

@@ -73,7 +73,7 @@ class QuantisedEncoder(PlantWrapper):
 
     @property
     def q(self) -> NDArray[np.float64]:
-        """The encoders' positions now [rad]: whole counts times :attr:`resolution`."""
+        """The encoders' positions now [rad]: whole counts times ``resolution``."""
         return self._q
 
     @property

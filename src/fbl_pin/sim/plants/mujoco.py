@@ -61,7 +61,7 @@ class MuJoCoPlant(Plant):
     Parameters
     ----------
     robot : Robot
-        The arm; its URDF (:attr:`Robot.source`) is compiled by MuJoCo, its Pinocchio
+        The arm; its URDF (``Robot.source``) is compiled by MuJoCo, its Pinocchio
         inertias are written into the MuJoCo model.
     dt : float
         Sample period [s].

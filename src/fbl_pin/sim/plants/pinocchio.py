@@ -145,7 +145,7 @@ class PinocchioPlant(Plant):
         Tolerances of ``"rk45"``.
     step : {"auto", "compiled", "numeric"}
         Evaluation of the held-torque RK4 step: one compiled call of the whole step
-        (:func:`compiled_rk4_step`); ``"auto"`` (the default) falls back to ``"numeric"``
+        (``compiled_rk4_step``); ``"auto"`` (the default) falls back to ``"numeric"``
         when the symbolic kernel or the C compiler is unavailable, ``"compiled"`` raises
         then; ``"numeric"``: the reference, RK4 over ``pinocchio.aba`` in Python. The
         two agree to rounding (≤ 1e-12 over a 2 s run). RK45 and continuous evaluation

@@ -138,7 +138,7 @@ class PlantWrapper(Plant):
     def advance(
         self, torque: NDArray[np.float64], stage_torque: StageTorque | None = None
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """One sample period of the inner plant under :meth:`_applied` (``torque``).
+        """One sample period of the inner plant under ``_applied`` (``torque``).
 
         Returns
         -------
