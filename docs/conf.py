@@ -64,6 +64,19 @@ autodoc_typehints = "none"  # numpydoc's Parameters sections carry the types
 autodoc_member_order = "bysource"
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
+# The type of a parameter ("plant : Robot or Plant") links the public classes it names, and
+# only those: every other word of a type ("float, optional", "array_like, shape (n,)",
+# "numpy.ndarray") stays text, so a type field can never make a reference that does not
+# resolve (numpydoc's default would link every word and need hundreds of ignores). numpydoc
+# also adds its own aliases into the Python and NumPy manuals (float -> python:float, ...),
+# which cannot resolve without intersphinx; _only_our_type_links drops them.
+numpydoc_xref_param_type = True
+numpydoc_xref_ignore = "all"
+numpydoc_xref_aliases = {
+    name: f"fbl_pin.{name}"
+    for name in fbl_pin.__all__
+    if name[0].isupper() and isinstance(getattr(fbl_pin, name), type)
+}
 
 # The studies: notebooks/*.ipynb (stripped in git) are run when the site is built, and
 # docs/notebooks/ (ignored by git; the page notebooks.md lists it) receives the executed
@@ -181,7 +194,7 @@ def data_comment(name: str) -> str:
     from sphinx.pycode import ModuleAnalyzer
 
     public = getattr(fbl_pin, name)
-    assignment = re.compile(rf"^{re.escape(name)}\b[^=\n]*=", re.MULTILINE)
+    assignment = re.compile(rf"^\s*{re.escape(name)}\b[^=\n]*=", re.MULTILINE)
     for module_name, text in _sources().items():
         if not assignment.search(text):
             continue
@@ -207,15 +220,29 @@ def _document_data(
 def setup(app: Any) -> None:
     """Connect the hooks of this configuration."""
     app.connect("autodoc-process-docstring", _document_data, priority=100)
-    # ``-D fbl_pin_execute_notebooks=0`` builds the site without running the notebooks (the
-    # test suite's build checks the API pages and the navigation): a notebook without an
-    # executed copy is then rendered as its stripped source.
-    app.add_config_value("fbl_pin_execute_notebooks", True, "env", bool)
+    # ``-D fbl_pin_run_code=0`` builds the pages without running any code: no notebook is
+    # run (one without an executed copy is rendered as its stripped source) and the study
+    # extensions of docs/_ext/ are told to skip (their ``fbl_pin_studies = "skip"``). The
+    # test suite's build uses it: it checks the API pages and the navigation, while the
+    # test command runs the notebooks and the studies themselves.
+    app.add_config_value("fbl_pin_run_code", True, "env", bool)
+    app.connect("config-inited", _skip_studies)
+    app.connect("config-inited", _only_our_type_links, priority=900)
     app.connect("builder-inited", _prepare_notebooks)
 
 
+def _only_our_type_links(app: Any, config: Any) -> None:
+    """After numpydoc's own config-inited handler: type fields link fbl_pin's classes only."""
+    config.numpydoc_xref_aliases_complete = dict(numpydoc_xref_aliases)
+
+
+def _skip_studies(app: Any, config: Any) -> None:
+    if not config.fbl_pin_run_code and "fbl_pin_studies" in config:
+        config.fbl_pin_studies = "skip"
+
+
 def _prepare_notebooks(app: Any) -> None:
-    if app.config.fbl_pin_execute_notebooks and app.builder.format == "html":
+    if app.config.fbl_pin_run_code and app.builder.format == "html":
         execute_notebooks()
         return
     STUDIES.mkdir(exist_ok=True)

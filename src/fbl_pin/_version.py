@@ -3,6 +3,7 @@
 from importlib.metadata import PackageNotFoundError, version
 
 try:
+    #: The version of the installed distribution, from its metadata (``"0.1.0"``).
     __version__ = version("fbl_pin")
 except PackageNotFoundError:  # running from a source tree that was not installed
     __version__ = "0.0.0"

@@ -57,6 +57,16 @@ class Gains:
             Undamped natural frequency ω_n [rad/s], positive.
         damping : float or array_like, shape (n,)
             Damping ratio ρ, non-negative (1 is critical damping).
+
+        Examples
+        --------
+        The thesis's gains (§5.1), ω_n = 10 rad/s, critically damped: K_p = 10² = 100,
+        K_v = 2 · 1 · 10 = 20.
+
+        >>> from fbl_pin import Gains
+        >>> gains = Gains.from_natural_frequency(2, natural_frequency=10.0, damping=1.0)
+        >>> gains.kp, gains.kv
+        (array([100., 100.]), array([20., 20.]))
         """
         _check_dimension(dimension)
         omega = check_nonnegative_vector("natural_frequency", natural_frequency, dimension)

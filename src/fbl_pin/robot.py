@@ -618,6 +618,15 @@ def load_robot(source: str | Path, *, max_joints: int = MAX_JOINTS, geometry: bo
     InvalidRobot
         If the URDF is malformed, has more than ``max_joints`` movable joints, describes
         bad physics (see the module's rules) or no controllable arm.
+
+    Examples
+    --------
+    The thesis's arm has two revolute joints, so two angles and two velocities:
+
+    >>> from fbl_pin import load_robot
+    >>> arm = load_robot("two_link")
+    >>> arm.nq, arm.nv
+    (2, 2)
     """
     max_joints = _check_max_joints(max_joints)
     text = str(source)

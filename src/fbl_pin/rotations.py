@@ -75,6 +75,16 @@ def rotation_vector(rotation: Any, name: str = "rotation") -> NDArray[np.float64
     ------
     InvalidArgument
         If ``rotation`` is not a rotation matrix (``check_rotation``).
+
+    Examples
+    --------
+    A quarter turn about z is the rotation vector (0, 0, π/2):
+
+    >>> import numpy as np
+    >>> from fbl_pin import rotation_vector
+    >>> quarter_turn = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    >>> print(rotation_vector(quarter_turn).round(6), round(np.pi / 2, 6))
+    [0.       0.       1.570796] 1.570796
     """
     return np.asarray(pin.log3(check_rotation(name, rotation)), dtype=float)
 

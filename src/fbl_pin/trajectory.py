@@ -102,6 +102,20 @@ class Quintic(_RestToRest):
         Start and goal positions [rad] (or [m] for a Cartesian straight line).
     duration : float
         Move time t_f [s].
+
+    Examples
+    --------
+    The thesis's move, 0 → 1 rad in 2 s: at rest at both ends; at mid-time halfway, at
+    the peak velocity 30 s²(1 − s)² (q_f − q₀) / t_f = 30 / 16 / 2 = 0.9375 rad/s:
+
+    >>> from fbl_pin import Quintic
+    >>> move = Quintic([0, 0], [1, 1], 2.0)
+    >>> move.sample(0.0).position, move.sample(0.0).velocity
+    (array([0., 0.]), array([0., 0.]))
+    >>> move.sample(2.0).position, move.sample(2.0).acceleration
+    (array([1., 1.]), array([0., 0.]))
+    >>> move.sample(1.0).position, move.sample(1.0).velocity
+    (array([0.5, 0.5]), array([0.9375, 0.9375]))
     """
 
     @staticmethod

@@ -405,6 +405,19 @@ def make_controller(
         frame is given to a joint-space law.
     NetworkNotFound, NetworkMismatch
         If the network file is missing or was trained for another robot or role.
+
+    Examples
+    --------
+    Computed torque on the thesis's arm, holding it at rest at q = 0 (both links
+    horizontal): the torque is the gravity torque alone, τ₁ = (m₁ + m₂) g l₁ + m₂ g l₂ =
+    5 · 9.81 · 1 + 3 · 9.81 · 1.5 = 93.195 N m, τ₂ = m₂ g l₂ = 44.145 N m.
+
+    >>> import numpy as np
+    >>> from fbl_pin import load_robot, make_controller
+    >>> ctc = make_controller("ctc", load_robot("two_link"))
+    >>> rest = np.zeros(2)
+    >>> print(ctc.compute(rest, rest, rest, rest, rest).round(6))
+    [93.195 44.145]
     """
     law = get_law(name)
     if not isinstance(robot, Robot):
