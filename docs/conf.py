@@ -24,7 +24,7 @@ SOURCE = Path(fbl_pin.__file__).resolve().parent
 
 project = "fbl_pin"
 author = "the fbl_pin engineers"
-copyright = "2026, the fbl_pin engineers"  # noqa: A001 (Sphinx's name)
+copyright = "2026, the fbl_pin engineers"  # Sphinx's name for it
 release = fbl_pin.__version__
 version = release
 
