@@ -15,6 +15,7 @@ from __future__ import annotations
 import doctest
 import importlib.util
 import inspect
+import json
 import os
 import re
 import subprocess
@@ -202,10 +203,7 @@ class Build:
     seconds: float
 
 
-@pytest.fixture(scope="module")
-def site(tmp_path_factory: pytest.TempPathFactory) -> Build:
-    """The site built once (API reference, guide; notebooks not run) into a temporary folder."""
-    out = tmp_path_factory.mktemp("site")
+def _build_site(out: Path) -> Build:
     environment = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
     command = [
         sys.executable,
@@ -235,6 +233,34 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Build:
         if re.search(r"\b(WARNING|ERROR|CRITICAL)\b", line) and "[IPKernelApp]" not in line
     ]
     return Build(out / "html", done.returncode, warnings, seconds)
+
+
+@pytest.fixture(scope="session")
+def site(tmp_path_factory: pytest.TempPathFactory) -> Build:
+    """The site built once per test run (API reference, guide; no code run), in a temp folder.
+
+    Under pytest-xdist every worker that runs one of these tests asks for it; the first
+    builds under a file lock in the run's shared temporary folder and the others read its
+    result, so the ~20 CPU-s build happens once (and two builds never write docs/generated/
+    at the same time).
+    """
+    import fcntl
+
+    shared = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        shared = shared.parent  # the folder all workers of this run share
+    out = shared / "docs-site"
+    with open(shared / "docs-site.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        record = out / "build.json"
+        if record.is_file():
+            saved = json.loads(record.read_text())
+            return Build(Path(saved["html"]), saved["returncode"], saved["warnings"], 0.0)
+        out.mkdir(exist_ok=True)
+        build = _build_site(out)
+        saved = {"html": str(build.html), "returncode": build.returncode}
+        record.write_text(json.dumps({**saved, "warnings": build.warnings}))
+        return build
 
 
 @pytest.mark.slow
