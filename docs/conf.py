@@ -82,12 +82,13 @@ numpydoc_xref_aliases = {
 # docs/notebooks/ (ignored by git; the page notebooks.md lists it) receives the executed
 # copies, which myst-nb renders as they are (nb_execution_mode "off": it executes nothing
 # itself). They are run here rather than by myst-nb because myst-nb runs them one after the
-# other inside one read batch, 4-5 min on 2 cores; run two at a time they take the time of
-# the slowest pair (about 1.5 min), on a warm kernel and network cache (CI builds the site
-# after the tests). An executed copy is kept in docs/_build/.notebooks/ under a key of the
-# notebook's bytes and of every source file of the package, so a local rebuild reruns only
-# what changed; CI starts without docs/_build and runs them all. A cell that raises, or
-# runs longer than NOTEBOOK_CELL_TIMEOUT_S, fails the build with the cell and its error.
+# other inside one read batch (4-5 min measured on the shared 2-core machine); run two at a
+# time they take about half (about 80 CPU-s in all, on a warm kernel and network cache: CI
+# builds the site after the tests). An executed copy is kept in docs/_build/.notebooks/
+# under a key of the notebook's bytes and of every source file of the package, so a local
+# rebuild reruns only what changed; CI starts without docs/_build and runs them all. A
+# cell that raises, or runs longer than NOTEBOOK_CELL_TIMEOUT_S, fails the build with the
+# cell and its error.
 NOTEBOOKS = DOCS.parent / "notebooks"
 STUDIES = DOCS / "notebooks"
 EXECUTED = DOCS / "_build" / ".notebooks"
