@@ -318,9 +318,9 @@ def test_page_renders_with_its_navigation(
     # (A build with warnings still writes every page: the rendering is checked either way.)
     path = site.html / page
     png = screenshot(path, tmp_path / "page.png", width=VIEW[0], height=VIEW[1], budget_ms=2000)
-    # A blank page has no ink; an unstyled error page or a page whose theme failed to load
-    # a few lines of text (under 0.5 %). The pydata theme's header, side bars and text
-    # give these pages 2-5 % (measured: see the report); 1 % separates the two cases.
+    # Measured at 1280 x 900: a blank page has 0 % ink, a heading and a line of text
+    # without any style sheet (an error page, a theme that failed to load) 0.25 %, these
+    # two pages with the pydata theme's header, side bars and text 5.7 %. 1 % lies between.
     ink = _ink(png)
     assert ink > 0.01, f"{png} is (nearly) blank: {ink:.2%} ink"
     dom = dump_dom(path, width=VIEW[0], height=VIEW[1], budget_ms=2000)
