@@ -138,7 +138,7 @@ class Robot:
         base (free-flyer or planar root joint; fbl_pin controls fixed-base arms), a joint
         other than revolute, continuous or prismatic (spherical, composite), or a
         body whose mass is negative or not finite, whose centre of mass is not finite, or
-        whose rotational inertia is not physical (see :data:`INERTIA_TOLERANCE`).
+        whose rotational inertia is not physical (see ``INERTIA_TOLERANCE``).
     """
 
     def __init__(
@@ -574,7 +574,7 @@ def load_robot(source: str | Path, *, max_joints: int = MAX_JOINTS, geometry: bo
     source : str or Path
         ``"two_link"`` (the thesis's arm), a path to a ``.urdf`` file, or an
         example-robot-data name such as ``"ur5"``, ``"panda"``, ``"double_pendulum"``
-        (optionally prefixed ``"example-robot-data:"``, as in :attr:`Robot.source`).
+        (optionally prefixed ``"example-robot-data:"``, as in ``Robot.source``).
     max_joints : int, optional
         Most movable joints the robot may have (:data:`MAX_JOINTS` by default).
     geometry : bool
@@ -592,6 +592,15 @@ def load_robot(source: str | Path, *, max_joints: int = MAX_JOINTS, geometry: bo
     InvalidRobot
         If the URDF is malformed, has more than ``max_joints`` movable joints, describes
         bad physics (see the module's rules) or no controllable arm.
+
+    Examples
+    --------
+    The thesis's arm has two revolute joints, so two angles and two velocities:
+
+    >>> from fbl_pin import load_robot
+    >>> arm = load_robot("two_link")
+    >>> arm.nq, arm.nv
+    (2, 2)
     """
     max_joints = _check_max_joints(max_joints)
     text = str(source)
