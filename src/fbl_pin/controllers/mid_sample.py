@@ -222,7 +222,7 @@ class MidSamplePrediction(Controller):
         ``state`` port: the previous torque (nq entries [N m]), the previous reference
         acceleration (output_dimension entries) and a flag that is 0 before the first
         sample and 1 after. The model's forward dynamics are the symbolic kernel's ABA at
-        the inertial parameters of :attr:`robot` (constants of the Function). So the option
+        the inertial parameters of ``robot`` (constants of the Function). So the option
         runs in the compiled loop too; the wrapped law must have a CasADi form without a
         state of its own, and its singularity check (``decoupling``) is not carried over.
 

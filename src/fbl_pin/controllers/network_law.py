@@ -47,7 +47,7 @@ class NetworkLaw(Controller):
         self.envelope.reset()
 
     def run_report(self) -> dict[str, Any]:
-        """The envelope check of the run (:meth:`.EnvelopeMonitor.report`).
+        """The envelope check of the run (``EnvelopeMonitor.report``).
 
         ``out_of_envelope_fraction`` is the fraction of the samples since :meth:`reset`
         with some network input more than the margin of its training range outside that
