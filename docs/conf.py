@@ -250,3 +250,10 @@ def _prepare_notebooks(app: Any) -> None:
     for source in NOTEBOOKS.glob("*.ipynb"):
         if not (STUDIES / source.name).is_file():
             shutil.copyfile(source, STUDIES / source.name)
+
+
+# Top-level pages have no section to navigate: no empty left sidebar there.
+html_sidebars = {
+    page: []
+    for page in ("index", "getting-started", "choosing", "reproduction", "architecture", "api")
+}
