@@ -6,11 +6,11 @@ import argparse
 from pathlib import Path
 
 from ..exceptions import InvalidArgument
-from ..learning import DEFAULT_NFL_ITERATIONS, DEFAULT_SAMPLES, train_nctc, train_nfl
+from ..learning import DEFAULT_SAMPLES, train_nctc, train_nfl
 from ..learning.envelope import OperatingEnvelope
 from ..learning.experiment import MAX_TRAINING_SAMPLES
-from ..learning.recipes import DEFAULT_NCTC_ITERATIONS, RECIPES, train_literal_nfl
-from ..neural import save_affine_model, save_model
+from ..learning.recipes import RECIPES, train_literal_nfl
+from ..neural import AffineNeuralModel, save_affine_model, save_model
 from ..robot import load_robot
 from ..sim import make_plant
 from .arguments import (
@@ -52,9 +52,11 @@ def add_command(commands: argparse._SubParsersAction) -> None:
         "--recipe",
         default="default",
         choices=list(RECIPES),
-        help="NCTC training: default (Levenberg-Marquardt, linear output, biases) or thesis "
-        "(10-5-1 bipolar sub-networks, no biases, pattern back-propagation, backward "
-        "differences; see fbl_pin.learning.recipes.ThesisRecipe)",
+        help="default (Levenberg-Marquardt, linear output, biases; for nfl the structured "
+        "α + β v) or thesis (10-5-1 bipolar sub-networks, no biases, pattern "
+        "back-propagation, backward differences; for nfl and nfl-literal the thesis's "
+        "black-box (q, q̇, v) -> τ, run with --controller nfl-literal; see "
+        "fbl_pin.learning.recipes.ThesisRecipe and train_nfl)",
     )
     parser.add_argument(
         "--method",
@@ -115,10 +117,6 @@ def run(args: argparse.Namespace) -> int:
             "--role nfl",
             "the NFL network is trained by Levenberg-Marquardt only",
         )
-    if args.recipe == "thesis" and args.role != "nctc":
-        refuse_together(
-            "--recipe thesis", f"--role {args.role}", "the thesis recipe trains the NCTC network"
-        )
     if args.recipe == "thesis" and args.method not in (None, "lm"):
         refuse_together(
             f"--method {args.method}", "--recipe thesis", "the thesis recipe fixes the training"
@@ -144,28 +142,23 @@ def run(args: argparse.Namespace) -> int:
     if args.masses is not None:
         robot = robot.with_masses(args.masses)
     plant = make_plant(args.plant, robot)
-    if args.role == "nfl":
-        affine, report = train_nfl(
+    if args.role in ("nfl", "nfl-literal"):
+        train = train_nfl if args.role == "nfl" else train_literal_nfl
+        network, report = train(
             plant,
             seed=args.seed,
             samples=args.samples,
-            iterations=DEFAULT_NFL_ITERATIONS if args.iterations is None else args.iterations,
+            iterations=args.iterations,
             progress=args.progress,
+            recipe=args.recipe,
         )
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        written = save_affine_model(affine, args.out, robot=robot.name)
-    elif args.role == "nfl-literal":
-        literal, report = train_literal_nfl(
-            plant,
-            seed=args.seed,
-            samples=args.samples,
-            iterations=DEFAULT_NCTC_ITERATIONS if args.iterations is None else args.iterations,
-            progress=args.progress,
-        )
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        written = save_model(
-            literal, args.out, robot=robot.name, n_joints=robot.nq, role="nfl-literal"
-        )
+        if isinstance(network, AffineNeuralModel):
+            written = save_affine_model(network, args.out, robot=robot.name)
+        else:  # the black-box (q, q̇, v) -> τ of the literal law (thesis §4.5)
+            written = save_model(
+                network, args.out, robot=robot.name, n_joints=robot.nq, role="nfl-literal"
+            )
     else:
         model, report = train_nctc(
             plant,
@@ -186,6 +179,11 @@ def run(args: argparse.Namespace) -> int:
         f"{args.seed}): train loss {report.train_loss:.3g}, torque RMS [{rms}] N m, "
         f"{report.train_time:.1f} s; wrote {written}"
     )
+    if args.role == "nfl" and args.recipe == "thesis":
+        print(
+            "the thesis's NFL network is a black box (q, q̇, v) -> τ: run it with "
+            "`fbl-pin simulate --controller nfl-literal --network PATH`"
+        )
     return 0
 
 

@@ -17,9 +17,10 @@ from __future__ import annotations
 import copy
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
-from typing import Any, Literal
+from typing import Any, Literal, overload
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..controllers.literal_nfl import literal_nfl_feature_names
 from ..exceptions import InvalidArgument
@@ -130,16 +131,48 @@ def check_recipe(recipe: Any) -> Recipe:
 
 def thesis_model(n: int, seed: int, recipe: ThesisRecipe = THESIS_RECIPE) -> NeuralModel:
     """An untrained NCTC model as the thesis builds it: bipolar throughout, biases zero."""
+    return _thesis_network(
+        n, nctc_input_indices(n), joint_feature_names(n), seed=seed, biases=recipe.biases
+    )
+
+
+def thesis_nfl_model(n: int, seed: int, recipe: ThesisRecipe = THESIS_RECIPE) -> NeuralModel:
+    """An untrained NFL network as the thesis states it (§4.5): ``(q, q̇, v) → τ``.
+
+    One 10-5-1 sub-network per joint torque (the thesis's only stated architecture,
+    §3.3.1), each seeing all ``3 n`` inputs ``q1 .. qn dq1 .. dqn v1 .. vn`` (§4.5 lists
+    "the position, velocity and the external reference input v" with no per-link choice,
+    unlike §3.5 for NCTC), the bipolar sigmoid in every layer and the biases zero
+    (eq. 3.6-3.7); see :func:`train_nfl`.
+    """
+    return _thesis_network(
+        n,
+        [tuple(range(3 * n))] * n,
+        literal_nfl_feature_names(n),
+        seed=seed,
+        biases=recipe.biases,
+    )
+
+
+def _thesis_network(
+    n: int,
+    input_indices: Sequence[tuple[int, ...]],
+    feature_names: Sequence[str],
+    *,
+    seed: int,
+    biases: bool,
+) -> NeuralModel:
+    """``n`` bipolar 10-5-1 sub-networks of ``3 n`` features, biases zeroed unless ``biases``."""
     model = NeuralModel(
         3 * n,
-        nctc_input_indices(n),
-        hidden=recipe.hidden,
+        input_indices,
+        hidden=THESIS_RECIPE.hidden,
         output_activation="bipolar",
         seed=seed,
-        feature_names=joint_feature_names(n),
+        feature_names=feature_names,
         output_names=[f"tau{i + 1}" for i in range(n)],
     )
-    if not recipe.biases:
+    if not biases:
         for net in model.subnetworks:
             theta = net.parameters
             for layer in range(net.n_layers):
@@ -170,9 +203,80 @@ def train_thesis_nctc(
     training on new mass change data"): the model keeps its weights and scalers and
     training continues from them.
     """
-    report = train_pattern_backprop(
+    return _train_thesis(
         model,
         data.nctc_features(),
+        data,
+        seed=seed,
+        recipe=recipe,
+        max_epochs=max_epochs,
+        progress=progress,
+    )
+
+
+#: What ``v`` is in the NFL data (thesis §4.5, :func:`train_nfl`): the acceleration each
+#: torque realised (the library's reading, role ``nfl``) or the PD output (the literal one).
+NflReading = Literal["acceleration", "pd-output"]
+
+
+def thesis_nfl_features(data: PlantData, reading: NflReading) -> NDArray[np.float64]:
+    """Inputs ``[q, q̇, v]`` of the thesis's NFL network for the reading of ``v``.
+
+    ``"acceleration"``: ``v = q̈``, the acceleration each torque realised (from the data's
+    differences); ``"pd-output"``: ``v`` the PD loop's output (= τ, the thesis's literal
+    "the output of the PD controller v is taken to be equal to the torque value", §4.5).
+    """
+    if reading == "acceleration":
+        return np.hstack([data.q, data.dq, data.ddq])
+    if reading == "pd-output":
+        return literal_nfl_features(data)
+    raise InvalidArgument(f"reading must be 'acceleration' or 'pd-output'; got {reading!r}")
+
+
+def train_thesis_nfl(
+    model: NeuralModel,
+    data: PlantData,
+    reading: NflReading,
+    *,
+    seed: int = 0,
+    recipe: ThesisRecipe = THESIS_RECIPE,
+    max_epochs: int | None = None,
+    progress: bool = False,
+) -> TrainingReport:
+    """Train the thesis's NFL network :func:`thesis_nfl_model` on ``data`` (in place).
+
+    The same pattern back-propagation as :func:`train_thesis_nctc` on the inputs
+    :func:`thesis_nfl_features` (``reading`` says what ``v`` is) and the torques.
+    """
+    report = _train_thesis(
+        model,
+        thesis_nfl_features(data, reading),
+        data,
+        seed=seed,
+        recipe=recipe,
+        max_epochs=max_epochs,
+        progress=progress,
+    )
+    model.training_info["reading"] = (
+        "literal: v = PD output = tau" if reading == "pd-output" else "v = realised acceleration"
+    )
+    return report
+
+
+def _train_thesis(
+    model: NeuralModel,
+    features: NDArray[np.float64],
+    data: PlantData,
+    *,
+    seed: int,
+    recipe: ThesisRecipe,
+    max_epochs: int | None,
+    progress: bool,
+) -> TrainingReport:
+    """Pattern back-propagation of ``recipe`` on ``features`` → ``data.tau``, recorded."""
+    report = train_pattern_backprop(
+        model,
+        features,
         data.tau,
         learning_rate=recipe.learning_rate,
         error_goal=recipe.error_goal,
@@ -353,34 +457,136 @@ def _copy_of(model: Any, n: int) -> NeuralModel:
     return copy.deepcopy(model)
 
 
+@overload
+def train_nfl(
+    plant: Robot | Plant,
+    *,
+    seed: int = ...,
+    samples: int = ...,
+    iterations: int | None = ...,
+    hidden: Sequence[int] = ...,
+    beta_hidden: Sequence[int] = ...,
+    data: PlantData | None = ...,
+    progress: bool = ...,
+    recipe: Literal["default"] = ...,
+) -> tuple[AffineNeuralModel, TrainingReport]: ...
+
+
+@overload
+def train_nfl(
+    plant: Robot | Plant,
+    *,
+    seed: int = ...,
+    samples: int = ...,
+    iterations: int | None = ...,
+    hidden: Sequence[int] = ...,
+    beta_hidden: Sequence[int] = ...,
+    data: PlantData | None = ...,
+    progress: bool = ...,
+    recipe: Literal["thesis"],
+) -> tuple[NeuralModel, TrainingReport]: ...
+
+
+@overload
+def train_nfl(
+    plant: Robot | Plant,
+    *,
+    seed: int = ...,
+    samples: int = ...,
+    iterations: int | None = ...,
+    hidden: Sequence[int] = ...,
+    beta_hidden: Sequence[int] = ...,
+    data: PlantData | None = ...,
+    progress: bool = ...,
+    recipe: Recipe,
+) -> tuple[AffineNeuralModel | NeuralModel, TrainingReport]: ...
+
+
 def train_nfl(
     plant: Robot | Plant,
     *,
     seed: int = 0,
     samples: int = DEFAULT_SAMPLES,
-    iterations: int = DEFAULT_NFL_ITERATIONS,
+    iterations: int | None = None,
     hidden: Sequence[int] = (10, 5),
     beta_hidden: Sequence[int] = (10,),
     data: PlantData | None = None,
     progress: bool = False,
-) -> tuple[AffineNeuralModel, TrainingReport]:
-    """Measure NFL data on ``plant`` (thesis §4.5) and train τ = α(x) + β(x) v by LM.
+    recipe: Recipe = "default",
+) -> tuple[AffineNeuralModel | NeuralModel, TrainingReport]:
+    """Measure NFL data on ``plant`` (thesis §4.5) and train the NFL network.
 
-    Parameters are those of :func:`train_nctc`; ``hidden`` and ``beta_hidden`` size the α
-    and β networks (see :class:`~fbl_pin.neural.affine.AffineNeuralModel`).
+    ``v`` is the acceleration each torque realised (the reading of
+    :mod:`fbl_pin.learning.experiment`; :func:`train_literal_nfl` is the thesis's literal
+    one, v the PD output).
+
+    Parameters
+    ----------
+    plant, seed, samples, data, progress
+        As for :func:`train_nctc`; the data are :func:`~fbl_pin.learning.nfl_data`.
+    iterations : int, optional
+        LM iterations (:data:`DEFAULT_NFL_ITERATIONS` by default) or, with the thesis
+        recipe, pattern back-propagation epochs (the recipe's ``max_epochs`` by default).
+    hidden, beta_hidden : sequence of int
+        Hidden layers of the α and β networks (see
+        :class:`~fbl_pin.neural.affine.AffineNeuralModel`); default recipe only.
+    recipe : {"default", "thesis"}
+        ``"default"``: the structured τ = α(x) + β(x) v (an
+        :class:`~fbl_pin.neural.AffineNeuralModel`) trained by Levenberg–Marquardt on
+        interval-centred differences. ``"thesis"``: the thesis's network and training
+        (:data:`THESIS_RECIPE`), a :class:`~fbl_pin.neural.NeuralModel`
+        (:func:`thesis_nfl_model`) driven by the black-box law
+        :class:`~fbl_pin.controllers.literal_nfl.LiteralNeuroFeedbackLinearization`
+        (``fbl-pin simulate --controller nfl-literal``). Stated by the thesis:
+
+        - a network mapping ``(v, q, q̇)`` to the torque vector τ (§4.5); the data: a sine
+          with random noise as the reference of a PD loop on the plant, ten thousand
+          samples (§4.5), the inputs and outputs scaled to about ±1 (§3.5);
+        - the bipolar sigmoid in every layer and no biases (eq. 3.6-3.7), pattern
+          back-propagation with a fixed learning rate until an error goal (§3.3,
+          eq. 3.8-3.12) — the thesis's only network and training description.
+
+        Left open, chosen here (each from the section named):
+
+        - *sub-networks*: two (one per joint torque), each 10-5-1, as §3.3.1 states for
+          "the network used in this work"; §4.5 names no other;
+        - *inputs of each sub-network*: all ``3 n`` of ``[q, q̇, v]`` (§4.5 gives no
+          per-link selection, where §3.5 does for NCTC);
+        - *what v is*: the realised acceleration ``q̈_k`` (this reading; §4.1's
+          linearised ``ÿ = v``), not the PD output of §4.5's last sentence;
+        - *velocities and accelerations*: the causal backward differences of the measured
+          positions at each sampling instant (``differences="backward"``, §3.5's rule for
+          measured data; §4.5 saves the plant's velocity, which a real arm measures only
+          through its encoder's differences);
+        - *η, error goal, epochs, pattern order, initial weights*: those of NCTC
+          (:class:`ThesisRecipe`, §3.3 gives no values);
+        - *the sine, its noise and the PD gains*: those of
+          :func:`~fbl_pin.learning.nfl_data` (§4.5 gives no values).
     """
     n = plant.nq
+    thesis = check_recipe(recipe) == "thesis"
+    if thesis and (tuple(hidden) != (10, 5) or tuple(beta_hidden) != (10,)):
+        raise InvalidArgument(
+            "recipe='thesis' fixes the network (two 10-5-1 sub-networks of (q, q̇, v)): "
+            "leave hidden and beta_hidden at their defaults"
+        )
     if data is None:
-        data = nfl_data(plant, seed=seed, samples=samples)
+        differences: Differences = THESIS_RECIPE.differences if thesis else "interval"
+        data = nfl_data(plant, seed=seed, samples=samples, differences=differences)
     if data.n_joints != n:
         raise InvalidArgument(f"data are for {data.n_joints} joints; the plant has {n}")
+    if thesis:
+        network = thesis_nfl_model(n, seed)
+        return network, train_thesis_nfl(
+            network, data, "acceleration", seed=seed, max_epochs=iterations, progress=progress
+        )
     model = AffineNeuralModel(n, hidden=hidden, beta_hidden=beta_hidden, seed=seed)
     report = train_affine_levenberg_marquardt(
         model,
         data.nfl_state(),
         data.nfl_input(),
         data.tau,
-        max_iterations=iterations,
+        max_iterations=iterations or DEFAULT_NFL_ITERATIONS,
         seed=seed,
         progress=progress,
     )
@@ -398,25 +604,38 @@ def train_literal_nfl(
     *,
     seed: int = 0,
     samples: int = DEFAULT_SAMPLES,
-    iterations: int = DEFAULT_NCTC_ITERATIONS,
+    iterations: int | None = None,
     data: PlantData | None = None,
     progress: bool = False,
+    recipe: Recipe = "default",
 ) -> tuple[NeuralModel, TrainingReport]:
     """Train the thesis's NFL as stated: a network ``(q, q̇, v) → τ``, v the PD output.
 
     The data are :func:`~fbl_pin.learning.nfl_data` (the thesis's noisy-sine PD
     experiment, §4.5) and ``v`` is the PD loop's output, which equals the applied torque
     ("the output of the PD controller v is taken to be equal to the torque value"). One
-    10-5-1 sub-network per joint sees all ``3 n`` inputs. Trained by Levenberg–Marquardt
-    (``iterations``), so that what the controller does is the reading's doing, not a
-    training shortfall: the network learns ``τ ≈ v`` (see
-    :mod:`fbl_pin.controllers.literal_nfl`).
+    10-5-1 sub-network per joint sees all ``3 n`` inputs. ``recipe="default"``:
+    Levenberg–Marquardt (``iterations``, :data:`DEFAULT_NCTC_ITERATIONS` by default), a
+    linear output layer and biases, so that what the controller does is the reading's
+    doing, not a training shortfall: the network learns ``τ ≈ v`` (see
+    :mod:`fbl_pin.controllers.literal_nfl`). ``recipe="thesis"``: the thesis's network
+    and training (:func:`thesis_nfl_model`, :func:`train_thesis_nfl`; every choice as
+    for :func:`train_nfl`'s thesis recipe, with ``v`` the PD output; ``iterations`` is the
+    epoch budget). ``τ = v`` is odd in the scaled inputs (``v`` and ``τ`` have the same
+    range), so the bias-free network can represent it.
     """
     n = plant.nq
+    thesis = check_recipe(recipe) == "thesis"
     if data is None:
-        data = nfl_data(plant, seed=seed, samples=samples)
+        differences: Differences = THESIS_RECIPE.differences if thesis else "interval"
+        data = nfl_data(plant, seed=seed, samples=samples, differences=differences)
     if data.n_joints != n:
         raise InvalidArgument(f"data are for {data.n_joints} joints; the plant has {n}")
+    if thesis:
+        network = thesis_nfl_model(n, seed)
+        return network, train_thesis_nfl(
+            network, data, "pd-output", seed=seed, max_epochs=iterations, progress=progress
+        )
     model = NeuralModel(
         3 * n,
         [tuple(range(3 * n))] * n,
@@ -429,7 +648,7 @@ def train_literal_nfl(
         model,
         literal_nfl_features(data),
         data.tau,
-        max_iterations=iterations,
+        max_iterations=iterations or DEFAULT_NCTC_ITERATIONS,
         seed=seed,
         progress=progress,
     )

@@ -28,19 +28,25 @@ about 20 numpy calls for all sub-networks together, ~25 µs, i.e. ~0.25 s per ep
 
 from __future__ import annotations
 
+import functools
+import itertools
 import math
 import time
+from collections.abc import Callable, Sequence
 from typing import Any
 
+import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from .._validation import check_positive
-from ..exceptions import InvalidArgument, TrainingDiverged
+from ..exceptions import CompilationError, InvalidArgument, TrainingDiverged
+from ..toolchain.build import compile_function
 from .model import NeuralModel
 from .model_training import _mse, _prepare, _rms
+from .network import MLP
 from .training import PartResult, TrainingReport, check_count, make_report, training_info
 
 
@@ -119,73 +125,37 @@ def train_pattern_backprop(
     depth = nets[0].n_layers
     if any(net.n_layers != depth or net.layer_sizes[1:] != nets[0].layer_sizes[1:] for net in nets):
         raise InvalidArgument("all sub-networks must have the same hidden layers")
-    widest = max(len(idx) for idx in model.input_indices)
     n, parts = split.xs_train.shape[0], len(nets)
-    # Patterns (N, parts, widest, 1): each sub-network's own inputs, zero-padded.
-    x = np.zeros((n, parts, widest, 1))
-    for k, idx in enumerate(model.input_indices):
-        x[:, k, : len(idx), 0] = split.xs_train[:, list(idx)]
-    d = np.ascontiguousarray(split.ys_train.T.reshape(parts, n).T.reshape(n, parts, 1, 1))
-    # Stacked weights (parts, fan_out, fan_in), padded input columns zero (they stay zero:
-    # their increments are δ · 0).
-    weights = [np.zeros((parts, nets[0].layer_sizes[1], widest))]
-    weights += [
-        np.zeros((parts, nets[0].layer_sizes[layer_index + 1], nets[0].layer_sizes[layer_index]))
-        for layer_index in range(1, depth)
-    ]
-    bias = [
-        np.zeros((parts, nets[0].layer_sizes[layer_index + 1], 1)) for layer_index in range(depth)
-    ]
-    for k, (net, idx) in enumerate(zip(nets, model.input_indices, strict=True)):
-        weights[0][k, :, : len(idx)] = net.weights(0)
-        for layer_index in range(1, depth):
-            weights[layer_index][k] = net.weights(layer_index)
-        if biases:
-            for layer_index in range(depth):
-                bias[layer_index][k, :, 0] = net.biases(layer_index)
-    rate = np.full((parts, 1, 1), eta)  # set to 0 for a sub-network that reached the goal
-
-    def forward(pattern: NDArray[np.float64]) -> list[NDArray[np.float64]]:
-        outputs = [pattern]
-        for w, b in zip(weights, bias, strict=True):
-            outputs.append(np.tanh(0.5 * (np.matmul(w, outputs[-1]) + b)))
-        return outputs
+    sizes = [net.layer_sizes for net in nets]
+    theta = np.concatenate([net.parameters for net in nets])
+    if not biases:
+        theta[_bias_mask(sizes)] = 0.0
+    epoch_step = _epoch_function(sizes, model.input_indices, biases)
+    xs = np.ascontiguousarray(split.xs_train.T)  # (n_features, N): one pattern per column
+    ds = np.ascontiguousarray(split.ys_train.T)  # (parts, N)
+    rate = np.full(parts, eta)  # set to 0 for a sub-network that reached the goal
 
     def epoch_mse() -> NDArray[np.float64]:
-        a = x[:, :, :, 0].transpose(1, 0, 2)  # (parts, N, widest)
-        for w, b in zip(weights, bias, strict=True):
-            a = np.tanh(0.5 * (np.matmul(a, w.transpose(0, 2, 1)) + b.transpose(0, 2, 1)))
-        error = a[:, :, 0] - d[:, :, 0, 0].T
-        return np.asarray(np.mean(error * error, axis=1))
+        _set_parameters(nets, theta)
+        return np.array(
+            [
+                _mse(net, split.xs_train[:, list(idx)], split.ys_train[:, [k]])
+                for k, (net, idx) in enumerate(zip(nets, model.input_indices, strict=True))
+            ]
+        )
 
     start = time.perf_counter()
     history = [epoch_mse()]
     stopped = np.zeros(parts, dtype=bool)
     done_at = np.full(parts, epochs)
     epoch = 0
-    transposed = [(0, 2, 1)] * depth
     with (
         threadpool_limits(1),
         tqdm(total=epochs, desc="pattern backprop", disable=not progress, leave=False) as bar,
     ):
         for epoch in range(1, epochs + 1):
-            order = rng.permutation(n) if shuffle else range(n)
-            for index in order:
-                outputs = forward(x[index])
-                z = outputs[-1]
-                delta = 0.5 * (d[index] - z) * (1.0 - z * z)  # eq. 3.9
-                for layer in range(depth - 1, -1, -1):
-                    below = outputs[layer]
-                    if layer > 0:  # eq. 3.10, with the weights before this update
-                        upstream = (1.0 - below * below) * np.matmul(
-                            weights[layer].transpose(transposed[layer]), delta
-                        )
-                    step = rate * delta
-                    weights[layer] += np.matmul(step, below.transpose(0, 2, 1))  # 3.11-3.12
-                    if biases:
-                        bias[layer] += step
-                    if layer > 0:
-                        delta = upstream
+            order = rng.permutation(n) if shuffle else np.arange(n)
+            theta = epoch_step(theta, xs[:, order], ds[:, order], rate)
             mse = epoch_mse()
             history.append(mse)
             bar.update(1)
@@ -201,12 +171,7 @@ def train_pattern_backprop(
             rate[stopped] = 0.0
             if stopped.all():
                 break
-    for k, (net, idx) in enumerate(zip(nets, model.input_indices, strict=True)):
-        theta = []
-        for layer_index in range(depth):
-            w = weights[0][k, :, : len(idx)] if layer_index == 0 else weights[layer_index][k]
-            theta += [w.ravel(), bias[layer_index][k, :, 0]]
-        net.set_parameters(np.concatenate(theta))
+    _set_parameters(nets, theta)
     results = [
         PartResult(
             int(min(done_at[k], epoch)),
@@ -234,3 +199,142 @@ def train_pattern_backprop(
         learning_rate=eta, error_goal=goal, biases=biases, shuffle=shuffle, epochs=epoch
     )
     return report
+
+
+#: Patterns per call of the compiled epoch (a CasADi ``mapaccum`` of the one-pattern
+#: update); the remainder of an epoch goes through the one-pattern function.
+CHUNK = 500
+
+Sizes = Sequence[tuple[int, ...]]
+
+
+def _layer_slices(sizes: tuple[int, ...], start: int) -> list[tuple[int, int, int]]:
+    """(weights start, bias start, end) of each layer in a flat MLP parameter vector."""
+    slices = []
+    for fan_in, fan_out in itertools.pairwise(sizes):
+        slices.append((start, start + fan_in * fan_out, start + fan_in * fan_out + fan_out))
+        start += fan_in * fan_out + fan_out
+    return slices
+
+
+def _offsets(sizes: Sizes) -> list[int]:
+    """Start of each sub-network's parameters in the stacked vector."""
+    starts = [0]
+    for layer_sizes in sizes:
+        starts.append(starts[-1] + sum(a * b + b for a, b in itertools.pairwise(layer_sizes)))
+    return starts
+
+
+def _bias_mask(sizes: Sizes) -> NDArray[np.bool_]:
+    """True at every bias of the stacked parameter vector."""
+    starts = _offsets(sizes)
+    mask = np.zeros(starts[-1], dtype=bool)
+    for layer_sizes, start in zip(sizes, starts, strict=False):
+        for _, bias, end in _layer_slices(layer_sizes, start):
+            mask[bias:end] = True
+    return mask
+
+
+def _set_parameters(nets: Sequence[MLP], theta: NDArray[np.float64]) -> None:
+    """Write the stacked parameter vector back into the sub-networks."""
+    starts = _offsets([net.layer_sizes for net in nets])
+    for k, net in enumerate(nets):
+        net.set_parameters(np.asarray(theta[starts[k] : starts[k + 1]], dtype=float))
+
+
+def _one_pattern(sizes: Sizes, indices: Sequence[tuple[int, ...]], biases: bool) -> ca.Function:
+    """``θ' = update(θ, x, d, η)``: eq. 3.6-3.12 for one pattern, every sub-network at once.
+
+    ``θ`` stacks the sub-networks' flat parameters (per layer ``W`` row-major, then ``b``),
+    ``x`` is the scaled feature vector, ``d`` the scaled targets (one per sub-network) and
+    ``η`` the learning rate of each sub-network (0 once it reached the goal). Every
+    error signal uses the weights before this pattern's update (eq. 3.10 before 3.11).
+    """
+    starts = _offsets(sizes)
+    theta = ca.SX.sym("theta", starts[-1])
+    x = ca.SX.sym("x", max(max(idx) for idx in indices) + 1)
+    d = ca.SX.sym("d", len(sizes))
+    rate = ca.SX.sym("rate", len(sizes))
+    updated = []
+    for k, (layer_sizes, idx) in enumerate(zip(sizes, indices, strict=True)):
+        layers = _layer_slices(layer_sizes, starts[k])
+        weights = [
+            ca.reshape(theta[w:b], fan_in, fan_out).T  # row-major W (fan_out, fan_in)
+            for (w, b, _), fan_in, fan_out in zip(
+                layers, layer_sizes[:-1], layer_sizes[1:], strict=True
+            )
+        ]
+        bias = [theta[b:end] for _, b, end in layers]
+        outputs = [ca.vertcat(*[x[i] for i in idx])]
+        for w, b in zip(weights, bias, strict=True):
+            outputs.append(ca.tanh(0.5 * (ca.mtimes(w, outputs[-1]) + b)))  # eq. 3.6-3.7
+        z = outputs[-1]
+        delta = 0.5 * (d[k] - z) * (1.0 - z * z)  # eq. 3.9
+        increments: list[ca.SX] = []
+        for layer in range(len(weights) - 1, -1, -1):
+            below = outputs[layer]
+            step = rate[k] * delta
+            increments[:0] = [
+                ca.reshape(ca.mtimes(step, below.T).T, -1, 1),  # eq. 3.11-3.12, row-major
+                step if biases else ca.SX.zeros(step.shape),
+            ]
+            if layer > 0:  # eq. 3.10, with the weights before this update
+                delta = (1.0 - below * below) * ca.mtimes(weights[layer].T, delta)
+        updated.append(theta[starts[k] : starts[k + 1]] + ca.vertcat(*increments))
+    return ca.Function(
+        "pattern_update",
+        [theta, x, d, rate],
+        [ca.vertcat(*updated)],
+        ["theta", "x", "d", "rate"],
+        ["theta_next"],
+    )
+
+
+EpochStep = Callable[
+    [NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]],
+    NDArray[np.float64],
+]
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled(
+    sizes: tuple[tuple[int, ...], ...], indices: tuple[tuple[int, ...], ...], biases: bool
+) -> tuple[ca.Function, ca.Function]:
+    """The one-pattern update and its :data:`CHUNK`-pattern ``mapaccum``, compiled to C.
+
+    Built once per architecture and process, and the C library once per machine (the
+    toolchain's cache). Without a working C compiler both run in CasADi's virtual machine:
+    the same instructions in the same order, so the same numbers, only slower.
+    """
+    one = _one_pattern(sizes, indices, biases)
+    chunk = one.mapaccum("pattern_chunk", CHUNK)
+    try:
+        return compile_function(one), compile_function(chunk)
+    except CompilationError:
+        return one, chunk
+
+
+def _epoch_function(sizes: Sizes, indices: Sequence[tuple[int, ...]], biases: bool) -> EpochStep:
+    """One epoch: the patterns' columns in the given order, one update each."""
+    one, chunk = _compiled(
+        tuple(tuple(s) for s in sizes), tuple(tuple(i) for i in indices), bool(biases)
+    )
+
+    def epoch(
+        theta: NDArray[np.float64],
+        xs: NDArray[np.float64],
+        ds: NDArray[np.float64],
+        rate: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        n = xs.shape[1]
+        state = ca.DM(theta)
+        rates = np.repeat(rate[:, None], CHUNK, axis=1)
+        full = n - n % CHUNK
+        for begin in range(0, full, CHUNK):
+            end = begin + CHUNK
+            state = chunk(state, xs[:, begin:end], ds[:, begin:end], rates)[:, -1]
+        for column in range(full, n):
+            state = one(state, xs[:, column], ds[:, column], rate)
+        return np.asarray(state, dtype=float).ravel()
+
+    return epoch

@@ -57,10 +57,13 @@ from ..learning.network_cache import cached_arrays, cached_network
 from ..learning.recipes import (
     THESIS_RECIPE,
     THESIS_RECIPE_WITH_BIASES,
+    NflReading,
     ThesisRecipe,
     thesis_model,
+    thesis_nfl_model,
     train_literal_nfl,
     train_thesis_nctc,
+    train_thesis_nfl,
 )
 from ..neural import train_levenberg_marquardt
 from ..plotting import Quantity, plot_comparison
@@ -149,6 +152,10 @@ def reproduce(
                 made = nctc_data(robot, seed=seed + offset, samples=samples, differences="backward")
             elif name.startswith("nctc"):
                 made = nctc_data(robot, seed=seed + offset, samples=samples)
+            elif name.startswith("nfl-backward"):
+                made = nfl_data(
+                    robot, seed=seed + 2 + offset, samples=samples, differences="backward"
+                )
             else:
                 made = nfl_data(robot, seed=seed + 2 + offset, samples=samples)
             data_cache[name] = made
@@ -246,6 +253,34 @@ def reproduce(
             )[0],
         )
 
+    def nfl_thesis(
+        key: str, dataset: str, reading: NflReading, start_from: str | None = None
+    ) -> None:
+        """The thesis's black-box NFL network, trained (or fine-tuned) by its recipe."""
+
+        def train() -> Any:
+            model = (
+                thesis_nfl_model(plant.nq, seed + 2)
+                if start_from is None
+                else copy.deepcopy(models[start_from])
+            )
+            train_thesis_nfl(model, data(dataset), reading, seed=seed + 2, max_epochs=epochs)
+            return model
+
+        network(
+            key,
+            described(
+                "nfl-literal",  # the black-box (q, q̇, v) → τ file, whatever v is
+                "thesis",
+                dataset,
+                epochs=epochs,
+                reading=reading,
+                recipe_settings=THESIS_RECIPE.to_dict(),
+                fine_tuned_from=start_from,
+            ),
+            train,
+        )
+
     mass_change = [MassChange(0.0, THESIS_CHANGED_MASSES)]
     steps: list[tuple[str, Callable[[], Any]]] = [
         ("CTC, nominal plant", lambda: run("ctc", ComputedTorque(plant))),
@@ -318,7 +353,31 @@ def reproduce(
                 mujoco=False,
             ),
         ),
+        (
+            "NFL training (thesis recipe)",
+            lambda: nfl_thesis("nfl-thesis", "nfl-backward", "acceleration"),
+        ),
+        (
+            "NFL training (thesis recipe, literal reading)",
+            lambda: nfl_thesis("nfl-literal-thesis", "nfl-backward", "pd-output"),
+        ),
+        (
+            "NFL (thesis recipe), thesis outer loop",
+            lambda: [
+                run(name, LiteralNeuroFeedbackLinearization(models[name]), mujoco=False)
+                for name in ("nfl-thesis", "nfl-literal-thesis")
+            ],
+        ),
         ("NFL retraining, changed plant", lambda: nfl_structured("nfl-retrained", "nfl-changed")),
+        (
+            "NFL fine-tuning (thesis recipe)",
+            lambda: nfl_thesis(
+                "nfl-thesis-retrained",
+                "nfl-backward-changed",
+                "acceleration",
+                start_from="nfl-thesis",
+            ),
+        ),
         (
             "NFL, mass change",
             lambda: [
@@ -331,6 +390,18 @@ def reproduce(
                     "nfl-retrained",
                     NeuroFeedbackLinearization(models["nfl-retrained"]),
                     events=mass_change,
+                ),
+                *(
+                    run(
+                        run_name,
+                        LiteralNeuroFeedbackLinearization(models[model_name]),
+                        mujoco=False,
+                        events=mass_change,
+                    )
+                    for run_name, model_name in (
+                        ("nfl-thesis-mass-change", "nfl-thesis"),
+                        ("nfl-thesis-retrained", "nfl-thesis-retrained"),
+                    )
                 ),
             ],
         ),
@@ -674,6 +745,26 @@ _SPEC: list[tuple[str, str, float | None, str, str, str, int, str]] = [
         "nfl-range",
     ),
     (
+        "nfll-peak-1",
+        "NFL, literal reading (v = the PD output), peak error link 1 (Fig. 5.15)",
+        0.008,
+        "rad",
+        "max_error",
+        "nfl-literal",
+        0,
+        "nfl-literal",
+    ),
+    (
+        "nfll-peak-2",
+        "NFL, literal reading (v = the PD output), peak error link 2 (Fig. 5.15)",
+        0.027,
+        "rad",
+        "max_error",
+        "nfl-literal",
+        1,
+        "nfl-literal",
+    ),
+    (
         "nflm-1",
         "NFL under the mass change, nominal network, max error link 1 (§5.4)",
         None,
@@ -739,7 +830,10 @@ _SPEC: list[tuple[str, str, float | None, str, str, str, int, str]] = [
 _THESIS_RUN = {
     "nctc": "nctc-thesis",
     "nctc-retrained": "nctc-thesis-retrained",
-    "nfl": "nfl-literal",
+    "nfl": "nfl-thesis",
+    "nfl-literal": "nfl-literal-thesis",
+    "nfl-mass-change": "nfl-thesis-mass-change",
+    "nfl-retrained": "nfl-thesis-retrained",
 }
 
 
@@ -815,11 +909,12 @@ def _rows(runs: dict[str, Results], mujoco_runs: dict[str, Results], rest: Any) 
     rows = []
     for _, quantity, thesis, unit, name, run, joint, why_key in _SPEC:
         function = measure.MEASUREMENTS[name]
-        default_run = run if run in runs and not run.startswith("nctc-thesis") else None
+        thesis_only = "-thesis" in run  # a thesis-recipe-only row
+        default_run = run if run in runs and not thesis_only else None
         thesis_run = _THESIS_RUN.get(run, run)
         ours: float | None = function(runs[run], joint) if run in runs else None
         thesis_recipe = function(runs[thesis_run], joint) if thesis_run in runs else None
-        if run.startswith("nctc-thesis"):  # a thesis-recipe-only row
+        if thesis_only:
             ours, thesis_recipe = None, function(runs[run], joint) if run in runs else None
         mujoco = (
             function(mujoco_runs[run], joint)
@@ -837,7 +932,9 @@ def _rows(runs: dict[str, Results], mujoco_runs: dict[str, Results], rest: Any) 
                 unit,
                 mujoco=mujoco,
                 thesis_recipe=thesis_recipe,
-                measurement=f"{name}({run}, link {joint + 1})",
+                # the thesis recipe's run after the slash where it is another network's
+                measurement=f"{name}({run}{'' if thesis_run == run else ' / ' + thesis_run}, "
+                f"link {joint + 1})",
                 why=_why(why_key, rest) if differs else "",
             )
         )
@@ -922,9 +1019,16 @@ def _figures(runs: dict[str, Results], nfl_data: Any, folder: Path) -> dict[str,
     save(
         "4.5-literal",
         plot_comparison(
-            [runs["nfl-literal"], runs["nfl"]],
-            ["error"],
-            ["NFL, literal (q, q̇, v = PD output) → τ", "NFL, structured α̂ + β̂ v"],
+            *present(
+                ["nfl-literal", "nfl-literal-thesis", "nfl-thesis", "nfl"],
+                [
+                    "NFL, literal (q, q̇, v = PD output) → τ, library training",
+                    "NFL, literal, thesis recipe",
+                    "NFL, (q, q̇, v = q̈) → τ, thesis recipe",
+                    "NFL, structured α̂ + β̂ v, library default",
+                ],
+                ["error"],
+            ),
             title="NFL as the thesis states it (§4.5) beside the structured reading",
         ),
     )
