@@ -254,17 +254,24 @@ def reproduce(
         )
 
     def nfl_thesis(
-        key: str, dataset: str, reading: NflReading, start_from: str | None = None
+        key: str,
+        dataset: str,
+        reading: NflReading,
+        start_from: str | None = None,
+        recipe: ThesisRecipe = THESIS_RECIPE,
     ) -> None:
         """The thesis's black-box NFL network, trained (or fine-tuned) by its recipe."""
+        budget = epochs * recipe.max_epochs // THESIS_RECIPE.max_epochs
 
         def train() -> Any:
             model = (
-                thesis_nfl_model(plant.nq, seed + 2)
+                thesis_nfl_model(plant.nq, seed + 2, recipe)
                 if start_from is None
                 else copy.deepcopy(models[start_from])
             )
-            train_thesis_nfl(model, data(dataset), reading, seed=seed + 2, max_epochs=epochs)
+            train_thesis_nfl(
+                model, data(dataset), reading, seed=seed + 2, recipe=recipe, max_epochs=budget
+            )
             return model
 
         network(
@@ -273,9 +280,9 @@ def reproduce(
                 "nfl-literal",  # the black-box (q, q̇, v) → τ file, whatever v is
                 "thesis",
                 dataset,
-                epochs=epochs,
+                epochs=budget,
                 reading=reading,
-                recipe_settings=THESIS_RECIPE.to_dict(),
+                recipe_settings=recipe.to_dict(),
                 fine_tuned_from=start_from,
             ),
             train,
@@ -362,10 +369,19 @@ def reproduce(
             lambda: nfl_thesis("nfl-literal-thesis", "nfl-backward", "pd-output"),
         ),
         (
+            "NFL training (thesis recipe with biases)",
+            lambda: nfl_thesis(
+                "nfl-thesis-biases",
+                "nfl-backward",
+                "acceleration",
+                recipe=THESIS_RECIPE_WITH_BIASES,
+            ),
+        ),
+        (
             "NFL (thesis recipe), thesis outer loop",
             lambda: [
                 run(name, LiteralNeuroFeedbackLinearization(models[name]), mujoco=False)
-                for name in ("nfl-thesis", "nfl-literal-thesis")
+                for name in ("nfl-thesis", "nfl-literal-thesis", "nfl-thesis-biases")
             ],
         ),
         ("NFL retraining, changed plant", lambda: nfl_structured("nfl-retrained", "nfl-changed")),
@@ -433,7 +449,9 @@ def reproduce(
             "thesis_recipe": {**THESIS_RECIPE.to_dict(), "max_epochs": epochs},
             "thesis_recipe_with_biases": {
                 **THESIS_RECIPE_WITH_BIASES.to_dict(),
-                "max_epochs": 2 * epochs,
+                "max_epochs": epochs
+                * THESIS_RECIPE_WITH_BIASES.max_epochs
+                // THESIS_RECIPE.max_epochs,
             },
             "networks_from_cache": cache_hits,
             "diverged_runs": diverged,
@@ -745,6 +763,26 @@ _SPEC: list[tuple[str, str, float | None, str, str, str, int, str]] = [
         "nfl-range",
     ),
     (
+        "nflb-peak-1",
+        "NFL, thesis recipe + biases, 300 epochs, peak error link 1 (Fig. 5.15)",
+        0.008,
+        "rad",
+        "max_error",
+        "nfl-thesis-biases",
+        0,
+        "nfl",
+    ),
+    (
+        "nflb-peak-2",
+        "NFL, thesis recipe + biases, 300 epochs, peak error link 2 (Fig. 5.15)",
+        0.027,
+        "rad",
+        "max_error",
+        "nfl-thesis-biases",
+        1,
+        "nfl",
+    ),
+    (
         "nfll-peak-1",
         "NFL, literal reading (v = the PD output), peak error link 1 (Fig. 5.15)",
         0.008,
@@ -1035,9 +1073,16 @@ def _figures(runs: dict[str, Results], nfl_data: Any, folder: Path) -> dict[str,
     save(
         "5.15-5.19",
         plot_comparison(
-            [runs["nfl"], runs["fl-thesis"]],
-            ["error", "position", "velocity"],
-            ["NFL", "FL (model)"],
+            *present(
+                ["nfl", "nfl-thesis", "nfl-thesis-biases", "fl-thesis"],
+                [
+                    "NFL (library default)",
+                    "NFL (thesis recipe)",
+                    "NFL (thesis recipe + biases)",
+                    "FL (model)",
+                ],
+                ["error", "position", "velocity"],
+            ),
             title="Neuro feedback linearization (thesis Fig. 5.15-5.19)",
         ),
     )
