@@ -15,8 +15,11 @@ from fbl_pin.learning.recipes import (
     THESIS_RECIPE,
     THESIS_RECIPE_WITH_BIASES,
     thesis_model,
+    thesis_nfl_features,
+    thesis_nfl_model,
     train_nctc,
     train_thesis_nctc,
+    train_thesis_nfl,
 )
 from fbl_pin.neural import NeuralModel
 from fbl_pin.neural.pattern_training import train_pattern_backprop
@@ -286,5 +289,129 @@ def test_cli_train_recipe_thesis(tmp_path, capsys):
     assert model.output_activation == "bipolar"
     assert model.training_info["recipe"]["name"] == "thesis"
     assert all(not net.biases(layer).any() for net in model.subnetworks for layer in range(3))
-    assert main([*args, "--role", "nfl", "--out", str(tmp_path / "x.npz")]) != 0
-    assert "--recipe thesis cannot be combined with --role nfl" in capsys.readouterr().err
+    # Both NFL roles: the thesis's black box (q, q̇, v) -> τ, a file of the literal law.
+    for role, reading in (("nfl", "v = realised acceleration"), ("nfl-literal", "literal")):
+        out = tmp_path / f"{role}.npz"
+        assert main([*args, "--role", role, "--out", str(out), "--no-progress"]) == 0
+        printed = capsys.readouterr().out
+        assert "thesis recipe, pattern-backprop" in printed
+        assert ("--controller nfl-literal" in printed) == (role == "nfl")
+        network = load_model(out, expected_role="nfl-literal")
+        assert network.feature_names == ("q1", "q2", "dq1", "dq2", "v1", "v2")
+        assert network.training_info["reading"].startswith(reading)
+        assert network.training_info["data"]["differences"] == "backward"
+        assert all(not net.biases(layer).any() for net in network.subnetworks for layer in range(3))
+
+
+def test_nfl_thesis_recipe_is_the_thesis_network_on_causal_differences():
+    """Both NFL readings, thesis recipe: §4.5's black box on backward differences (§3.5).
+
+    The network: two 10-5-1 sub-networks (§3.3.1), each of all six inputs q, q̇, v (§4.5
+    selects none), bipolar in every layer, biases zero (eq. 3.6-3.7). The data: the noisy
+    sine through the PD loop with ``differences="backward"``; with stride 1 the rows are
+    consecutive instants, so the estimates must be the backward differences of the
+    recorded positions *at* each instant, q̇_k = ∇q_k / dt and q̈_k = ∇²q_k / dt² (an
+    interval-centred or central estimate would use q_(k+1) and fail this identity). The
+    trained networks' input scalers span exactly the backward-difference features: the
+    recipe trained on those data.
+    """
+    plant = fp.load_robot("two_link")
+    data = fp.nfl_data(plant, seed=0, samples=300, stride=1, discard=0, differences="backward")
+    dt = data.dt
+    np.testing.assert_allclose(data.dq[1:], np.diff(data.q, axis=0) / dt, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(data.ddq[2:], np.diff(data.q, 2, axis=0) / dt**2, atol=1e-6)
+    np.testing.assert_array_equal(data.pd_output, data.tau)
+    for train, reading, v in (
+        (fp.train_nfl, "acceleration", data.ddq),
+        (fp.train_literal_nfl, "pd-output", data.pd_output),
+    ):
+        model, report = train(plant, seed=0, data=data, iterations=2, recipe="thesis")
+        assert isinstance(model, NeuralModel) and report.method == "pattern-backprop"
+        assert model.output_activation == "bipolar"
+        assert model.input_indices == ((0, 1, 2, 3, 4, 5),) * 2
+        for net in model.subnetworks:
+            assert net.layer_sizes == (6, 10, 5, 1)
+            assert all(not net.biases(layer).any() for layer in range(3))
+        low, high = model.training_envelope
+        features = thesis_nfl_features(data, reading)  # type: ignore[arg-type]
+        np.testing.assert_allclose(features[:, 4:], v)
+        np.testing.assert_allclose(low, features.min(axis=0))
+        np.testing.assert_allclose(high, features.max(axis=0))
+    # Measured by the recipe itself: the backward differences.
+    model, _ = fp.train_nfl(plant, seed=0, samples=200, iterations=1, recipe="thesis")
+    assert model.training_info["data"]["differences"] == "backward"
+    assert model.training_info["recipe"]["name"] == "thesis"
+    with pytest.raises(InvalidArgument, match="fixes the network"):
+        fp.train_nfl(plant, recipe="thesis", hidden=(20,))
+
+
+def _reproduction_nfl(plant, recipe, reading):
+    """The NFL thesis-recipe network `fbl-pin reproduce` caches (seed 0: networks seed 2)."""
+
+    def train() -> NeuralModel:
+        data = fp.nfl_data(plant, seed=2, samples=recipe.samples, differences="backward")
+        model = thesis_nfl_model(2, 2, recipe)
+        train_thesis_nfl(model, data, reading, seed=2, recipe=recipe)
+        return model
+
+    description = {
+        "role": "nfl-literal",
+        "recipe": "thesis",
+        "seed": 0,
+        "data": "nfl-backward",
+        "robot": plant.name,
+        "masses": plant.masses.tolist(),
+        "samples": recipe.samples,
+        "epochs": recipe.max_epochs,
+        "reading": reading,
+        "recipe_settings": recipe.to_dict(),
+        "fine_tuned_from": None,
+    }
+    return cached_network(description, train, robot=plant.name, role="nfl-literal")[0]
+
+
+@pytest.mark.slow
+def test_nfl_thesis_recipe_bound():
+    """NFL with the thesis's network and training, measured against the FL law's floor.
+
+    With the thesis's outer loop v = K_D ė + K_p e (eq. 4.42, no q̈_d) even an exact
+    linearisation leaves ë + K_D ė + K_p e = q̈_d: the FL floor, max |e| = 0.0133 / 0.0134
+    rad for this quintic with the 1 ms zero-order hold (run here with the model-based law;
+    q̈_d / K_p peaks at 0.0144). The thesis reports 0.008 / 0.027 rad. Recorded (seed 0 of
+    the reproduction, 10,000 samples):
+
+    - the recipe as stated (no biases, 100 epochs), v the realised acceleration:
+      0.039 / 0.075 rad, 3.0x / 5.6x the floor. Every layer is odd, so the fit stalls at
+      18 / 10 N m RMS (torques span ±350 / ±200 N m on the noisy sine). Bound: 2x to 8x
+      the floor on both links, a regime of "several times the floor", with at least 30 %
+      margin on each recorded value;
+    - with biases and 300 epochs: 0.016 / 0.029 rad, 1.20x / 2.15x the floor (fit
+      2.4 / 1.4 N m RMS): link 1 near the floor, link 2 on the thesis's 0.027. Bounds:
+      link 1 below 1.5x the floor, link 2 between 1.5x and 3x (recorded 2.15x), both with
+      25 % margin, and better than bias-free on both links;
+    - the literal reading (v the PD output, no biases, 100 epochs): the identity τ = v,
+      so the PD loop without gravity compensation: plain PD's 1.467 / 0.747 rad to 5 %
+      (recorded 0.4 % / 3.1 %: a fit residual of 3.4 / 1.9 N m RMS over K_p = 100).
+
+    The networks are the entries `fbl-pin reproduce` caches (user cache).
+    """
+    plant = fp.load_robot("two_link")
+    quintic = Quintic([0.0, 0.0], [1.0, 1.0], 2.0)
+    gains = fp.Gains.from_values(2, [100, 100], [20, 20])
+    floor = fp.simulate(plant, fp.FeedbackLinearization(plant, gains, feedforward=False), quintic)
+    floor_error = np.asarray(floor.metrics.max_abs_error)
+    np.testing.assert_allclose(floor_error, [0.0133, 0.0134], rtol=0.02)
+
+    def errors(model):
+        law = fp.LiteralNeuroFeedbackLinearization(model, gains)
+        return np.asarray(fp.simulate(plant, law, quintic).metrics.max_abs_error)
+
+    stated = errors(_reproduction_nfl(plant, THESIS_RECIPE, "acceleration"))
+    assert np.all(stated > 2 * floor_error) and np.all(stated < 8 * floor_error), stated
+    biased = errors(_reproduction_nfl(plant, THESIS_RECIPE_WITH_BIASES, "acceleration"))
+    assert biased[0] < 1.5 * floor_error[0], biased
+    assert 1.5 * floor_error[1] < biased[1] < 3 * floor_error[1], biased
+    assert np.all(biased < stated)
+    literal = errors(_reproduction_nfl(plant, THESIS_RECIPE, "pd-output"))
+    pd = fp.simulate(plant, fp.PD(plant, gains), quintic).metrics.max_abs_error
+    np.testing.assert_allclose(literal, pd, rtol=0.05)

@@ -947,7 +947,7 @@ def _rows(runs: dict[str, Results], mujoco_runs: dict[str, Results], rest: Any) 
     rows = []
     for _, quantity, thesis, unit, name, run, joint, why_key in _SPEC:
         function = measure.MEASUREMENTS[name]
-        thesis_only = "-thesis" in run  # a thesis-recipe-only row
+        thesis_only = run.startswith(("nctc-thesis", "nfl-thesis"))  # thesis recipe only
         default_run = run if run in runs and not thesis_only else None
         thesis_run = _THESIS_RUN.get(run, run)
         ours: float | None = function(runs[run], joint) if run in runs else None
