@@ -487,21 +487,6 @@ def train_nfl(
 ) -> tuple[NeuralModel, TrainingReport]: ...
 
 
-@overload
-def train_nfl(
-    plant: Robot | Plant,
-    *,
-    seed: int = ...,
-    samples: int = ...,
-    iterations: int | None = ...,
-    hidden: Sequence[int] = ...,
-    beta_hidden: Sequence[int] = ...,
-    data: PlantData | None = ...,
-    progress: bool = ...,
-    recipe: Recipe,
-) -> tuple[AffineNeuralModel | NeuralModel, TrainingReport]: ...
-
-
 def train_nfl(
     plant: Robot | Plant,
     *,

@@ -204,31 +204,50 @@ def reproduce(
             )[0],
         )
 
-    def nctc_thesis(
+    def thesis_network(
         key: str,
         dataset: str,
         start_from: str | None = None,
         recipe: ThesisRecipe = THESIS_RECIPE,
+        reading: NflReading | None = None,
     ) -> None:
+        """A thesis-recipe network: NCTC, or with ``reading`` the black-box NFL."""
         budget = epochs * recipe.max_epochs // THESIS_RECIPE.max_epochs
+        network_seed = seed if reading is None else seed + 2
 
         def train() -> Any:
             # fine-tuning starts from a copy of the trained network, weights and scalers
-            model = (
-                thesis_model(plant.nq, seed, recipe)
-                if start_from is None
-                else copy.deepcopy(models[start_from])
-            )
-            train_thesis_nctc(model, data(dataset), seed=seed, recipe=recipe, max_epochs=budget)
+            if start_from is not None:
+                model = copy.deepcopy(models[start_from])
+            elif reading is None:
+                model = thesis_model(plant.nq, network_seed, recipe)
+            else:
+                model = thesis_nfl_model(plant.nq, network_seed, recipe)
+            if reading is None:
+                train_thesis_nctc(
+                    model, data(dataset), seed=network_seed, recipe=recipe, max_epochs=budget
+                )
+            else:
+                train_thesis_nfl(
+                    model,
+                    data(dataset),
+                    reading,
+                    seed=network_seed,
+                    recipe=recipe,
+                    max_epochs=budget,
+                )
             return model
 
+        # the NFL network is the black box (q, q̇, v) → τ of the literal law's file
+        extra = {} if reading is None else {"reading": reading}
         network(
             key,
             described(
-                "nctc",
+                "nctc" if reading is None else "nfl-literal",
                 "thesis",
                 dataset,
                 epochs=budget,
+                **extra,
                 recipe_settings=recipe.to_dict(),
                 fine_tuned_from=start_from,
             ),
@@ -253,49 +272,14 @@ def reproduce(
             )[0],
         )
 
-    def nfl_thesis(
-        key: str,
-        dataset: str,
-        reading: NflReading,
-        start_from: str | None = None,
-        recipe: ThesisRecipe = THESIS_RECIPE,
-    ) -> None:
-        """The thesis's black-box NFL network, trained (or fine-tuned) by its recipe."""
-        budget = epochs * recipe.max_epochs // THESIS_RECIPE.max_epochs
-
-        def train() -> Any:
-            model = (
-                thesis_nfl_model(plant.nq, seed + 2, recipe)
-                if start_from is None
-                else copy.deepcopy(models[start_from])
-            )
-            train_thesis_nfl(
-                model, data(dataset), reading, seed=seed + 2, recipe=recipe, max_epochs=budget
-            )
-            return model
-
-        network(
-            key,
-            described(
-                "nfl-literal",  # the black-box (q, q̇, v) → τ file, whatever v is
-                "thesis",
-                dataset,
-                epochs=budget,
-                reading=reading,
-                recipe_settings=recipe.to_dict(),
-                fine_tuned_from=start_from,
-            ),
-            train,
-        )
-
     mass_change = [MassChange(0.0, THESIS_CHANGED_MASSES)]
     steps: list[tuple[str, Callable[[], Any]]] = [
         ("CTC, nominal plant", lambda: run("ctc", ComputedTorque(plant))),
         ("NCTC training (default recipe)", lambda: nctc_default("nctc", "nctc")),
-        ("NCTC training (thesis recipe)", lambda: nctc_thesis("nctc-thesis", "nctc-backward")),
+        ("NCTC training (thesis recipe)", lambda: thesis_network("nctc-thesis", "nctc-backward")),
         (
             "NCTC training (thesis recipe with biases)",
-            lambda: nctc_thesis(
+            lambda: thesis_network(
                 "nctc-thesis-biases", "nctc-backward", recipe=THESIS_RECIPE_WITH_BIASES
             ),
         ),
@@ -322,13 +306,13 @@ def reproduce(
         ),
         (
             "NCTC fine-tuning (thesis recipe)",
-            lambda: nctc_thesis(
+            lambda: thesis_network(
                 "nctc-thesis-retrained", "nctc-backward-changed", start_from="nctc-thesis"
             ),
         ),
         (
             "NCTC retraining from scratch (thesis recipe)",
-            lambda: nctc_thesis("nctc-thesis-scratch", "nctc-backward-changed"),
+            lambda: thesis_network("nctc-thesis-scratch", "nctc-backward-changed"),
         ),
         (
             "NCTC retrained, mass change",
@@ -362,19 +346,19 @@ def reproduce(
         ),
         (
             "NFL training (thesis recipe)",
-            lambda: nfl_thesis("nfl-thesis", "nfl-backward", "acceleration"),
+            lambda: thesis_network("nfl-thesis", "nfl-backward", reading="acceleration"),
         ),
         (
             "NFL training (thesis recipe, literal reading)",
-            lambda: nfl_thesis("nfl-literal-thesis", "nfl-backward", "pd-output"),
+            lambda: thesis_network("nfl-literal-thesis", "nfl-backward", reading="pd-output"),
         ),
         (
             "NFL training (thesis recipe with biases)",
-            lambda: nfl_thesis(
+            lambda: thesis_network(
                 "nfl-thesis-biases",
                 "nfl-backward",
-                "acceleration",
                 recipe=THESIS_RECIPE_WITH_BIASES,
+                reading="acceleration",
             ),
         ),
         (
@@ -387,11 +371,11 @@ def reproduce(
         ("NFL retraining, changed plant", lambda: nfl_structured("nfl-retrained", "nfl-changed")),
         (
             "NFL fine-tuning (thesis recipe)",
-            lambda: nfl_thesis(
+            lambda: thesis_network(
                 "nfl-thesis-retrained",
                 "nfl-backward-changed",
-                "acceleration",
                 start_from="nfl-thesis",
+                reading="acceleration",
             ),
         ),
         (
