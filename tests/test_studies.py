@@ -17,10 +17,18 @@ THESIS_NUMBERS = [
     ("CTC nominal, max error link 2", 1e-5, "max_error(ctc, link 2)"),
     ("CTC nominal, error 'in the range of 1e-6' link 1", 1e-6, "rms_error(ctc, link 1)"),
     ("CTC nominal, error 'in the range of 1e-6' link 2", 1e-6, "rms_error(ctc, link 2)"),
-    ("NCTC nominal, max error link 1", 4.5e-3, "max_error(nctc, link 1)"),
-    ("NCTC nominal, max error link 2", 4.5e-3, "max_error(nctc, link 2)"),
-    ("NCTC nominal, error 'in the range of 1e-3' link 1", 1e-3, "rms_error(nctc, link 1)"),
-    ("NCTC nominal, error 'in the range of 1e-3' link 2", 1e-3, "rms_error(nctc, link 2)"),
+    ("NCTC nominal, max error link 1", 4.5e-3, "max_error(nctc / nctc-thesis, link 1)"),
+    ("NCTC nominal, max error link 2", 4.5e-3, "max_error(nctc / nctc-thesis, link 2)"),
+    (
+        "NCTC nominal, error 'in the range of 1e-3' link 1",
+        1e-3,
+        "rms_error(nctc / nctc-thesis, link 1)",
+    ),
+    (
+        "NCTC nominal, error 'in the range of 1e-3' link 2",
+        1e-3,
+        "rms_error(nctc / nctc-thesis, link 2)",
+    ),
     (
         "CTC mass change, peak error link 1 within the motion",
         0.027,
@@ -48,17 +56,39 @@ THESIS_NUMBERS = [
         "peak_within_motion_time(ctc-mass-change, link 2)",
     ),
     ("CTC mass change, final error link 2", 0.065, "final_error(ctc-mass-change, link 2)"),
-    ("NCTC retrained, max error link 1", 0.005, "max_error(nctc-retrained, link 1)"),
-    ("NCTC retrained, time of link 1 max", 2.0, "peak_time(nctc-retrained, link 1)"),
-    ("NCTC retrained, final error link 2", 0.045, "final_error(nctc-retrained, link 2)"),
+    (
+        "NCTC retrained, max error link 1",
+        0.005,
+        "max_error(nctc-retrained / nctc-thesis-retrained, link 1)",
+    ),
+    (
+        "NCTC retrained, time of link 1 max",
+        2.0,
+        "peak_time(nctc-retrained / nctc-thesis-retrained, link 1)",
+    ),
+    (
+        "NCTC retrained, final error link 2",
+        0.045,
+        "final_error(nctc-retrained / nctc-thesis-retrained, link 2)",
+    ),
     ("FL thesis law, max error link 1", 0.015, "max_error(fl-thesis, link 1)"),
     ("FL thesis law, max error link 2", 0.015, "max_error(fl-thesis, link 2)"),
     ("FL thesis law, time link 1 meets", 1.25, "crossing_time(fl-thesis, link 1)"),
     ("FL thesis law, time link 2 meets", 1.20, "crossing_time(fl-thesis, link 2)"),
-    ("NFL, peak error link 1", 0.008, "max_error(nfl, link 1)"),
-    ("NFL, peak error link 2", 0.027, "max_error(nfl, link 2)"),
-    ("NFL, link 1 error range, low end", -0.008, "error_low(nfl, link 1)"),
-    ("NFL, link 1 error range, high end", -0.005, "error_high(nfl, link 1)"),
+    ("NFL, peak error link 1", 0.008, "max_error(nfl / nfl-thesis, link 1)"),
+    ("NFL, peak error link 2", 0.027, "max_error(nfl / nfl-thesis, link 2)"),
+    ("NFL, link 1 error range, low end", -0.008, "error_low(nfl / nfl-thesis, link 1)"),
+    ("NFL, link 1 error range, high end", -0.005, "error_high(nfl / nfl-thesis, link 1)"),
+    (
+        "NFL, literal reading (v = the PD output), peak error link 1",
+        0.008,
+        "max_error(nfl-literal / nfl-literal-thesis, link 1)",
+    ),
+    (
+        "NFL, literal reading (v = the PD output), peak error link 2",
+        0.027,
+        "max_error(nfl-literal / nfl-literal-thesis, link 2)",
+    ),
 ]
 
 COLUMNS = {"quantity", "thesis", "ours", "unit", "mujoco", "thesis_recipe", "measurement", "why"}
@@ -119,9 +149,11 @@ def test_our_numbers_are_the_physics(reproduction):
     assert ours("NCTC retrained, max error link 1") < 5e-3
     # NFL with the thesis's outer loop sits on the FL law's floor (no feedforward).
     assert ours("NFL, peak error link 1") < 2 * ours("FL thesis law, max error link 1")
-    # The thesis's literal NFL (its recipe column) is the PD loop without gravity
-    # compensation: 1.47 / 0.75 rad, plain PD's errors (test_neural_control checks it).
-    assert _row(rows, "NFL, peak error link 1")["thesis_recipe"] > 0.5
+    # The thesis's literal NFL, by either recipe, is the PD loop without gravity
+    # compensation: 1.47 / 0.75 rad, plain PD's errors (test_neural_thesis checks it).
+    for link in (1, 2):
+        literal = _row(rows, f"NFL, literal reading (v = the PD output), peak error link {link}")
+        assert literal["ours"] > 0.5 and literal["thesis_recipe"] > 0.5
 
 
 def test_thesis_recipe_column(reproduction):
@@ -136,9 +168,25 @@ def test_thesis_recipe_column(reproduction):
         row = _row(rows, f"NCTC nominal, max error link {link}")
         assert row["thesis_recipe"] > 3 * 4.5e-3
         assert row["thesis_recipe"] > 10 * row["ours"]  # LM with biases fits far better
+    # NFL, the thesis's black box on v = q̈, bias-free, 30 epochs: an odd network misses
+    # the FL floor (FL thesis law, ~0.0133 rad) by a factor of several (recorded 2.2x /
+    # 5.6x); with biases (90 epochs) link 1 is on the floor (recorded 0.99x) and both links
+    # are better. Bounds: 1.5x the floor, with 30 % margin on the recorded bias-free link 1.
+    for link in (1, 2):
+        floor = _row(rows, f"FL thesis law, max error link {link}")["ours"]
+        stated = _row(rows, f"NFL, peak error link {link}")["thesis_recipe"]
+        biased = _row(rows, f"NFL, thesis recipe + biases, 300 epochs, peak error link {link}")
+        assert biased["ours"] is None  # a thesis-recipe-only row
+        assert stated > 1.5 * floor
+        assert biased["thesis_recipe"] < stated
+    assert biased_link1(rows) < 1.5 * _row(rows, "FL thesis law, max error link 1")["ours"]
     # Model-based rows have no network: the same run in both columns.
     ctc = _row(rows, "CTC nominal, max error link 1")
     assert ctc["thesis_recipe"] == ctc["ours"]
+
+
+def biased_link1(rows):
+    return _row(rows, "NFL, thesis recipe + biases, 300 epochs, peak error link 1")["thesis_recipe"]
 
 
 def test_at_rest_analysis_in_the_why_note(reproduction):

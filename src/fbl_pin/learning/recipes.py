@@ -9,7 +9,9 @@ and 3e-4 / 6e-4 rad (NFL with feed-forward).
 Two recipes: ``recipe="default"`` (the library's: Levenberg–Marquardt, linear output layer,
 biases, interval-centred differences) and ``recipe="thesis"`` (:data:`THESIS_RECIPE`, the
 thesis's own training as far as the thesis states it; :class:`ThesisRecipe` names every
-choice it leaves open and where each was inferred from).
+choice it leaves open and where each was inferred from), for NCTC and for both readings of
+NFL (:func:`train_nfl`, :func:`train_literal_nfl`: the thesis's black-box network
+``(q, q̇, v) → τ``).
 """
 
 from __future__ import annotations
@@ -49,9 +51,12 @@ RECIPES: tuple[str, ...] = ("default", "thesis")
 
 @dataclass(frozen=True)
 class ThesisRecipe:
-    """The thesis's NCTC training (§3.3, §3.5, §4.5), each open choice named.
+    """The thesis's training of NCTC and NFL (§3.3, §3.5, §4.5), each open choice named.
 
-    Stated by the thesis:
+    The same settings train the thesis's NFL network (:func:`thesis_nfl_model`,
+    :func:`train_nfl` and :func:`train_literal_nfl` with ``recipe="thesis"``, whose
+    docstrings name the NFL's own open choices: sub-networks, inputs, what v is). For
+    NCTC, stated by the thesis:
 
     - two sub-networks, one per joint torque, each 10-5-1 (§3.3.1), with the inputs of
       eq. 3.21-3.22 (:func:`~fbl_pin.neural.nctc_input_indices`, §3.5);

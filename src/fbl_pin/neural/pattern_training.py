@@ -20,10 +20,15 @@ the bias-free network cannot reach the thesis's accuracy: without biases every l
 odd, ``z(−x) = −z(x)``, so the network must output the middle of the torque range at the
 middle of the input box).
 
-Speed: the updates are inherently sequential, so the only vectorisation is across the
-sub-networks (they share no weights and see the same pattern index): one pattern costs
-about 20 numpy calls for all sub-networks together, ~25 µs, i.e. ~0.25 s per epoch of
-10,000 patterns on the two-link model.
+Speed: the updates are inherently sequential (each pattern sees the weights the previous
+one left), so one pattern's update of every sub-network is one CasADi function
+(:func:`_one_pattern`, the equations above on SX) and an epoch runs it as a ``mapaccum`` of
+:data:`CHUNK` patterns per call, compiled to C once per architecture and machine
+(:func:`~fbl_pin.toolchain.build.compile_function`, the toolchain's cache). An epoch of
+10,000 patterns of the two-link NCTC network takes ~40 ms of CPU, against ~300 ms for the
+numpy loop over patterns this replaced (the weights agree to 2e-14 after 20 epochs: the
+same arithmetic in another summation order). Without a C compiler the same function runs
+in CasADi's virtual machine: the same operations in the same order, slower.
 """
 
 from __future__ import annotations

@@ -11,10 +11,14 @@
   changed plant's data (the thesis's "after training on new mass change data"), and, for
   comparison, the thesis recipe from scratch;
 - the thesis's feedback-linearized law, outer loop K_D ė + K_p e (Fig. 5.10-5.12);
-- NFL with its training data, positions and velocities (Fig. 5.13-5.19): the structured
-  network τ = α̂ + β̂ v and the thesis's literal black-box (q, q̇, v) → τ with v the PD
-  output; and NFL under the mass change, with the nominal network and retrained (the
-  promise of the thesis's conclusion, §5.4);
+- NFL with its training data, positions and velocities (Fig. 5.13-5.19): with the library's
+  recipe the structured network τ = α̂ + β̂ v; with the thesis recipe the thesis's black box
+  (q, q̇, v) → τ (two bipolar 10-5-1 sub-networks without biases, pattern
+  back-propagation, backward differences; :func:`~fbl_pin.learning.train_nfl`), v the
+  realised acceleration, and the same with biases; the literal reading (v the PD output)
+  by both recipes; and NFL under the mass change, with the nominal network and retrained
+  (from scratch by the library's recipe, fine-tuned by the thesis's; the promise of the
+  thesis's conclusion, §5.4);
 
 and writes every figure (PNG), a table of each number the thesis reports beside ours
 (``table.md`` and ``table.json``: columns thesis | ours, thesis recipe | ours, library
@@ -110,7 +114,8 @@ def reproduce(
         Output folder (created).
     quick : bool
         Train the networks with fewer iterations (Levenberg–Marquardt 250 instead of 500,
-        NFL 150 instead of 300, pattern back-propagation 30 instead of 100 epochs) for CI;
+        NFL 150 instead of 300, pattern back-propagation 30 instead of 100 epochs, 90
+        instead of 300 with biases) for CI;
         the data and the runs themselves are the full ones.
     seed : int
         Seed of every excitation, initial weights and presentation order.
