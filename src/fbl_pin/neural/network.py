@@ -323,9 +323,12 @@ class MLP:
             w, b = self._slices[layer]
             fan_in = self.layer_sizes[layer]
             fan_out = self.layer_sizes[layer + 1]
-            jacobian[:, w] = (
-                sensitivity[:, :, :, None] * activations[layer][:, None, None, :]
-            ).reshape(n * k, fan_out * fan_in)
+            # the products straight into the Jacobian's columns (a view, no temporary)
+            np.multiply(
+                sensitivity[:, :, :, None],
+                activations[layer][:, None, None, :],
+                out=jacobian[:, w].reshape(n, k, fan_out, fan_in),
+            )
             jacobian[:, b] = sensitivity.reshape(n * k, fan_out)
             if layer > 0:
                 sensitivity = sensitivity @ self._weights[layer]
