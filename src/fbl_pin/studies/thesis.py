@@ -913,17 +913,29 @@ def _why(key: str, rest: Any) -> str:
         "(t = 1 s for this quintic).",
         "nfl": "Library default, the structured NFL (τ = α̂ + β̂ v, v the realised "
         "acceleration): it linearises the arm as well as the model does, so with the "
-        "thesis's outer loop it sits on the FL law's floor q̈_d / K_p (~0.014 rad on both "
-        "links). Thesis recipe, the literal black-box (q, q̇, v) → τ with v the PD output "
-        "(§4.5: 'the output of the PD controller v is taken to be equal to the torque "
-        "value'): every training pattern has τ = v, the network learns the identity in v, "
-        "and the controller is the PD loop τ = K_D ė + K_p e without gravity compensation "
-        "(equal to plain PD to 1e-7 rad), so the links sag by tenths of a radian. The "
-        "thesis's NFL differs from its own FL (0.008 / 0.027 vs 0.015), which neither "
-        "reading reproduces.",
-        "nfl-range": "Our link-1 NFL error follows q̈_d / K_p and changes sign (its range "
-        "straddles zero); the thesis's stays between −0.008 and −0.005, an offset our "
-        "networks do not have.",
+        "thesis's outer loop (no q̈_d) it sits on the FL law's floor (0.013 rad on both "
+        "links, the FL rows). Thesis recipe, the thesis's own network (§4.5: a black box "
+        "(q, q̇, v) → τ; two bipolar 10-5-1 sub-networks of all six inputs, no biases, "
+        "pattern back-propagation on backward differences, v the realised acceleration): "
+        "without biases every layer is odd, the fit stalls at 18 / 10 N m RMS (the noisy-sine "
+        "torques span ±350 / ±200 N m), and the error is 3.0x / 5.6x the floor (0.039 / "
+        "0.075 rad, 100 epochs; its link-1 error never changes sign, a lag). With biases and "
+        "300 epochs (its own rows; 2.4 / 1.4 N m RMS) 0.016 / 0.029 rad: link 1 near the "
+        "floor, link 2 on the thesis's 0.027. The thesis's link-1 0.008 lies below the "
+        "floor that its own outer loop leaves an exact linearisation (its FL gives 0.015): "
+        "a network gets under it only through a modelling error that happens to lead the "
+        "reference.",
+        "nfl-literal": "The literal reading (§4.5: 'the output of the PD controller v is "
+        "taken to be equal to the torque value'): every training pattern has τ = v, so "
+        "either recipe learns the identity in v (the thesis recipe's bias-free network can: "
+        "τ = v is odd in the scaled units), and the controller is the PD loop τ = K_D ė + "
+        "K_p e without gravity compensation: plain PD's 1.467 / 0.747 rad (library recipe "
+        "to 1e-7 rad; thesis recipe 1.461 / 0.757). The links sag by tenths of a radian; "
+        "the thesis's 0.008 / 0.027 cannot come from τ = v data.",
+        "nfl-range": "Library default: our link-1 NFL error follows q̈_d / K_p and changes "
+        "sign (its range straddles zero). Thesis recipe: its error stays on one side, "
+        "0 … 0.039 rad (a lag). The thesis's stays between −0.008 and −0.005, an offset "
+        "neither network has.",
     }
     return notes.get(key, "")
 
