@@ -415,3 +415,31 @@ def test_nfl_thesis_recipe_bound():
     literal = errors(_reproduction_nfl(plant, THESIS_RECIPE, "pd-output"))
     pd = fp.simulate(plant, fp.PD(plant, gains), quintic).metrics.max_abs_error
     np.testing.assert_allclose(literal, pd, rtol=0.05)
+
+
+def test_compiled_pattern_update_is_the_casadi_update_bit_for_bit():
+    """The epoch's C (real compiler) computes what CasADi's virtual machine computes.
+
+    Both evaluate the same instruction list of eq. 3.6-3.12 in the same order; the C is
+    built at -std=c99 (no fused multiply-add contraction) and calls the same libm tanh, so
+    the results are bit-identical, which is what lets a machine without a compiler fall
+    back to the virtual machine with the same numbers. One chunk of patterns through two
+    sub-networks of different inputs, with biases.
+    """
+    from fbl_pin.neural.pattern_training import CHUNK, _compiled, _one_pattern
+
+    sizes = ((5, 10, 5, 1), (4, 10, 5, 1))
+    indices = ((0, 1, 2, 3, 4), (0, 1, 3, 5))
+    one_c, chunk_c = _compiled(sizes, indices, True)
+    assert one_c.class_name() != "SXFunction" and chunk_c.class_name() != "SXFunction"
+    one_vm = _one_pattern(sizes, indices, True)
+    chunk_vm = one_vm.mapaccum("pattern_chunk", CHUNK)
+    rng = np.random.default_rng(0)
+    theta = rng.normal(0.0, 0.5, one_vm.size1_in(0))
+    xs = rng.uniform(-1, 1, (6, CHUNK))
+    ds = rng.uniform(-0.9, 0.9, (2, CHUNK))
+    rates = np.full((2, CHUNK), 0.05)
+    compiled = np.asarray(chunk_c(theta, xs, ds, rates))
+    virtual = np.asarray(chunk_vm(theta, xs, ds, rates))
+    np.testing.assert_array_equal(compiled, virtual)
+    assert np.abs(compiled[:, -1] - theta).max() > 1e-3  # the patterns did move the weights
