@@ -391,7 +391,8 @@ def test_nfl_thesis_recipe_bound():
       25 % margin, and better than bias-free on both links;
     - the literal reading (v the PD output, no biases, 100 epochs): the identity τ = v,
       so the PD loop without gravity compensation: plain PD's 1.467 / 0.747 rad to 5 %
-      (recorded 0.4 % / 3.1 %: a fit residual of 3.4 / 1.9 N m RMS over K_p = 100).
+      (recorded 1.461 / 0.757 rad, 0.4 % / 1.3 %: the bias-free fit's residual of a few
+      N m over K_p = 100 N m/rad).
 
     The networks are the entries `fbl-pin reproduce` caches (user cache).
     """
