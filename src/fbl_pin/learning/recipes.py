@@ -136,9 +136,7 @@ def check_recipe(recipe: Any) -> Recipe:
 
 def thesis_model(n: int, seed: int, recipe: ThesisRecipe = THESIS_RECIPE) -> NeuralModel:
     """An untrained NCTC model as the thesis builds it: bipolar throughout, biases zero."""
-    return _thesis_network(
-        n, nctc_input_indices(n), joint_feature_names(n), seed=seed, biases=recipe.biases
-    )
+    return _thesis_network(n, nctc_input_indices(n), joint_feature_names(n), seed, recipe)
 
 
 def thesis_nfl_model(n: int, seed: int, recipe: ThesisRecipe = THESIS_RECIPE) -> NeuralModel:
@@ -150,34 +148,27 @@ def thesis_nfl_model(n: int, seed: int, recipe: ThesisRecipe = THESIS_RECIPE) ->
     unlike §3.5 for NCTC), the bipolar sigmoid in every layer and the biases zero
     (eq. 3.6-3.7); see :func:`train_nfl`.
     """
-    return _thesis_network(
-        n,
-        [tuple(range(3 * n))] * n,
-        literal_nfl_feature_names(n),
-        seed=seed,
-        biases=recipe.biases,
-    )
+    return _thesis_network(n, [tuple(range(3 * n))] * n, literal_nfl_feature_names(n), seed, recipe)
 
 
 def _thesis_network(
     n: int,
     input_indices: Sequence[tuple[int, ...]],
     feature_names: Sequence[str],
-    *,
     seed: int,
-    biases: bool,
+    recipe: ThesisRecipe,
 ) -> NeuralModel:
-    """``n`` bipolar 10-5-1 sub-networks of ``3 n`` features, biases zeroed unless ``biases``."""
+    """``n`` bipolar sub-networks of ``3 n`` features, biases zero unless the recipe has them."""
     model = NeuralModel(
         3 * n,
         input_indices,
-        hidden=THESIS_RECIPE.hidden,
+        hidden=recipe.hidden,
         output_activation="bipolar",
         seed=seed,
         feature_names=feature_names,
         output_names=[f"tau{i + 1}" for i in range(n)],
     )
-    if not biases:
+    if not recipe.biases:
         for net in model.subnetworks:
             theta = net.parameters
             for layer in range(net.n_layers):
