@@ -1,7 +1,8 @@
 """Trained networks cached in the user cache, keyed by what made them.
 
-Training by the thesis's pattern back-propagation takes about a minute per network, so the
-studies that need the same network again (``fbl-pin reproduce``, notebooks) reuse one
+Training takes seconds to minutes per network (Levenberg–Marquardt on 10,000 samples; the
+thesis's pattern back-propagation, 4-13 CPU-s for 100-300 epochs), so the studies that need
+the same network again (``fbl-pin reproduce``, notebooks) reuse one
 trained earlier: :func:`cached_network` looks it up under
 ``<cache_root>/networks/<key>.npz``, where the key is the SHA-256 of a description of the
 network (recipe and its settings, seed, the data: plant, masses, excitation, samples,

@@ -29,8 +29,8 @@ repeated with MuJoCo as the plant (the same controllers, the networks trained on
 Pinocchio-plant data): the "MuJoCo plant" column.
 
 The networks come from the user cache when they were trained before with the same recipe,
-seed and data (:mod:`fbl_pin.learning.network_cache`): the thesis recipe's pattern
-back-propagation takes minutes, so only the first run pays for it.
+seed and data (:mod:`fbl_pin.learning.network_cache`): training all of them takes about
+150 CPU-s, so only the first run pays for it.
 """
 
 from __future__ import annotations
