@@ -11,10 +11,14 @@
   changed plant's data (the thesis's "after training on new mass change data"), and, for
   comparison, the thesis recipe from scratch;
 - the thesis's feedback-linearized law, outer loop K_D ė + K_p e (Fig. 5.10-5.12);
-- NFL with its training data, positions and velocities (Fig. 5.13-5.19): the structured
-  network τ = α̂ + β̂ v and the thesis's literal black-box (q, q̇, v) → τ with v the PD
-  output; and NFL under the mass change, with the nominal network and retrained (the
-  promise of the thesis's conclusion, §5.4);
+- NFL with its training data, positions and velocities (Fig. 5.13-5.19): with the library's
+  recipe the structured network τ = α̂ + β̂ v; with the thesis recipe the thesis's black box
+  (q, q̇, v) → τ (two bipolar 10-5-1 sub-networks without biases, pattern
+  back-propagation, backward differences; :func:`~fbl_pin.learning.train_nfl`), v the
+  realised acceleration, and the same with biases; the literal reading (v the PD output)
+  by both recipes; and NFL under the mass change, with the nominal network and retrained
+  (from scratch by the library's recipe, fine-tuned by the thesis's; the promise of the
+  thesis's conclusion, §5.4);
 
 and writes every figure (PNG), a table of each number the thesis reports beside ours
 (``table.md`` and ``table.json``: columns thesis | ours, thesis recipe | ours, library
@@ -25,8 +29,8 @@ repeated with MuJoCo as the plant (the same controllers, the networks trained on
 Pinocchio-plant data): the "MuJoCo plant" column.
 
 The networks come from the user cache when they were trained before with the same recipe,
-seed and data (:mod:`fbl_pin.learning.network_cache`): the thesis recipe's pattern
-back-propagation takes minutes, so only the first run pays for it.
+seed and data (:mod:`fbl_pin.learning.network_cache`): training all of them takes about
+150 CPU-s, so only the first run pays for it.
 """
 
 from __future__ import annotations
@@ -57,10 +61,13 @@ from ..learning.network_cache import cached_arrays, cached_network
 from ..learning.recipes import (
     THESIS_RECIPE,
     THESIS_RECIPE_WITH_BIASES,
+    NflReading,
     ThesisRecipe,
     thesis_model,
+    thesis_nfl_model,
     train_literal_nfl,
     train_thesis_nctc,
+    train_thesis_nfl,
 )
 from ..neural import train_levenberg_marquardt
 from ..plotting import Quantity, plot_comparison
@@ -107,7 +114,8 @@ def reproduce(
         Output folder (created).
     quick : bool
         Train the networks with fewer iterations (Levenberg–Marquardt 250 instead of 500,
-        NFL 150 instead of 300, pattern back-propagation 30 instead of 100 epochs) for CI;
+        NFL 150 instead of 300, pattern back-propagation 30 instead of 100 epochs, 90
+        instead of 300 with biases) for CI;
         the data and the runs themselves are the full ones.
     seed : int
         Seed of every excitation, initial weights and presentation order.
@@ -149,6 +157,10 @@ def reproduce(
                 made = nctc_data(robot, seed=seed + offset, samples=samples, differences="backward")
             elif name.startswith("nctc"):
                 made = nctc_data(robot, seed=seed + offset, samples=samples)
+            elif name.startswith("nfl-backward"):
+                made = nfl_data(
+                    robot, seed=seed + 2 + offset, samples=samples, differences="backward"
+                )
             else:
                 made = nfl_data(robot, seed=seed + 2 + offset, samples=samples)
             data_cache[name] = made
@@ -197,31 +209,50 @@ def reproduce(
             )[0],
         )
 
-    def nctc_thesis(
+    def thesis_network(
         key: str,
         dataset: str,
         start_from: str | None = None,
         recipe: ThesisRecipe = THESIS_RECIPE,
+        reading: NflReading | None = None,
     ) -> None:
+        """A thesis-recipe network: NCTC, or with ``reading`` the black-box NFL."""
         budget = epochs * recipe.max_epochs // THESIS_RECIPE.max_epochs
+        network_seed = seed if reading is None else seed + 2
 
         def train() -> Any:
             # fine-tuning starts from a copy of the trained network, weights and scalers
-            model = (
-                thesis_model(plant.nq, seed, recipe)
-                if start_from is None
-                else copy.deepcopy(models[start_from])
-            )
-            train_thesis_nctc(model, data(dataset), seed=seed, recipe=recipe, max_epochs=budget)
+            if start_from is not None:
+                model = copy.deepcopy(models[start_from])
+            elif reading is None:
+                model = thesis_model(plant.nq, network_seed, recipe)
+            else:
+                model = thesis_nfl_model(plant.nq, network_seed, recipe)
+            if reading is None:
+                train_thesis_nctc(
+                    model, data(dataset), seed=network_seed, recipe=recipe, max_epochs=budget
+                )
+            else:
+                train_thesis_nfl(
+                    model,
+                    data(dataset),
+                    reading,
+                    seed=network_seed,
+                    recipe=recipe,
+                    max_epochs=budget,
+                )
             return model
 
+        # the NFL network is the black box (q, q̇, v) → τ of the literal law's file
+        extra = {} if reading is None else {"reading": reading}
         network(
             key,
             described(
-                "nctc",
+                "nctc" if reading is None else "nfl-literal",
                 "thesis",
                 dataset,
                 epochs=budget,
+                **extra,
                 recipe_settings=recipe.to_dict(),
                 fine_tuned_from=start_from,
             ),
@@ -250,10 +281,10 @@ def reproduce(
     steps: list[tuple[str, Callable[[], Any]]] = [
         ("CTC, nominal plant", lambda: run("ctc", ComputedTorque(plant))),
         ("NCTC training (default recipe)", lambda: nctc_default("nctc", "nctc")),
-        ("NCTC training (thesis recipe)", lambda: nctc_thesis("nctc-thesis", "nctc-backward")),
+        ("NCTC training (thesis recipe)", lambda: thesis_network("nctc-thesis", "nctc-backward")),
         (
             "NCTC training (thesis recipe with biases)",
-            lambda: nctc_thesis(
+            lambda: thesis_network(
                 "nctc-thesis-biases", "nctc-backward", recipe=THESIS_RECIPE_WITH_BIASES
             ),
         ),
@@ -280,13 +311,13 @@ def reproduce(
         ),
         (
             "NCTC fine-tuning (thesis recipe)",
-            lambda: nctc_thesis(
+            lambda: thesis_network(
                 "nctc-thesis-retrained", "nctc-backward-changed", start_from="nctc-thesis"
             ),
         ),
         (
             "NCTC retraining from scratch (thesis recipe)",
-            lambda: nctc_thesis("nctc-thesis-scratch", "nctc-backward-changed"),
+            lambda: thesis_network("nctc-thesis-scratch", "nctc-backward-changed"),
         ),
         (
             "NCTC retrained, mass change",
@@ -318,7 +349,40 @@ def reproduce(
                 mujoco=False,
             ),
         ),
+        (
+            "NFL training (thesis recipe)",
+            lambda: thesis_network("nfl-thesis", "nfl-backward", reading="acceleration"),
+        ),
+        (
+            "NFL training (thesis recipe, literal reading)",
+            lambda: thesis_network("nfl-literal-thesis", "nfl-backward", reading="pd-output"),
+        ),
+        (
+            "NFL training (thesis recipe with biases)",
+            lambda: thesis_network(
+                "nfl-thesis-biases",
+                "nfl-backward",
+                recipe=THESIS_RECIPE_WITH_BIASES,
+                reading="acceleration",
+            ),
+        ),
+        (
+            "NFL (thesis recipe), thesis outer loop",
+            lambda: [
+                run(name, LiteralNeuroFeedbackLinearization(models[name]), mujoco=False)
+                for name in ("nfl-thesis", "nfl-literal-thesis", "nfl-thesis-biases")
+            ],
+        ),
         ("NFL retraining, changed plant", lambda: nfl_structured("nfl-retrained", "nfl-changed")),
+        (
+            "NFL fine-tuning (thesis recipe)",
+            lambda: thesis_network(
+                "nfl-thesis-retrained",
+                "nfl-backward-changed",
+                start_from="nfl-thesis",
+                reading="acceleration",
+            ),
+        ),
         (
             "NFL, mass change",
             lambda: [
@@ -331,6 +395,18 @@ def reproduce(
                     "nfl-retrained",
                     NeuroFeedbackLinearization(models["nfl-retrained"]),
                     events=mass_change,
+                ),
+                *(
+                    run(
+                        run_name,
+                        LiteralNeuroFeedbackLinearization(models[model_name]),
+                        mujoco=False,
+                        events=mass_change,
+                    )
+                    for run_name, model_name in (
+                        ("nfl-thesis-mass-change", "nfl-thesis"),
+                        ("nfl-thesis-retrained", "nfl-thesis-retrained"),
+                    )
                 ),
             ],
         ),
@@ -362,7 +438,9 @@ def reproduce(
             "thesis_recipe": {**THESIS_RECIPE.to_dict(), "max_epochs": epochs},
             "thesis_recipe_with_biases": {
                 **THESIS_RECIPE_WITH_BIASES.to_dict(),
-                "max_epochs": 2 * epochs,
+                "max_epochs": epochs
+                * THESIS_RECIPE_WITH_BIASES.max_epochs
+                // THESIS_RECIPE.max_epochs,
             },
             "networks_from_cache": cache_hits,
             "diverged_runs": diverged,
@@ -674,6 +752,46 @@ _SPEC: list[tuple[str, str, float | None, str, str, str, int, str]] = [
         "nfl-range",
     ),
     (
+        "nflb-peak-1",
+        "NFL, thesis recipe + biases, 300 epochs, peak error link 1 (Fig. 5.15)",
+        0.008,
+        "rad",
+        "max_error",
+        "nfl-thesis-biases",
+        0,
+        "nfl",
+    ),
+    (
+        "nflb-peak-2",
+        "NFL, thesis recipe + biases, 300 epochs, peak error link 2 (Fig. 5.15)",
+        0.027,
+        "rad",
+        "max_error",
+        "nfl-thesis-biases",
+        1,
+        "nfl",
+    ),
+    (
+        "nfll-peak-1",
+        "NFL, literal reading (v = the PD output), peak error link 1 (Fig. 5.15)",
+        0.008,
+        "rad",
+        "max_error",
+        "nfl-literal",
+        0,
+        "nfl-literal",
+    ),
+    (
+        "nfll-peak-2",
+        "NFL, literal reading (v = the PD output), peak error link 2 (Fig. 5.15)",
+        0.027,
+        "rad",
+        "max_error",
+        "nfl-literal",
+        1,
+        "nfl-literal",
+    ),
+    (
         "nflm-1",
         "NFL under the mass change, nominal network, max error link 1 (§5.4)",
         None,
@@ -739,7 +857,10 @@ _SPEC: list[tuple[str, str, float | None, str, str, str, int, str]] = [
 _THESIS_RUN = {
     "nctc": "nctc-thesis",
     "nctc-retrained": "nctc-thesis-retrained",
-    "nfl": "nfl-literal",
+    "nfl": "nfl-thesis",
+    "nfl-literal": "nfl-literal-thesis",
+    "nfl-mass-change": "nfl-thesis-mass-change",
+    "nfl-retrained": "nfl-thesis-retrained",
 }
 
 
@@ -792,17 +913,29 @@ def _why(key: str, rest: Any) -> str:
         "(t = 1 s for this quintic).",
         "nfl": "Library default, the structured NFL (τ = α̂ + β̂ v, v the realised "
         "acceleration): it linearises the arm as well as the model does, so with the "
-        "thesis's outer loop it sits on the FL law's floor q̈_d / K_p (~0.014 rad on both "
-        "links). Thesis recipe, the literal black-box (q, q̇, v) → τ with v the PD output "
-        "(§4.5: 'the output of the PD controller v is taken to be equal to the torque "
-        "value'): every training pattern has τ = v, the network learns the identity in v, "
-        "and the controller is the PD loop τ = K_D ė + K_p e without gravity compensation "
-        "(equal to plain PD to 1e-7 rad), so the links sag by tenths of a radian. The "
-        "thesis's NFL differs from its own FL (0.008 / 0.027 vs 0.015), which neither "
-        "reading reproduces.",
-        "nfl-range": "Our link-1 NFL error follows q̈_d / K_p and changes sign (its range "
-        "straddles zero); the thesis's stays between −0.008 and −0.005, an offset our "
-        "networks do not have.",
+        "thesis's outer loop (no q̈_d) it sits on the FL law's floor (0.013 rad on both "
+        "links, the FL rows). Thesis recipe, the thesis's own network (§4.5: a black box "
+        "(q, q̇, v) → τ; two bipolar 10-5-1 sub-networks of all six inputs, no biases, "
+        "pattern back-propagation on backward differences, v the realised acceleration): "
+        "without biases every layer is odd, the fit stalls at 18 / 10 N m RMS (the noisy-sine "
+        "torques span ±350 / ±200 N m), and the error is 3.0x / 5.6x the floor (0.039 / "
+        "0.075 rad, 100 epochs; its link-1 error never changes sign, a lag). With biases and "
+        "300 epochs (its own rows; 2.4 / 1.4 N m RMS) 0.016 / 0.029 rad: link 1 near the "
+        "floor, link 2 on the thesis's 0.027. The thesis's link-1 0.008 lies below the "
+        "floor that its own outer loop leaves an exact linearisation (its FL gives 0.015): "
+        "a network gets under it only through a modelling error that happens to lead the "
+        "reference.",
+        "nfl-literal": "The literal reading (§4.5: 'the output of the PD controller v is "
+        "taken to be equal to the torque value'): every training pattern has τ = v, so "
+        "either recipe learns the identity in v (the thesis recipe's bias-free network can: "
+        "τ = v is odd in the scaled units), and the controller is the PD loop τ = K_D ė + "
+        "K_p e without gravity compensation: plain PD's 1.467 / 0.747 rad (library recipe "
+        "to 1e-7 rad; thesis recipe 1.461 / 0.757). The links sag by tenths of a radian; "
+        "the thesis's 0.008 / 0.027 cannot come from τ = v data.",
+        "nfl-range": "Library default: our link-1 NFL error follows q̈_d / K_p and changes "
+        "sign (its range straddles zero). Thesis recipe: its error stays on one side, "
+        "0 … 0.039 rad (a lag). The thesis's stays between −0.008 and −0.005, an offset "
+        "neither network has.",
     }
     return notes.get(key, "")
 
@@ -815,11 +948,12 @@ def _rows(runs: dict[str, Results], mujoco_runs: dict[str, Results], rest: Any) 
     rows = []
     for _, quantity, thesis, unit, name, run, joint, why_key in _SPEC:
         function = measure.MEASUREMENTS[name]
-        default_run = run if run in runs and not run.startswith("nctc-thesis") else None
+        thesis_only = run.startswith(("nctc-thesis", "nfl-thesis"))  # thesis recipe only
+        default_run = run if run in runs and not thesis_only else None
         thesis_run = _THESIS_RUN.get(run, run)
         ours: float | None = function(runs[run], joint) if run in runs else None
         thesis_recipe = function(runs[thesis_run], joint) if thesis_run in runs else None
-        if run.startswith("nctc-thesis"):  # a thesis-recipe-only row
+        if thesis_only:
             ours, thesis_recipe = None, function(runs[run], joint) if run in runs else None
         mujoco = (
             function(mujoco_runs[run], joint)
@@ -837,7 +971,9 @@ def _rows(runs: dict[str, Results], mujoco_runs: dict[str, Results], rest: Any) 
                 unit,
                 mujoco=mujoco,
                 thesis_recipe=thesis_recipe,
-                measurement=f"{name}({run}, link {joint + 1})",
+                # the thesis recipe's run after the slash where it is another network's
+                measurement=f"{name}({run}{'' if thesis_run == run else ' / ' + thesis_run}, "
+                f"link {joint + 1})",
                 why=_why(why_key, rest) if differs else "",
             )
         )
@@ -922,18 +1058,32 @@ def _figures(runs: dict[str, Results], nfl_data: Any, folder: Path) -> dict[str,
     save(
         "4.5-literal",
         plot_comparison(
-            [runs["nfl-literal"], runs["nfl"]],
-            ["error"],
-            ["NFL, literal (q, q̇, v = PD output) → τ", "NFL, structured α̂ + β̂ v"],
+            *present(
+                ["nfl-literal", "nfl-literal-thesis", "nfl-thesis", "nfl"],
+                [
+                    "NFL, literal (q, q̇, v = PD output) → τ, library training",
+                    "NFL, literal, thesis recipe",
+                    "NFL, (q, q̇, v = q̈) → τ, thesis recipe",
+                    "NFL, structured α̂ + β̂ v, library default",
+                ],
+                ["error"],
+            ),
             title="NFL as the thesis states it (§4.5) beside the structured reading",
         ),
     )
     save(
         "5.15-5.19",
         plot_comparison(
-            [runs["nfl"], runs["fl-thesis"]],
-            ["error", "position", "velocity"],
-            ["NFL", "FL (model)"],
+            *present(
+                ["nfl", "nfl-thesis", "nfl-thesis-biases", "fl-thesis"],
+                [
+                    "NFL (library default)",
+                    "NFL (thesis recipe)",
+                    "NFL (thesis recipe + biases)",
+                    "FL (model)",
+                ],
+                ["error", "position", "velocity"],
+            ),
             title="Neuro feedback linearization (thesis Fig. 5.15-5.19)",
         ),
     )
