@@ -2,13 +2,13 @@
 
 :func:`train_nctc` and :func:`train_nfl` go from a plant (a robot's Pinocchio plant, or any
 :class:`~fbl_pin.Plant`) to a trained network in one call: measured data as in
-:mod:`fbl_pin.learning.experiment`, then training. Their defaults reach, on the thesis's
+``fbl_pin.learning.experiment``, then training. Their defaults reach, on the thesis's
 two-link arm with the thesis's quintic, a maximum tracking error of about 3e-4 rad (NCTC)
 and 3e-4 / 6e-4 rad (NFL with feed-forward).
 
 Two recipes: ``recipe="default"`` (the library's: Levenberg–Marquardt, linear output layer,
 biases, interval-centred differences) and ``recipe="thesis"`` (:data:`THESIS_RECIPE`, the
-thesis's own training as far as the thesis states it; :class:`ThesisRecipe` names every
+thesis's own training as far as the thesis states it; ``ThesisRecipe`` names every
 choice it leaves open and where each was inferred from), for NCTC and for both readings of
 NFL (:func:`train_nfl`, :func:`train_literal_nfl`: the thesis's black-box network
 ``(q, q̇, v) → τ``).
@@ -53,7 +53,7 @@ RECIPES: tuple[str, ...] = ("default", "thesis")
 class ThesisRecipe:
     """The thesis's training of NCTC and NFL (§3.3, §3.5, §4.5), each open choice named.
 
-    The same settings train the thesis's NFL network (:func:`thesis_nfl_model`,
+    The same settings train the thesis's NFL network (``thesis_nfl_model``,
     :func:`train_nfl` and :func:`train_literal_nfl` with ``recipe="thesis"``, whose
     docstrings name the NFL's own open choices: sub-networks, inputs, what v is). For
     NCTC, stated by the thesis:
@@ -239,7 +239,7 @@ def train_thesis_nfl(
     max_epochs: int | None = None,
     progress: bool = False,
 ) -> TrainingReport:
-    """Train the thesis's NFL network :func:`thesis_nfl_model` on ``data`` (in place).
+    """Train the thesis's NFL network ``thesis_nfl_model`` on ``data`` (in place).
 
     The same pattern back-propagation as :func:`train_thesis_nctc` on the inputs
     :func:`thesis_nfl_features` (``reading`` says what ``v`` is) and the torques.
@@ -498,25 +498,25 @@ def train_nfl(
     """Measure NFL data on ``plant`` (thesis §4.5) and train the NFL network.
 
     ``v`` is the acceleration each torque realised (the reading of
-    :mod:`fbl_pin.learning.experiment`; :func:`train_literal_nfl` is the thesis's literal
+    ``fbl_pin.learning.experiment``; :func:`train_literal_nfl` is the thesis's literal
     one, v the PD output).
 
     Parameters
     ----------
     plant, seed, samples, data, progress
-        As for :func:`train_nctc`; the data are :func:`~fbl_pin.learning.nfl_data`.
+        As for :func:`train_nctc`; the data are :func:`~fbl_pin.nfl_data`.
     iterations : int, optional
-        LM iterations (:data:`DEFAULT_NFL_ITERATIONS` by default) or, with the thesis
+        LM iterations (``DEFAULT_NFL_ITERATIONS`` by default) or, with the thesis
         recipe, pattern back-propagation epochs (the recipe's ``max_epochs`` by default).
     hidden, beta_hidden : sequence of int
         Hidden layers of the α and β networks (see
         :class:`~fbl_pin.neural.affine.AffineNeuralModel`); default recipe only.
     recipe : {"default", "thesis"}
         ``"default"``: the structured τ = α(x) + β(x) v (an
-        :class:`~fbl_pin.neural.AffineNeuralModel`) trained by Levenberg–Marquardt on
+        :class:`~fbl_pin.AffineNeuralModel`) trained by Levenberg–Marquardt on
         interval-centred differences. ``"thesis"``: the thesis's network and training
-        (:data:`THESIS_RECIPE`), a :class:`~fbl_pin.neural.NeuralModel`
-        (:func:`thesis_nfl_model`) driven by the black-box law
+        (:data:`THESIS_RECIPE`), a :class:`~fbl_pin.NeuralModel`
+        (``thesis_nfl_model``) driven by the black-box law
         :class:`~fbl_pin.controllers.literal_nfl.LiteralNeuroFeedbackLinearization`
         (``fbl-pin simulate --controller nfl-literal``). Stated by the thesis:
 
@@ -540,9 +540,9 @@ def train_nfl(
           measured data; §4.5 saves the plant's velocity, which a real arm measures only
           through its encoder's differences);
         - *η, error goal, epochs, pattern order, initial weights*: those of NCTC
-          (:class:`ThesisRecipe`, §3.3 gives no values);
+          (``ThesisRecipe``, §3.3 gives no values);
         - *the sine, its noise and the PD gains*: those of
-          :func:`~fbl_pin.learning.nfl_data` (§4.5 gives no values).
+          :func:`~fbl_pin.nfl_data` (§4.5 gives no values).
     """
     n = plant.nq
     thesis = check_recipe(recipe) == "thesis"
@@ -596,11 +596,11 @@ def train_literal_nfl(
     experiment, §4.5) and ``v`` is the PD loop's output, which equals the applied torque
     ("the output of the PD controller v is taken to be equal to the torque value"). One
     10-5-1 sub-network per joint sees all ``3 n`` inputs. ``recipe="default"``:
-    Levenberg–Marquardt (``iterations``, :data:`DEFAULT_NCTC_ITERATIONS` by default), a
+    Levenberg–Marquardt (``iterations``, ``DEFAULT_NCTC_ITERATIONS`` by default), a
     linear output layer and biases, so that what the controller does is the reading's
     doing, not a training shortfall: the network learns ``τ ≈ v`` (see
     :class:`~fbl_pin.LiteralNeuroFeedbackLinearization`). ``recipe="thesis"``: the thesis's network
-    and training (:func:`thesis_nfl_model`, :func:`train_thesis_nfl`; every choice as
+    and training (``thesis_nfl_model``, ``train_thesis_nfl``; every choice as
     for :func:`train_nfl`'s thesis recipe, with ``v`` the PD output; ``iterations`` is the
     epoch budget). ``τ = v`` is odd in the scaled inputs (``v`` and ``τ`` have the same
     range), so the bias-free network can represent it.
