@@ -67,6 +67,18 @@ def _native_flags() -> tuple[str, ...]:
 _compiled_steps: dict[tuple[bytes, bytes | None], ca.Function] = {}
 
 
+def _step_key(
+    robot: Robot, fold_parameters: bool, signature: bytes | None = None
+) -> tuple[bytes, bytes | None]:
+    """The key of ``robot``'s step in :data:`_compiled_steps` (no kernel, no C needed).
+
+    The folded parameters are :func:`dynamic_parameters`, which is what
+    :func:`~fbl_pin.symbolic.symbolic_dynamics` folds (its ``params``).
+    """
+    folded = dynamic_parameters(robot.model).tobytes() if fold_parameters else None
+    return (robot.kinematic_signature() if signature is None else signature, folded)
+
+
 def compiled_rk4_step(robot: Robot, *, fold_parameters: bool = False) -> ca.Function:
     """One classical RK4 step of ``robot``'s dynamics as a compiled CasADi Function.
 
@@ -93,12 +105,10 @@ def compiled_rk4_step(robot: Robot, *, fold_parameters: bool = False) -> ca.Func
     CompilationError
         If no C compiler is found or it fails.
     """
-    dynamics = symbolic_dynamics(robot.model) if fold_parameters else None
-    folded = dynamics.params.tobytes() if dynamics is not None else None
-    key = (robot.kinematic_signature(), folded)
+    key = _step_key(robot, fold_parameters)
     step = _compiled_steps.get(key)
     if step is None:
-        dynamics = dynamics or symbolic_dynamics(robot.model)
+        dynamics = symbolic_dynamics(robot.model)
         n = robot.nq
         q, v, tau = (ca.SX.sym(port, n) for port in ("q", "v", "tau"))
         h, params = ca.SX.sym("h"), ca.SX.sym("params", dynamics.params.shape[0])
@@ -189,6 +199,7 @@ class PinocchioPlant(Plant):
         self._fast_ok = step != "numeric" and integrator == "rk4"
         self._unavailable = False  # "auto" found no kernel or compiler
         self._params = self._own = dynamic_parameters(robot.model)
+        self._own_signature: bytes | None = None
         self.integrator = integrator
         self.rtol, self.atol = check_positive("rtol", rtol), check_positive("atol", atol)
         self._model, self._data = robot.model, robot.data
@@ -216,14 +227,23 @@ class PinocchioPlant(Plant):
             return
         # The compiled step has the plant's kinematics built in: another arm of the same
         # number of joints (which Pinocchio accepts) is integrated numerically.
-        self._fast_ok = robot.kinematic_signature() == self.robot.kinematic_signature()
-        if self._fast_ok:
+        if robot is self.robot:  # every reset: no signature or parameters to compare
+            self._fast_ok, self._params, self._kind = True, self._own, "own"
+        else:
+            self._fast_ok = robot.kinematic_signature() == self._signature()
+            if not self._fast_ok:
+                self._hot = None
+                return
             self._params = dynamic_parameters(robot.model)
             # The plant's own inertias: the step with them folded in; others: the generic.
             self._kind = "own" if np.array_equal(self._params, self._own) else "generic"
-            self._bind(self._steps.get(self._kind))
-        else:
-            self._hot = None
+        self._bind(self._steps.get(self._kind))
+
+    def _signature(self) -> bytes:
+        """The plant's kinematic signature (computed once)."""
+        if self._own_signature is None:
+            self._own_signature = self.robot.kinematic_signature()
+        return self._own_signature
 
     def __getstate__(self) -> dict[str, object]:
         """Pickle without the bound compiled steps (a worker process binds its own)."""
@@ -250,13 +270,17 @@ class PinocchioPlant(Plant):
 
     def _compiled_step(self) -> HotStep | None:
         """The compiled step bound to buffers, built on first use; None: use the reference."""
+        fold = self._kind == "own"
+        # A step this process already compiled needs neither the kernel nor a compiler
+        # (looking for them costs about 1 ms, a tenth of a 2-s run).
+        function = _compiled_steps.get(_step_key(self.robot, fold, self._signature()))
         # "auto" never starts the symbolic kernel's first build (minutes): without a
         # built kernel it keeps the numeric reference.
-        if self.step == "auto" and not kernel_is_built():
+        if function is None and self.step == "auto" and not kernel_is_built():
             self._fast_ok, self._unavailable = False, True
             return None
         try:
-            function = compiled_rk4_step(self.robot, fold_parameters=self._kind == "own")
+            function = function or compiled_rk4_step(self.robot, fold_parameters=fold)
         except (KernelError, CompilationError):
             if self.step == "compiled":
                 raise
