@@ -74,12 +74,16 @@ def test_one_compiled_step_equals_rk4_over_pin_aba(fold: bool) -> None:
     q, v, tau = rng.normal(size=(3, robot.nq))
     step = compiled_rk4_step(robot, fold_parameters=fold)
     params = dynamic_parameters(robot.model)
-    q_next, v_next = (np.asarray(x).ravel() for x in step(q, v, tau, 1e-3, params))
+    q_next, v_next, squares = (np.asarray(x).ravel() for x in step(q, v, tau, 1e-3, params))
     reference = rk4_step(
         lambda qs, vs, _: pin.aba(robot.model, robot.data, qs, vs, tau), q, v, 1e-3
     )
     assert np.abs(q_next - reference[0]).max() <= TOLERANCE
     assert np.abs(v_next - reference[1]).max() <= TOLERANCE
+    # the divergence checks' squares: the same sums of squares, summed in another order
+    # (relative rounding of a 6-term sum, ~1e-16)
+    expected = [q_next @ q_next + v_next @ v_next, tau @ tau]
+    np.testing.assert_allclose(squares, expected, rtol=1e-14, atol=0)
 
 
 def test_events_noise_limit_substeps_equal_reference() -> None:

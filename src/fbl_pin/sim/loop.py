@@ -10,6 +10,7 @@ integrator stage, the idealisation of a continuous-time law. The plant is any
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Literal
 
@@ -267,7 +268,8 @@ def _loop(
     # y = q for the base class's output: recorded once after the run, not per sample.
     identity_output = type(controller).output is Controller.output
     q, v = plant.q, plant.v
-    for k in range(samples + 1):
+    plain = direct and disturbance is None and isinstance(plant, PinocchioPlant)
+    for k in range(0 if plain else samples + 1):
         if k in changes:
             plant.set_inertias(changes[k])
         if direct:
@@ -296,6 +298,9 @@ def _loop(
             q, v = advance(tau + tau_d)
         if not q.dot(q) + v.dot(v) < bound:
             raise diverged(float(time[k + 1]), q, v, "the state is non-finite or out of range")
+    if plain:
+        assert isinstance(plant, PinocchioPlant)  # for mypy
+        _plain_loop(plant, controller, setup, (ref_q, ref_v, ref_a), record, identity_output)
     if identity_output:
         out_y[:] = out_q
     y_desired = ref_q[::stride].copy()
@@ -307,3 +312,51 @@ def _loop(
         "dy_desired": ref_v[::stride].copy(),
         "ddy_desired": ref_a[::stride].copy(),
     }
+
+
+def _plain_loop(
+    plant: PinocchioPlant,
+    controller: Controller,
+    setup: RunSetup,
+    reference: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]],
+    record: dict[str, NDArray[np.float64]],
+    identity_output: bool,
+) -> None:
+    """The plain run on the Pinocchio plant: sampled, no noise, limit or disturbance.
+
+    The same arithmetic as the general loop with fewer Python operations per sample: the
+    plant writes the new state straight into the histories' next rows (which then are the
+    state the controller reads) and returns the squares that the divergence checks compare
+    (computed by the compiled step). A non-finite torque is reported at its sample with the
+    state it was computed from, as the general loop does, though the plant has already
+    stepped under it (harmlessly: its state is never read again).
+    """
+    time, samples, changes = setup.time, setup.samples, setup.plants
+    ref_q, ref_v, ref_a = reference
+    out_q, out_v, out_tau, out_y = record["q"], record["v"], record["tau"], record["y"]
+    compute, output, advance_into = controller.compute, controller.output, plant.advance_into
+    bound, infinity = setup.divergence_limit**2, math.inf
+    q, v = out_q[0], out_v[0]
+    q[...] = plant.q
+    v[...] = plant.v
+    for k in range(samples):
+        if k in changes:
+            plant.set_inertias(changes[k])
+        tau = out_tau[k] = compute(q, v, ref_q[k], ref_v[k], ref_a[k])
+        if not identity_output:
+            out_y[k] = output(q)
+        q, v = out_q[k + 1], out_v[k + 1]
+        state, torque = advance_into(tau, q, v)
+        if not torque < infinity:
+            raise diverged(
+                float(time[k]), out_q[k], out_v[k], "the controller returned a non-finite torque"
+            )
+        if not state < bound:
+            raise diverged(float(time[k + 1]), q, v, "the state is non-finite or out of range")
+    if samples in changes:
+        plant.set_inertias(changes[samples])
+    tau = out_tau[samples] = compute(q, v, ref_q[samples], ref_v[samples], ref_a[samples])
+    if not identity_output:
+        out_y[samples] = output(q)
+    if not tau.dot(tau) < infinity:
+        raise diverged(float(time[samples]), q, v, "the controller returned a non-finite torque")

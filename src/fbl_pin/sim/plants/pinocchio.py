@@ -82,12 +82,14 @@ def _step_key(
 def compiled_rk4_step(robot: Robot, *, fold_parameters: bool = False) -> ca.Function:
     """One classical RK4 step of ``robot``'s dynamics as a compiled CasADi Function.
 
-    ``rk4_step(q, v, tau, h, params) -> (q_next, v_next)``: the formula of
+    ``rk4_step(q, v, tau, h, params) -> (q_next, v_next, squares)``: the formula of
     :func:`~fbl_pin.sim.integrators.rk4_step` over Pinocchio's ABA on CasADi symbols (joint
     coordinates in, as everywhere in the library), under the held torque ``tau`` [N m]
     over ``h`` [s], with the inertial parameters ``params``
-    (:func:`fbl_pin.symbolic.dynamic_parameters`). Generated as C and compiled on first
-    use (cached by content), then kept for the process.
+    (:func:`fbl_pin.symbolic.dynamic_parameters`). ``squares`` is
+    ``[‖[q_next; v_next]‖², ‖tau‖²]``, what the loop's divergence checks read (computed in
+    C, it spares the loop two numpy dot products per sample). Generated as C and compiled
+    on first use (cached by content), then kept for the process.
 
     Parameters
     ----------
@@ -114,26 +116,29 @@ def compiled_rk4_step(robot: Robot, *, fold_parameters: bool = False) -> ca.Func
         h, params = ca.SX.sym("h"), ca.SX.sym("params", dynamics.params.shape[0])
         inertias = ca.DM(dynamics.params) if fold_parameters else params
         q_next, v_next = rk4_step(lambda qs, vs, _: dynamics.aba(qs, vs, tau, inertias), q, v, h)
+        squares = ca.vertcat(ca.dot(q_next, q_next) + ca.dot(v_next, v_next), ca.dot(tau, tau))
         symbolic = ca.Function(
             "rk4_step_folded" if fold_parameters else "rk4_step",
             [q, v, tau, h, params],
-            [q_next, v_next],
+            [q_next, v_next, squares],
             ["q", "v", "tau", "h", "params"],
-            ["q_next", "v_next"],
+            ["q_next", "v_next", "squares"],
         )
         step = _compiled_steps[key] = compile_function(symbolic, flags=_native_flags())
     return step
 
 
-#: The compiled step's bound arrays q, v, tau (inputs), q_next, v_next (outputs) and
-#: its trigger.
+#: The compiled step's bound arrays q, v, tau (inputs), q_next, v_next, squares (outputs),
+#: its trigger and the number of steps per sample after the first.
 HotStep = tuple[
     NDArray[np.float64],
     NDArray[np.float64],
     NDArray[np.float64],
     NDArray[np.float64],
     NDArray[np.float64],
+    NDArray[np.float64],
     Callable[[], None],
+    int,
 ]
 
 
@@ -266,7 +271,11 @@ class PinocchioPlant(Plant):
         # The arrays and the trigger the hot path touches, in one tuple (one attribute
         # look-up per sample).
         inputs, outputs = fast.inputs, fast.outputs
-        self._hot = (inputs[0], inputs[1], inputs[2], outputs[0], outputs[1], fast.trigger)
+        self._hot = (
+            *(inputs[0], inputs[1], inputs[2], outputs[0], outputs[1], outputs[2]),
+            fast.trigger,
+            self.substeps - 1,
+        )
 
     def _compiled_step(self) -> HotStep | None:
         """The compiled step bound to buffers, built on first use; None: use the reference."""
@@ -310,14 +319,14 @@ class PinocchioPlant(Plant):
         if hot is None and self._fast_ok and stage_torque is None:
             hot = self._compiled_step()
         if hot is not None and stage_torque is None:
-            in_q, in_v, in_tau, out_q, out_v, trigger = hot
+            in_q, in_v, in_tau, out_q, out_v, _, trigger, more = hot
             # `[...] =` copies into an array in half the time of `[:] =`
             in_q[...] = self._q
             in_v[...] = self._v
             in_tau[...] = torque
             trigger()
-            if self.substeps > 1:
-                for _ in range(self.substeps - 1):
+            if more:
+                for _ in range(more):
                     in_q[...] = out_q
                     in_v[...] = out_v
                     trigger()
@@ -341,6 +350,53 @@ class PinocchioPlant(Plant):
             self._rk4_staged(torque, stage_torque)
         self._samples += 1
         return self._q, self._v
+
+    def advance_into(
+        self, torque: NDArray[np.float64], q: NDArray[np.float64], v: NDArray[np.float64]
+    ) -> list[float]:
+        """One sample period under the held ``torque``, the new state written into ``q``, ``v``.
+
+        The hot path of the Python loop's plain runs (:func:`fbl_pin.simulate`): the loop
+        passes the rows of its histories, which the plant keeps as its state (they must not
+        be written afterwards), and reads the divergence checks' squares from the
+        compiled step instead of computing them.
+
+        Parameters
+        ----------
+        torque : numpy.ndarray, shape (nq,)
+            Joint torque held over the period [N m].
+        q, v : numpy.ndarray, shape (nq,)
+            Receive the state at the end of the period [rad, rad/s].
+
+        Returns
+        -------
+        [state, torque] : list of float
+            ‖[q; v]‖² of the new state and ‖torque‖², non-finite for a non-finite state or
+            torque.
+        """
+        hot = self._hot
+        if hot is None and self._fast_ok:
+            hot = self._compiled_step()
+        if hot is None:  # the numeric reference
+            q_new, v_new = self.advance(torque)
+            q[...] = q_new
+            v[...] = v_new
+            return [float(q_new.dot(q_new) + v_new.dot(v_new)), float(torque.dot(torque))]
+        in_q, in_v, in_tau, out_q, out_v, squares, trigger, more = hot
+        in_q[...] = self._q
+        in_v[...] = self._v
+        in_tau[...] = torque
+        trigger()
+        if more:
+            for _ in range(more):
+                in_q[...] = out_q
+                in_v[...] = out_v
+                trigger()
+        q[...] = out_q
+        v[...] = out_v
+        self._q, self._v = q, v
+        self._samples += 1
+        return squares.tolist()  # type: ignore[no-any-return]
 
     def _rk4_staged(self, first: NDArray[np.float64], stage_torque: StageTorque) -> None:
         """RK4 whose torque is evaluated at every stage but the period's first."""
