@@ -186,3 +186,125 @@ def test_bad_choices_are_refused() -> None:
         fp.PinocchioPlant(robot, step="fast")
     with pytest.raises(InvalidArgument, match="evaluation must be"):
         fp.ComputedTorque(robot, evaluation="fast")
+
+
+# -- the loop's plain branch (sampled; no noise, torque limit or disturbance) -------------
+# It runs on a PinocchioPlant with `advance_into` (the state written into the histories'
+# rows, the divergence squares read from the compiled step). A torque limit far above
+# every torque of these runs (1e9 N m against at most a few hundred) clips nothing but
+# sends the same run through the general branch: the reference of the plain one.
+NO_LIMIT = 1e9
+
+
+def _count_plain_steps(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """Count the calls of PinocchioPlant.advance_into (the plain branch's step)."""
+    calls = [0]
+    original = fp.PinocchioPlant.advance_into
+
+    def counted(self, torque, q, v):  # type: ignore[no-untyped-def]
+        calls[0] += 1
+        return original(self, torque, q, v)
+
+    monkeypatch.setattr(fp.PinocchioPlant, "advance_into", counted)
+    return calls
+
+
+@pytest.mark.parametrize("step", ["auto", "numeric"])
+def test_plain_branch_equals_general_branch(step: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """PD, CTC and task-space FL (an output other than q), with mass changes and substeps."""
+    robot = fp.load_robot("two_link")
+    tip = fp.FeedbackLinearization(robot, frame="tip")
+    q0 = np.array([0.3, 0.6])
+    start = tip.output(q0)
+    task = fp.Quintic(start, start + np.array([0.2, -0.1]), 1.0)
+    events = [fp.MassChange(0.3, [2.5, 1.0]), fp.MassChange(0.6, [2.0, 3.0])]
+    runs = [
+        (fp.PD(robot), _quintic(robot), {}),
+        (fp.ComputedTorque(robot), _quintic(robot), {"events": events}),
+        (tip, task, {"q0": q0, "duration": 1.0}),
+    ]
+    calls = _count_plain_steps(monkeypatch)
+    for substeps in (1, 3):
+        for law, trajectory, options in runs:
+            plant = fp.PinocchioPlant(robot, substeps=substeps, step=step)
+            calls[0] = 0
+            plain = fp.simulate(plant, law, trajectory, **options)  # type: ignore[arg-type]
+            assert calls[0] == plain.time.size - 1  # one plain step per sample period
+            general = fp.simulate(plant, law, trajectory, torque_limit=[NO_LIMIT] * 2, **options)  # type: ignore[arg-type]
+            assert calls[0] == plain.time.size - 1  # the general branch does not use it
+            assert plant.compiled == (step == "auto")
+            # the same operations on the same numbers: bitwise
+            for name in ("q", "v", "tau", "y"):
+                assert np.array_equal(getattr(plain, name), getattr(general, name)), name
+    # the plain branch applied the mass changes: CTC's torque differs from the unchanged run
+    law = fp.ComputedTorque(robot)
+    changed = fp.simulate(robot, law, _quintic(robot), events=events)
+    assert np.abs(changed.tau - fp.simulate(robot, law, _quintic(robot)).tau).max() > 1.0
+
+
+@pytest.mark.parametrize("name", ["two_link", "ur5"])
+def test_plain_branch_stops_a_divergence_at_the_reference_time_and_state(name: str) -> None:
+    """An unstable loop (K_v dt ≫ 2) stops where the numeric plant's general branch stops."""
+    robot = fp.load_robot(name)
+    unstable = fp.ComputedTorque(robot, fp.Gains.from_values(robot.nq, 1e6, 1e4))
+    reference_law = fp.ComputedTorque(
+        robot, fp.Gains.from_values(robot.nq, 1e6, 1e4), evaluation="numeric"
+    )
+    caught = []
+    for plant, law, limit in (
+        (fp.PinocchioPlant(robot, dt=1e-2), unstable, None),
+        (fp.PinocchioPlant(robot, dt=1e-2, step="numeric"), reference_law, None),
+        (fp.PinocchioPlant(robot, dt=1e-2, step="numeric"), reference_law, [1e300] * robot.nq),
+    ):
+        with pytest.raises(
+            fp.SimulationDiverged, match="state is non-finite or out of range"
+        ) as error:
+            fp.simulate(plant, law, _quintic(robot), torque_limit=limit)
+        caught.append(error.value)
+    compiled, plain, general = caught
+    assert 0.0 < general.time < 2.0
+    # numeric plant, plain or general branch: the same run, bitwise
+    assert plain.time == general.time
+    assert np.array_equal(plain.q, general.q) and np.array_equal(plain.v, general.v)
+    # compiled: the same sample; the state, grown by |λ| ≫ 1 per sample from rounding
+    # differences of 1e-16, agrees relative to its size (measured <= 6e-13)
+    assert compiled.time == general.time
+    scale = np.abs(np.concatenate([general.q, general.v])).max()
+    assert np.abs(compiled.q - general.q).max() <= 1e-9 * scale
+    assert np.abs(compiled.v - general.v).max() <= 1e-9 * scale
+
+
+class _NaNFrom(fp.Controller):
+    """Computed torque until call number ``first_bad``, then a NaN torque."""
+
+    name = "nan-from"
+
+    def __init__(self, robot: fp.Robot, first_bad: int):
+        self.law, self.first_bad, self.calls = fp.ComputedTorque(robot), first_bad, 0
+        self.nq = self.output_dimension = robot.nq
+
+    def reset(self) -> None:
+        self.calls = 0
+
+    def compute(self, q, v, y_d, dy_d, ddy_d):  # type: ignore[no-untyped-def]
+        self.calls += 1
+        tau = self.law.compute(q, v, y_d, dy_d, ddy_d)
+        if self.calls > self.first_bad:
+            tau[-1] = np.nan
+        return tau
+
+
+@pytest.mark.parametrize("first_bad", [700, 2000])  # mid-run, and the last sample's
+@pytest.mark.parametrize("step", ["auto", "numeric"])
+def test_non_finite_torque_stops_at_its_sample_with_its_state(first_bad: int, step: str) -> None:
+    robot = fp.load_robot("ur5")
+    healthy = fp.simulate(robot, fp.ComputedTorque(robot), _quintic(robot))
+    for limit in (None, [NO_LIMIT] * robot.nq):  # plain and general branch
+        law = _NaNFrom(robot, first_bad)
+        with pytest.raises(fp.SimulationDiverged, match="non-finite torque") as caught:
+            fp.simulate(
+                fp.PinocchioPlant(robot, step=step), law, _quintic(robot), torque_limit=limit
+            )
+        assert caught.value.time == healthy.time[first_bad]
+        assert np.abs(caught.value.q - healthy.q[first_bad]).max() <= TOLERANCE
+        assert np.abs(caught.value.v - healthy.v[first_bad]).max() <= TOLERANCE

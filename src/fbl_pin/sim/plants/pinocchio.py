@@ -396,7 +396,7 @@ class PinocchioPlant(Plant):
         v[...] = out_v
         self._q, self._v = q, v
         self._samples += 1
-        return squares.tolist()  # type: ignore[no-any-return]
+        return squares.tolist()
 
     def _rk4_staged(self, first: NDArray[np.float64], stage_torque: StageTorque) -> None:
         """RK4 whose torque is evaluated at every stage but the period's first."""
