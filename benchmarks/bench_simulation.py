@@ -24,6 +24,7 @@ Then the per-call cost of each controller's ``compute`` (goal 5: CTC <= 1.4 µs)
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from collections.abc import Callable
 
@@ -132,13 +133,20 @@ def compare(name: str, repeats: int) -> None:
     print(f"  {'':<9}max |q_simulate - q_numeric| = {exact:.1e} rad")
 
 
+def load() -> str:
+    """The machine's load averages over 1, 5 and 15 min (the shared machine's noise)."""
+    return " / ".join(f"{x:.1f}" for x in os.getloadavg())
+
+
 def loops(repeats: int) -> None:
     print(f"CTC, 2 s at 1 kHz ({SAMPLES} samples), RK4, min of {repeats} interleaved rounds")
+    print(f"load average (1 / 5 / 15 min) at the start: {load()}")
     header = f"  {'robot':<9}{'clock':<5}{'mujoco':>10}{'bare pin':>10}"
     header += f"{'simulate':>10}{'numeric':>10}"
     print(header + f"{'sim/mujoco':>12}{'num/mujoco':>12}{'max|dq| vs mj':>15}")
     for name in ("two_link", "ur5"):
         compare(name, repeats)
+    print(f"load average at the end: {load()}")
 
 
 def calls() -> None:
