@@ -308,3 +308,16 @@ def test_non_finite_torque_stops_at_its_sample_with_its_state(first_bad: int, st
         assert caught.value.time == healthy.time[first_bad]
         assert np.abs(caught.value.q - healthy.q[first_bad]).max() <= TOLERANCE
         assert np.abs(caught.value.v - healthy.v[first_bad]).max() <= TOLERANCE
+
+
+def test_non_finite_torque_on_rk45_stops_before_the_step() -> None:
+    """The plain branch on RK45 (numeric) reports the torque; RK45 is not run on it."""
+    robot = fp.load_robot("two_link")
+    quintic = fp.Quintic(np.zeros(2), np.full(2, 0.5), 0.2)
+    plant = fp.PinocchioPlant(robot, integrator="rk45")
+    healthy = fp.simulate(plant, fp.ComputedTorque(robot), quintic)
+    with pytest.raises(fp.SimulationDiverged, match="non-finite torque") as caught:
+        fp.simulate(plant, _NaNFrom(robot, 50), quintic)
+    assert caught.value.time == healthy.time[50]
+    assert np.abs(caught.value.q - healthy.q[50]).max() <= TOLERANCE
+    assert np.abs(caught.value.v - healthy.v[50]).max() <= TOLERANCE

@@ -25,6 +25,7 @@ rounding (tests/test_fast_paths.py).
 from __future__ import annotations
 
 import hashlib
+import math
 from collections.abc import Callable
 from typing import ClassVar
 
@@ -67,16 +68,14 @@ def _native_flags() -> tuple[str, ...]:
 _compiled_steps: dict[tuple[bytes, bytes | None], ca.Function] = {}
 
 
-def _step_key(
-    robot: Robot, fold_parameters: bool, signature: bytes | None = None
-) -> tuple[bytes, bytes | None]:
+def _step_key(robot: Robot, fold_parameters: bool) -> tuple[bytes, bytes | None]:
     """The key of ``robot``'s step in :data:`_compiled_steps` (no kernel, no C needed).
 
     The folded parameters are :func:`dynamic_parameters`, which is what
     :func:`~fbl_pin.symbolic.symbolic_dynamics` folds (its ``params``).
     """
     folded = dynamic_parameters(robot.model).tobytes() if fold_parameters else None
-    return (robot.kinematic_signature() if signature is None else signature, folded)
+    return (robot.kinematic_signature(), folded)
 
 
 def compiled_rk4_step(robot: Robot, *, fold_parameters: bool = False) -> ca.Function:
@@ -282,7 +281,9 @@ class PinocchioPlant(Plant):
         fold = self._kind == "own"
         # A step this process already compiled needs neither the kernel nor a compiler
         # (looking for them costs about 1 ms, a tenth of a 2-s run).
-        function = _compiled_steps.get(_step_key(self.robot, fold, self._signature()))
+        function = _compiled_steps.get(
+            (self._signature(), self._own.tobytes() if fold else None)  # as _step_key
+        )
         # "auto" never starts the symbolic kernel's first build (minutes): without a
         # built kernel it keeps the numeric reference.
         if function is None and self.step == "auto" and not kernel_is_built():
@@ -377,11 +378,14 @@ class PinocchioPlant(Plant):
         hot = self._hot
         if hot is None and self._fast_ok:
             hot = self._compiled_step()
-        if hot is None:  # the numeric reference
+        if hot is None:  # the numeric reference (RK4 or RK45)
+            torque_square = float(torque.dot(torque))
+            if not torque_square < math.inf:  # the loop stops: no step (RK45 would fail)
+                return [math.nan, torque_square]
             q_new, v_new = self.advance(torque)
             q[...] = q_new
             v[...] = v_new
-            return [float(q_new.dot(q_new) + v_new.dot(v_new)), float(torque.dot(torque))]
+            return [float(q_new.dot(q_new) + v_new.dot(v_new)), torque_square]
         in_q, in_v, in_tau, out_q, out_v, squares, trigger, more = hot
         in_q[...] = self._q
         in_v[...] = self._v
