@@ -11,6 +11,10 @@ Fast paths (issue 14, goals 1 and 5):
   Reference: ``ComputedTorque(evaluation="numeric")``, one ``pin.rnea`` call.
 - the loop's direct branch (sampled, no noise/limit/disturbance) and its identity output:
   compared through whole runs against the reference plant and controller.
+- on a ``PinocchioPlant``, that branch's plain loop (``PinocchioPlant.advance_into``: the
+  state written into the histories' rows, the divergence checks' squares from the compiled
+  step): compared with the general loop, bitwise, and its divergences with the reference's
+  time and state (end of this file).
 
 Tolerance: both sides run the same IEEE double algorithm (Pinocchio's ABA/RNEA, templated
 on double or on casadi::SX) with operations possibly reordered or constant-folded by the
