@@ -13,7 +13,7 @@ gains or of sample times reuses one compiled library (:class:`CompiledClosedLoop
 A run with one set of inertias throughout (no mass change) takes a second library
 specialised to them (``fixed_params=True``): the inertias are constants CasADi folds into
 the expressions (UR5's RK4 step: 8694 -> 5349 SX instructions, its CTC law 1233 -> 684),
-common subexpressions are merged, and the C is compiled at ``-O3 -march=native`` (this
+common subexpressions are merged, and the C is compiled at ``-Os -march=native`` (this
 machine only; exported C, :mod:`fbl_pin.codegen`, stays portable). Its cache key holds the
 inertias and the CPU. It equals the parameterised loop to rounding (<= 1e-12).
 
@@ -92,8 +92,12 @@ LOOP_FLAGS = ("-O2",)
 #: machine only (never exported: :mod:`fbl_pin.codegen` keeps portable flags), so it may use
 #: this CPU's instructions; its cache key carries the CPU (:func:`~fbl_pin.toolchain.build.
 #: host_cpu_identity`). ``-std=c99`` keeps ``-ffp-contract=off``: no fused multiply-adds, the
-#: same roundings as the portable build.
-FAST_LOOP_FLAGS = ("-O3", "-march=native")
+#: same roundings as the portable build. ``-Os`` rather than ``-O3``: the generated code is
+#: long and straight, and the smaller one runs faster (measured side by side, 60
+#: interleaved rounds, bit-identical results: UR5 0.97-0.99 against 1.01-1.04 µs/sample,
+#: Panda 2.04-2.05 against 2.09, two_link 0.158 against 0.161; ``-Os`` fastest in 51-56 of
+#: the 60 rounds on UR5, 46-51 on Panda).
+FAST_LOOP_FLAGS = ("-Os", "-march=native")
 
 _STATUS = {
     1: "the controller returned a non-finite torque",
