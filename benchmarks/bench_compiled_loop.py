@@ -6,7 +6,7 @@ Per robot, computed torque tracking a quintic (0 -> 0.5 rad on every joint in 2 
 one RK4 step per sample, 2000 samples):
 
 - ``fbl_pin fixed``: :class:`fbl_pin.sim.CompiledClosedLoop` with ``fixed_params=True``
-  (the plant's and the controller's inertias folded into the C, CSE, ``-O3 -march=native``;
+  (the plant's and the controller's inertias folded into the C, CSE, ``-Os -march=native``;
   what :func:`fbl_pin.simulate_compiled` runs when no event changes the inertias);
 - ``fbl_pin generic``: the same loop with the inertias as inputs (``-O2``; the Monte Carlo's);
 - ``MuJoCo C``: ``benchmarks/mujoco_loop_driver.c`` compiled against the mujoco wheel's

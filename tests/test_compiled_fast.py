@@ -1,7 +1,7 @@
 """The compiled loop specialised to fixed inertias equals the parameterised one.
 
 ``CompiledClosedLoop(..., fixed_params=True)`` folds the plant's and the controller's
-inertial parameters into the generated C (CSE, ``-O3 -march=native``): the same arithmetic
+inertial parameters into the generated C (CSE, ``-Os -march=native``): the same arithmetic
 on the same numbers except that products of constants are done once at generation time, so
 the two loops differ by rounding only. :func:`fbl_pin.simulate_compiled` takes it when no
 event changes the inertias and keeps the parameterised loop (inertias as inputs) otherwise.
