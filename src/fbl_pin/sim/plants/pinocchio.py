@@ -25,6 +25,7 @@ rounding (tests/test_fast_paths.py).
 from __future__ import annotations
 
 import hashlib
+import math
 from collections.abc import Callable
 from typing import ClassVar
 
@@ -51,15 +52,17 @@ STEPS = ("auto", "compiled", "numeric")
 
 
 def _native_flags() -> tuple[str, ...]:
-    """Compiler flags of the local step: -O3 for this CPU, IEEE results kept.
+    """Compiler flags of the local step: -Os for this CPU, IEEE results kept.
 
     UR5's step runs in 0.95 µs instead of 1.63 µs at the library's -O2 (measured side by
-    side). ``-ffp-contract=off`` forbids fused multiply-adds, so the results stay those of
+    side), and -Os is faster again than -O3 on this long straight code: 0.89 against
+    1.21 µs (fastest in 34 of 40 interleaved rounds; two_link and Panda alike, bit-identical
+    results). ``-ffp-contract=off`` forbids fused multiply-adds, so the results stay those of
     the plain IEEE operations. The step is never exported; the CPU's identity is in the
     flags (so in the cache key): a cache shared with another CPU does not load it there.
     """
     cpu = hashlib.sha256(host_cpu_identity().encode()).hexdigest()[:16]
-    return ("-O3", "-march=native", "-ffp-contract=off", f"-DFBL_PIN_CPU_{cpu}")
+    return ("-Os", "-march=native", "-ffp-contract=off", f"-DFBL_PIN_CPU_{cpu}")
 
 
 #: Compiled RK4 steps of this process, by the arm's kinematic signature and, for a step
@@ -67,15 +70,27 @@ def _native_flags() -> tuple[str, ...]:
 _compiled_steps: dict[tuple[bytes, bytes | None], ca.Function] = {}
 
 
+def _step_key(robot: Robot, fold_parameters: bool) -> tuple[bytes, bytes | None]:
+    """The key of ``robot``'s step in :data:`_compiled_steps` (no kernel, no C needed).
+
+    The folded parameters are :func:`dynamic_parameters`, which is what
+    :func:`~fbl_pin.symbolic.symbolic_dynamics` folds (its ``params``).
+    """
+    folded = dynamic_parameters(robot.model).tobytes() if fold_parameters else None
+    return (robot.kinematic_signature(), folded)
+
+
 def compiled_rk4_step(robot: Robot, *, fold_parameters: bool = False) -> ca.Function:
     """One classical RK4 step of ``robot``'s dynamics as a compiled CasADi Function.
 
-    ``rk4_step(q, v, tau, h, params) -> (q_next, v_next)``: the formula of
+    ``rk4_step(q, v, tau, h, params) -> (q_next, v_next, squares)``: the formula of
     :func:`~fbl_pin.sim.integrators.rk4_step` over Pinocchio's ABA on CasADi symbols (joint
     coordinates in, as everywhere in the library), under the held torque ``tau`` [N m]
     over ``h`` [s], with the inertial parameters ``params``
-    (:func:`fbl_pin.symbolic.dynamic_parameters`). Generated as C and compiled on first
-    use (cached by content), then kept for the process.
+    (:func:`fbl_pin.symbolic.dynamic_parameters`). ``squares`` is
+    ``[‖[q_next; v_next]‖², ‖tau‖²]``, what the loop's divergence checks read (computed in
+    C, it spares the loop two numpy dot products per sample). Generated as C and compiled
+    on first use (cached by content), then kept for the process.
 
     Parameters
     ----------
@@ -93,37 +108,38 @@ def compiled_rk4_step(robot: Robot, *, fold_parameters: bool = False) -> ca.Func
     CompilationError
         If no C compiler is found or it fails.
     """
-    dynamics = symbolic_dynamics(robot.model) if fold_parameters else None
-    folded = dynamics.params.tobytes() if dynamics is not None else None
-    key = (robot.kinematic_signature(), folded)
+    key = _step_key(robot, fold_parameters)
     step = _compiled_steps.get(key)
     if step is None:
-        dynamics = dynamics or symbolic_dynamics(robot.model)
+        dynamics = symbolic_dynamics(robot.model)
         n = robot.nq
         q, v, tau = (ca.SX.sym(port, n) for port in ("q", "v", "tau"))
         h, params = ca.SX.sym("h"), ca.SX.sym("params", dynamics.params.shape[0])
         inertias = ca.DM(dynamics.params) if fold_parameters else params
         q_next, v_next = rk4_step(lambda qs, vs, _: dynamics.aba(qs, vs, tau, inertias), q, v, h)
+        squares = ca.vertcat(ca.dot(q_next, q_next) + ca.dot(v_next, v_next), ca.dot(tau, tau))
         symbolic = ca.Function(
             "rk4_step_folded" if fold_parameters else "rk4_step",
             [q, v, tau, h, params],
-            [q_next, v_next],
+            [q_next, v_next, squares],
             ["q", "v", "tau", "h", "params"],
-            ["q_next", "v_next"],
+            ["q_next", "v_next", "squares"],
         )
         step = _compiled_steps[key] = compile_function(symbolic, flags=_native_flags())
     return step
 
 
-#: The compiled step's bound arrays q, v, tau (inputs), q_next, v_next (outputs) and
-#: its trigger.
+#: The compiled step's bound arrays q, v, tau (inputs), q_next, v_next, squares (outputs),
+#: its trigger and the number of steps per sample after the first.
 HotStep = tuple[
     NDArray[np.float64],
     NDArray[np.float64],
     NDArray[np.float64],
     NDArray[np.float64],
     NDArray[np.float64],
+    NDArray[np.float64],
     Callable[[], None],
+    int,
 ]
 
 
@@ -189,6 +205,7 @@ class PinocchioPlant(Plant):
         self._fast_ok = step != "numeric" and integrator == "rk4"
         self._unavailable = False  # "auto" found no kernel or compiler
         self._params = self._own = dynamic_parameters(robot.model)
+        self._own_signature: bytes | None = None
         self.integrator = integrator
         self.rtol, self.atol = check_positive("rtol", rtol), check_positive("atol", atol)
         self._model, self._data = robot.model, robot.data
@@ -216,14 +233,23 @@ class PinocchioPlant(Plant):
             return
         # The compiled step has the plant's kinematics built in: another arm of the same
         # number of joints (which Pinocchio accepts) is integrated numerically.
-        self._fast_ok = robot.kinematic_signature() == self.robot.kinematic_signature()
-        if self._fast_ok:
+        if robot is self.robot:  # every reset: no signature or parameters to compare
+            self._fast_ok, self._params, self._kind = True, self._own, "own"
+        else:
+            self._fast_ok = robot.kinematic_signature() == self._signature()
+            if not self._fast_ok:
+                self._hot = None
+                return
             self._params = dynamic_parameters(robot.model)
             # The plant's own inertias: the step with them folded in; others: the generic.
             self._kind = "own" if np.array_equal(self._params, self._own) else "generic"
-            self._bind(self._steps.get(self._kind))
-        else:
-            self._hot = None
+        self._bind(self._steps.get(self._kind))
+
+    def _signature(self) -> bytes:
+        """The plant's kinematic signature (computed once)."""
+        if self._own_signature is None:
+            self._own_signature = self.robot.kinematic_signature()
+        return self._own_signature
 
     def __getstate__(self) -> dict[str, object]:
         """Pickle without the bound compiled steps (a worker process binds its own)."""
@@ -246,17 +272,27 @@ class PinocchioPlant(Plant):
         # The arrays and the trigger the hot path touches, in one tuple (one attribute
         # look-up per sample).
         inputs, outputs = fast.inputs, fast.outputs
-        self._hot = (inputs[0], inputs[1], inputs[2], outputs[0], outputs[1], fast.trigger)
+        self._hot = (
+            *(inputs[0], inputs[1], inputs[2], outputs[0], outputs[1], outputs[2]),
+            fast.trigger,
+            self.substeps - 1,
+        )
 
     def _compiled_step(self) -> HotStep | None:
         """The compiled step bound to buffers, built on first use; None: use the reference."""
+        fold = self._kind == "own"
+        # A step this process already compiled needs neither the kernel nor a compiler
+        # (looking for them costs about 1 ms, a tenth of a 2-s run).
+        function = _compiled_steps.get(
+            (self._signature(), self._own.tobytes() if fold else None)  # as _step_key
+        )
         # "auto" never starts the symbolic kernel's first build (minutes): without a
         # built kernel it keeps the numeric reference.
-        if self.step == "auto" and not kernel_is_built():
+        if function is None and self.step == "auto" and not kernel_is_built():
             self._fast_ok, self._unavailable = False, True
             return None
         try:
-            function = compiled_rk4_step(self.robot, fold_parameters=self._kind == "own")
+            function = function or compiled_rk4_step(self.robot, fold_parameters=fold)
         except (KernelError, CompilationError):
             if self.step == "compiled":
                 raise
@@ -286,14 +322,14 @@ class PinocchioPlant(Plant):
         if hot is None and self._fast_ok and stage_torque is None:
             hot = self._compiled_step()
         if hot is not None and stage_torque is None:
-            in_q, in_v, in_tau, out_q, out_v, trigger = hot
+            in_q, in_v, in_tau, out_q, out_v, _, trigger, more = hot
             # `[...] =` copies into an array in half the time of `[:] =`
             in_q[...] = self._q
             in_v[...] = self._v
             in_tau[...] = torque
             trigger()
-            if self.substeps > 1:
-                for _ in range(self.substeps - 1):
+            if more:
+                for _ in range(more):
                     in_q[...] = out_q
                     in_v[...] = out_v
                     trigger()
@@ -317,6 +353,56 @@ class PinocchioPlant(Plant):
             self._rk4_staged(torque, stage_torque)
         self._samples += 1
         return self._q, self._v
+
+    def advance_into(
+        self, torque: NDArray[np.float64], q: NDArray[np.float64], v: NDArray[np.float64]
+    ) -> list[float]:
+        """One sample period under the held ``torque``, the new state written into ``q``, ``v``.
+
+        The hot path of the Python loop's plain runs (:func:`fbl_pin.simulate`): the loop
+        passes the rows of its histories, which the plant keeps as its state (they must not
+        be written afterwards), and reads the divergence checks' squares from the
+        compiled step instead of computing them.
+
+        Parameters
+        ----------
+        torque : numpy.ndarray, shape (nq,)
+            Joint torque held over the period [N m].
+        q, v : numpy.ndarray, shape (nq,)
+            Receive the state at the end of the period [rad, rad/s].
+
+        Returns
+        -------
+        [state, torque] : list of float
+            ‖[q; v]‖² of the new state and ‖torque‖², non-finite for a non-finite state or
+            torque.
+        """
+        hot = self._hot
+        if hot is None and self._fast_ok:
+            hot = self._compiled_step()
+        if hot is None:  # the numeric reference (RK4 or RK45)
+            torque_square = float(torque.dot(torque))
+            if not torque_square < math.inf:  # the loop stops: no step (RK45 would fail)
+                return [math.nan, torque_square]
+            q_new, v_new = self.advance(torque)
+            q[...] = q_new
+            v[...] = v_new
+            return [float(q_new.dot(q_new) + v_new.dot(v_new)), torque_square]
+        in_q, in_v, in_tau, out_q, out_v, squares, trigger, more = hot
+        in_q[...] = self._q
+        in_v[...] = self._v
+        in_tau[...] = torque
+        trigger()
+        if more:
+            for _ in range(more):
+                in_q[...] = out_q
+                in_v[...] = out_v
+                trigger()
+        q[...] = out_q
+        v[...] = out_v
+        self._q, self._v = q, v
+        self._samples += 1
+        return squares.tolist()
 
     def _rk4_staged(self, first: NDArray[np.float64], stage_torque: StageTorque) -> None:
         """RK4 whose torque is evaluated at every stage but the period's first."""
