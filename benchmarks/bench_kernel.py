@@ -20,9 +20,15 @@ Prints
   (baseline with GCC's ``-ftime-report``: parse / template instantiation / code generation
   per unit, written beside the table); ``low-memory`` (GCC's garbage collector run sooner,
   ``--param ggc-min-expand=10 --param ggc-min-heapsize=65536``). Each variant is one cold
-  build (6 CPU minutes on a quiet machine); ``--only UNIT ...`` compiles some units only.
+  build (6 CPU minutes on a quiet machine); ``--only UNIT ...`` compiles some units only;
+- with ``--compare-with EXECUTABLE``: the largest difference between every Function of the
+  kernel built from these sources and those of another kernel executable (an older
+  build, say), on two_link, UR5, Panda, kinova and a chain of the twelve joint types of
+  the kernel's arm joint collection, at seeded random states, with their SX instruction
+  counts.
 
-Usage: python benchmarks/bench_kernel.py [--rebuild | --units VARIANT [--only UNIT ...]]
+Usage: python benchmarks/bench_kernel.py [--rebuild | --units VARIANT [--only UNIT ...]
+       | --compare-with EXECUTABLE]
 """
 
 from __future__ import annotations
@@ -39,11 +45,13 @@ import time
 from pathlib import Path
 
 import example_robot_data as erd
+import numpy as np
 import pinocchio as pin
 
 from fbl_pin.symbolic import (
     FUNCTION_NAMES,
     build_kernel,
+    dynamic_parameters,
     kernel_build,
     run_kernel,
     symbolic_dynamics,
@@ -69,8 +77,10 @@ def _rss_of_processes_mentioning(text: str) -> int:
     return total
 
 
-def rebuild() -> None:
-    with tempfile.TemporaryDirectory(prefix="fbl_pin_bench_kernel_") as tmp:
+def rebuild(cache_dir: Path | None = None) -> None:
+    """Build the kernel afresh into a temporary folder (or ``cache_dir``, kept) and measure."""
+    with tempfile.TemporaryDirectory(prefix="fbl_pin_bench_kernel_") as scratch:
+        tmp = str(cache_dir) if cache_dir is not None else scratch
         peak = 0
         done = threading.Event()
 
@@ -89,7 +99,8 @@ def rebuild() -> None:
         sampler.join()
         largest = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024
         manifest = json.loads((executable.parent / "manifest.json").read_text())
-    print(f"kernel build (fresh, --rebuild): {wall:.1f} s wall")
+    print(f"kernel build (fresh, --rebuild): {wall:.1f} s wall, into {executable.parent}")
+    print(f"  load average after: {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
     print(f"  peak summed RSS of concurrent compiler processes: {peak / 1e9:.2f} GB")
     print(f"  largest single compiler process (ru_maxrss):      {largest / 1e9:.2f} GB")
     _print_units(manifest)
@@ -97,8 +108,13 @@ def rebuild() -> None:
 
 def _print_units(manifest: dict) -> None:
     print(f"  flags: {' '.join(manifest['flags'])}")
+    cpu = manifest.get("unit_cpu_seconds", {})
+    rss = manifest.get("unit_peak_rss_mb", {})
     for unit, seconds in manifest["unit_seconds"].items():
-        print(f"  {unit:<16} {seconds:7.1f} s")
+        extra = f"  cpu {cpu[unit]:7.1f} s  peak {rss[unit] / 1e3:5.2f} GB" if unit in cpu else ""
+        print(f"  {unit:<16} {seconds:7.1f} s wall{extra}")
+    if cpu:
+        print(f"  {'all units':<16} {sum(cpu.values()):7.1f} s CPU")
 
 
 def cached_build() -> None:
@@ -250,6 +266,7 @@ def units(variant: str, only: list[str] | None = None) -> None:
         link = [
             *command,
             "-pthread",
+            *kernel_build._LDFLAGS,
             "-o",
             str(build / "fbl_pin_kernel"),
             *(str(build / f"{unit}.o") for unit in kernel_build._UNITS),
@@ -295,10 +312,94 @@ def shlex_join(words: list[str]) -> str:
     return shlex.join(words)
 
 
+def every_arm_joint() -> pin.Model:
+    """A serial chain of the twelve joint types of the kernel's arm collection (seeded)."""
+    rng = np.random.default_rng(14)
+
+    def axis() -> np.ndarray:
+        direction = rng.normal(size=3)
+        return direction / np.linalg.norm(direction)
+
+    joints = [
+        pin.JointModelRX(),
+        pin.JointModelRY(),
+        pin.JointModelRZ(),
+        pin.JointModelRevoluteUnaligned(axis()),
+        pin.JointModelRUBX(),
+        pin.JointModelRUBY(),
+        pin.JointModelRUBZ(),
+        pin.JointModelRevoluteUnboundedUnaligned(axis()),
+        pin.JointModelPX(),
+        pin.JointModelPY(),
+        pin.JointModelPZ(),
+        pin.JointModelPrismaticUnaligned(axis()),
+    ]
+    model = pin.Model()
+    model.name = "every_arm_joint"
+    parent = 0
+    for index, joint in enumerate(joints):
+        placement = pin.SE3(pin.exp3(rng.uniform(-1, 1, 3)), rng.uniform(-0.3, 0.3, 3))
+        parent = model.addJoint(parent, joint, placement, f"joint{index}")
+        root = rng.normal(size=(3, 3))
+        inertia = pin.Inertia(
+            rng.uniform(0.5, 3.0), rng.uniform(-0.1, 0.1, 3), root @ root.T + 0.1 * np.eye(3)
+        )
+        model.appendBodyToJoint(parent, inertia, pin.SE3.Identity())
+        model.addBodyFrame(f"link{index}", parent, pin.SE3.Identity(), -1)
+    model.armature = rng.uniform(0.0, 0.2, model.nv)
+    return model
+
+
+def compare_with(other: Path, states: int = 50) -> None:
+    """Largest difference between this kernel's Functions and ``other``'s, per robot."""
+    robots = {**models(), "kinova": erd.load("kinova").model, "every_arm_joint": every_arm_joint()}
+    print(f"this kernel: {build_kernel()}\nother kernel: {other}")
+    print(f"max |this - other| over {states} seeded random states, every output entry:")
+    print(f"{'robot':<16} " + " ".join(f"{name:>15}" for name in FUNCTION_NAMES))
+    for name, model in robots.items():
+        mine, theirs = run_kernel(model), run_kernel(model, Path(other))
+        params = dynamic_parameters(model)
+        rng = np.random.default_rng(0)
+        worst = dict.fromkeys(FUNCTION_NAMES, 0.0)
+        for _ in range(states):
+            # Seeded: q = neutral (+) a random displacement (a continuous joint's cos, sin).
+            q = pin.integrate(model, pin.neutral(model), rng.uniform(-np.pi, np.pi, model.nv))
+            v, a, tau = (rng.uniform(-5.0, 5.0, model.nv) for _ in range(3))
+            arguments = {
+                "rnea": (q, v, a, params),
+                "nle": (q, v, params),
+                "gravity": (q, params),
+                "crba": (q, params),
+                "aba": (q, v, tau, params),
+                "minv": (q, params),
+                "frame_position": (q,),
+                "frame_placement": (q, a),
+            }
+            for function, args in arguments.items():
+                for ours, others in zip(
+                    mine[function].call(list(args)),
+                    theirs[function].call(list(args)),
+                    strict=True,
+                ):
+                    difference = float(np.max(np.abs(np.asarray(ours) - np.asarray(others))))
+                    worst[function] = max(worst[function], difference)
+        print(f"{name:<16} " + " ".join(f"{worst[f]:>15.1e}" for f in FUNCTION_NAMES))
+        counts = [
+            f"{mine[f].n_instructions()}/{theirs[f].n_instructions()}" for f in FUNCTION_NAMES
+        ]
+        print(f"{'  instructions':<16} " + " ".join(f"{c:>15}" for c in counts))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--rebuild", action="store_true", help="compile the kernel afresh in a temporary cache"
+    )
+    parser.add_argument(
+        "--cache-dir",
+        type=Path,
+        default=None,
+        help="with --rebuild: build into this kernel cache folder and keep it",
     )
     parser.add_argument(
         "--only", nargs="+", default=None, help="with --units: compile only these units"
@@ -309,12 +410,22 @@ def main() -> None:
         default=None,
         help="compile the kernel's units afresh with this variant; CPU, wall, RSS per unit",
     )
+    parser.add_argument(
+        "--compare-with",
+        type=Path,
+        default=None,
+        metavar="EXECUTABLE",
+        help="largest differences between this kernel's Functions and another kernel's",
+    )
     args = parser.parse_args()
+    if args.compare_with:
+        compare_with(args.compare_with)
+        return
     if args.units:
         units(args.units, args.only)
         return
     if args.rebuild:
-        rebuild()
+        rebuild(args.cache_dir)
     else:
         cached_build()
     generation()

@@ -20,7 +20,8 @@
 //
 // q has the model's nq entries (Pinocchio's configuration: a continuous joint is its
 // (cos, sin)), v, a and tau its nv. Which models are in scope (fixed base, no mimic
-// joints) is checked in Python before the kernel runs.
+// joints) is checked in Python before the kernel runs; the kernel itself refuses any
+// joint outside `JointCollectionArmTpl` (kernel.hpp), naming it.
 //
 // Exit status: 0 on success, 2 if the arguments are wrong, 1 on any other error; the
 // reason goes to stderr.
@@ -32,7 +33,11 @@
 
 #include <exception>
 #include <iostream>
+#include <stdexcept>
 #include <string>
+
+// The one instantiation of the symbolic model and data (declared `extern` in kernel.hpp).
+template struct pinocchio::DataTpl<fbl_kernel::SX, 0, fbl_kernel::JointCollectionArmTpl>;
 
 namespace
 {
@@ -79,11 +84,35 @@ namespace
     return in;
   }
 
+  /// The model on the arm joint collection; a joint of any other type is refused.
+  fbl_kernel::ModelArm to_arm_collection(const pinocchio::Model & model)
+  {
+    for (std::size_t j = 1; j < model.joints.size(); ++j)
+    {
+      fbl_kernel::ModelArm::JointModel converted;
+      try
+      {
+        converted = model.joints[j];
+      }
+      catch (const std::invalid_argument &)
+      {
+        throw std::invalid_argument(
+          "joint '" + model.names[j] + "' of model '" + model.name + "' is a "
+          + model.joints[j].shortname()
+          + "; the kernel supports revolute, continuous and prismatic joints only "
+            "(a fixed-base arm)");
+      }
+    }
+    fbl_kernel::ModelArm arm;
+    arm = model;
+    return arm;
+  }
+
   int run(const std::string & model_path, const std::string & output_path)
   {
     pinocchio::Model model_double;
     model_double.loadFromBinary(model_path);
-    fbl_kernel::ModelSX model = model_double.cast<SX>();
+    fbl_kernel::ModelSX model = to_arm_collection(model_double).cast<SX>();
     const fbl_kernel::Inputs in = make_inputs(model);
     for (int j = 1; j < model.njoints; ++j)
       model.inertias[static_cast<std::size_t>(j)] = inertia_from_parameters(in.params, 10 * (j - 1));

@@ -9,8 +9,13 @@ written by ``pinocchio.Model.saveToBinary``, runs Pinocchio's RNEA, CRBA, ABA,
 inputs, and writes the resulting ``casadi.Function`` objects to a file.
 
 The executable is compiled once per combination of sources, ``pin`` and ``casadi``
-versions and compiler (the cache key), never per robot, into
+wheels and compiler (the cache key), never per robot, into
 ``$XDG_CACHE_HOME/fbl_pin/kernel/<key>/`` (default ``~/.cache/fbl_pin/kernel/<key>/``).
+The wheels enter the key by their content (the SHA-256 of every installed file, from
+their ``RECORD``), not by where they are installed: virtual environments with identical
+wheels share one build, and the kernel is always run with the current environment's
+library folders first on ``LD_LIBRARY_PATH`` (:func:`kernel_environment`; the executable
+records its first environment as a ``RUNPATH``, which that variable overrides).
 A file lock keeps parallel processes (pytest workers) from building it twice; the build
 happens in a temporary directory that is renamed into place when complete, so a cache
 entry is either whole or absent. The compiler is ``c++`` unless the conventional ``CXX``
@@ -102,6 +107,9 @@ _DEFINES: tuple[str, ...] = (
     "PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
 )
 _LIBS: tuple[str, ...] = ("pinocchio_default", "boost_serialization", "casadi")
+# The rpath as a RUNPATH, which LD_LIBRARY_PATH overrides (kernel_environment): a build
+# shared by environments with identical wheels loads the running environment's libraries.
+_LDFLAGS: tuple[str, ...] = ("-Wl,--enable-new-dtags",)
 
 # Peak resident memory of one compiler process on the heaviest unit (measured: 2.9 GB);
 # the number of parallel jobs is limited so that they fit in the available memory.
@@ -121,12 +129,65 @@ class Toolchain:
         Library search paths, also written into the executable's rpath.
     pin_version, casadi_version : str
         Installed versions of the ``pin`` and ``casadi`` distributions.
+    wheels_digest : str
+        SHA-256 of the installed content of the distributions the kernel compiles and
+        links against (:data:`KERNEL_DISTRIBUTIONS`); empty if one has no ``RECORD``, and
+        then the cache key uses the folders instead.
     """
 
     include_dirs: tuple[Path, ...]
     library_dirs: tuple[Path, ...]
     pin_version: str
     casadi_version: str
+    wheels_digest: str = ""
+
+
+#: Distributions whose files the kernel compiles against or links with: Pinocchio's
+#: headers and libraries, Boost (headers, serialization), casadi (headers, Eigen, library).
+KERNEL_DISTRIBUTIONS: tuple[str, ...] = ("libpinocchio", "cmeel-boost", "casadi")
+
+
+def wheels_digest(records: Sequence[tuple[str, str]]) -> str:
+    """SHA-256 over the installed files of some distributions, as their ``RECORD`` lists them.
+
+    Each ``RECORD`` line names a file (relative to ``site-packages``) with its SHA-256;
+    the lines of the distribution's own metadata folder (``*.dist-info/``: which installer
+    wrote it, from where) are left out, so identical wheels installed in two environments
+    by pip or by uv give the same digest.
+
+    Parameters
+    ----------
+    records : sequence of (str, str)
+        ``(distribution name, text of its RECORD)``.
+
+    Returns
+    -------
+    str
+        Hexadecimal SHA-256.
+    """
+    digest = hashlib.sha256()
+    for name, record in records:
+        digest.update(name.encode() + b"\0")
+        for line in sorted(record.splitlines()):
+            if line and ".dist-info/" not in line.split(",", 1)[0]:
+                digest.update(line.encode() + b"\n")
+    return digest.hexdigest()
+
+
+def _installed_wheels_digest() -> str:
+    """:func:`wheels_digest` of :data:`KERNEL_DISTRIBUTIONS`; empty if a ``RECORD`` is missing."""
+    import importlib.metadata
+
+    records = []
+    for name in KERNEL_DISTRIBUTIONS:
+        try:
+            record = importlib.metadata.distribution(name).read_text("RECORD")
+        except importlib.metadata.PackageNotFoundError:
+            record = None
+        if not record:
+            return ""
+        records.append((name, record))
+    return wheels_digest(records)
 
 
 def _cmeel_prefix() -> Path:
@@ -181,7 +242,34 @@ def find_toolchain() -> Toolchain:
         library_dirs=library_dirs,
         pin_version=importlib.metadata.version("pin"),
         casadi_version=importlib.metadata.version("casadi"),
+        wheels_digest=_installed_wheels_digest(),
     )
+
+
+def kernel_environment(toolchain: Toolchain) -> dict[str, str]:
+    """The environment to run the kernel in: this one's wheel libraries first.
+
+    A kernel built in another virtual environment with identical wheels (same cache key)
+    then loads this environment's ``libpinocchio_default``, Boost and ``libcasadi``, even
+    if the one it was built in has been removed.
+
+    Parameters
+    ----------
+    toolchain : Toolchain
+        The installed wheels (:func:`find_toolchain`).
+
+    Returns
+    -------
+    dict of str to str
+        A copy of ``os.environ`` with the toolchain's library folders prepended to
+        ``LD_LIBRARY_PATH``.
+    """
+    environment = dict(os.environ)
+    folders = [str(path) for path in toolchain.library_dirs]
+    if environment.get("LD_LIBRARY_PATH"):
+        folders.append(environment["LD_LIBRARY_PATH"])
+    environment["LD_LIBRARY_PATH"] = os.pathsep.join(folders)
+    return environment
 
 
 def _source_dir() -> Path:
@@ -268,6 +356,13 @@ def _cache_key(sources: dict[str, bytes], toolchain: Toolchain, compiler_id: str
     digest = hashlib.sha256()
     for name in sorted(sources):
         digest.update(name.encode() + b"\0" + sources[name] + b"\0")
+    # The wheels by content when their RECORDs are there (environments with identical
+    # wheels share a build), else by where they are installed.
+    wheels = (
+        (toolchain.wheels_digest,)
+        if toolchain.wheels_digest
+        else tuple(str(path) for path in toolchain.include_dirs + toolchain.library_dirs)
+    )
     for part in (
         toolchain.pin_version,
         toolchain.casadi_version,
@@ -275,7 +370,8 @@ def _cache_key(sources: dict[str, bytes], toolchain: Toolchain, compiler_id: str
         *_CXXFLAGS,
         *_DEFINES,
         *_LIBS,
-        *(str(path) for path in toolchain.include_dirs + toolchain.library_dirs),
+        *_LDFLAGS,
+        *wheels,
     ):
         digest.update(part.encode() + b"\0")
     return digest.hexdigest()[:20]
@@ -290,7 +386,12 @@ def _answers_version(executable: Path, toolchain: Toolchain) -> bool:
     """True if ``executable --version`` runs and names the installed pin and casadi."""
     try:
         result = subprocess.run(
-            [str(executable), "--version"], capture_output=True, text=True, timeout=60, check=False
+            [str(executable), "--version"],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=False,
+            env=kernel_environment(toolchain),
         )
     except (OSError, subprocess.TimeoutExpired):
         return False
@@ -553,6 +654,7 @@ def _link(build: Path, command: Sequence[str], toolchain: Toolchain, failed_log:
     argv = [
         *command,
         "-pthread",
+        *_LDFLAGS,
         "-o",
         str(build / _EXECUTABLE),
         *(str(build / f"{unit}.o") for unit in _UNITS),

@@ -19,7 +19,13 @@ import pinocchio
 
 from ..exceptions import KernelError
 from ..toolchain.cache import terminate_cleanly
-from .kernel_build import FUNCTION_NAMES, Toolchain, build_kernel, find_toolchain
+from .kernel_build import (
+    FUNCTION_NAMES,
+    Toolchain,
+    build_kernel,
+    find_toolchain,
+    kernel_environment,
+)
 
 #: Longest a kernel run may take [s] (a 9-joint arm takes well under a second).
 _RUN_TIMEOUT_S = 600.0
@@ -42,7 +48,12 @@ def _check_executable(executable: Path, toolchain: Toolchain) -> None:
     advice = f"delete {executable.parent} or call fbl_pin.symbolic.build_kernel(force=True)"
     try:
         result = subprocess.run(
-            [str(executable), "--version"], capture_output=True, text=True, timeout=60, check=False
+            [str(executable), "--version"],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=False,
+            env=kernel_environment(toolchain),
         )
     except OSError as error:
         raise KernelError(
@@ -91,7 +102,7 @@ def run_kernel(
         executable = _default_executable()
     _check_executable(executable, toolchain)
     with terminate_cleanly():
-        functions = _run(model, executable)
+        functions = _run(model, executable, toolchain)
     names = tuple(function.name() for function in functions)
     if names != FUNCTION_NAMES:
         raise KernelError(
@@ -101,8 +112,12 @@ def run_kernel(
     return dict(zip(names, functions, strict=True))
 
 
-def _run(model: pinocchio.Model, executable: Path) -> list[casadi.Function]:
-    """Run ``executable`` on ``model`` in a temporary folder; return the Functions it wrote."""
+def _run(model: pinocchio.Model, executable: Path, toolchain: Toolchain) -> list[casadi.Function]:
+    """Run ``executable`` on ``model`` in a temporary folder; return the Functions it wrote.
+
+    It runs with this environment's wheel libraries first (:func:`.kernel_environment`),
+    whichever environment with identical wheels built it.
+    """
     try:
         scratch = tempfile.TemporaryDirectory(prefix="fbl_pin_kernel_", ignore_cleanup_errors=True)
     except OSError as error:
@@ -117,7 +132,12 @@ def _run(model: pinocchio.Model, executable: Path) -> list[casadi.Function]:
         argv = [str(executable), str(model_path), str(output_path)]
         try:
             result = subprocess.run(
-                argv, capture_output=True, text=True, timeout=_RUN_TIMEOUT_S, check=False
+                argv,
+                capture_output=True,
+                text=True,
+                timeout=_RUN_TIMEOUT_S,
+                check=False,
+                env=kernel_environment(toolchain),
             )
         except (OSError, subprocess.TimeoutExpired) as error:
             raise KernelError(f"running the kernel failed: {error}") from error
