@@ -5,7 +5,7 @@ twelve revolute, continuous and prismatic joint types a fixed-base arm's URDF gi
 before it instantiates Pinocchio on ``casadi::SX``. These tests run the kernel's raw
 Functions (``run_kernel``, Pinocchio's configuration as input, no wrapper) on arms that
 together hold every one of those types -- two_link, UR5 (RY, RZ), Panda (RZ, prismatic PY
-and unaligned), kinova (continuous RUBZ), and a synthetic chain of all twelve -- and
+and unaligned), kinova (continuous RUBZ), and a URDF chain of all twelve -- and
 compare all eight Functions with numeric Pinocchio at seeded random states. A joint
 outside the collection must be refused with the kernel's message naming it.
 """
@@ -37,41 +37,39 @@ TOLERANCE = 1e-10
 
 
 def _every_arm_joint() -> pin.Model:
-    """A serial chain of the twelve joint types of the arm collection, seeded geometry."""
+    """A URDF chain of the twelve joint types of the arm collection, seeded geometry.
+
+    Pinocchio's URDF parser makes revolute, continuous and prismatic joints about x, y or
+    z into RX .. PZ and the others into their unaligned types.
+    """
     rng = np.random.default_rng(14)
-
-    def axis() -> np.ndarray:
-        direction = rng.normal(size=3)
-        return direction / np.linalg.norm(direction)
-
-    joints = [
-        pin.JointModelRX(),
-        pin.JointModelRY(),
-        pin.JointModelRZ(),
-        pin.JointModelRevoluteUnaligned(axis()),
-        pin.JointModelRUBX(),
-        pin.JointModelRUBY(),
-        pin.JointModelRUBZ(),
-        pin.JointModelRevoluteUnboundedUnaligned(axis()),
-        pin.JointModelPX(),
-        pin.JointModelPY(),
-        pin.JointModelPZ(),
-        pin.JointModelPrismaticUnaligned(axis()),
-    ]
-    model = pin.Model()
-    model.name = "every_arm_joint"
-    parent = 0
-    for index, joint in enumerate(joints):
-        placement = pin.SE3(pin.exp3(rng.uniform(-1, 1, 3)), rng.uniform(-0.3, 0.3, 3))
-        parent = model.addJoint(parent, joint, placement, f"joint{index}")
-        root = rng.normal(size=(3, 3))
-        inertia = pin.Inertia(
-            rng.uniform(0.5, 3.0), rng.uniform(-0.1, 0.1, 3), root @ root.T + 0.1 * np.eye(3)
-        )
-        model.appendBodyToJoint(parent, inertia, pin.SE3.Identity())
-        model.addBodyFrame(f"link{index}", parent, pin.SE3.Identity(), -1)
-    model.armature = rng.uniform(0.0, 0.2, model.nv)
-    return model
+    skew = rng.normal(size=3)
+    axes = ("1 0 0", "0 1 0", "0 0 1", " ".join(f"{x:.6f}" for x in skew / np.linalg.norm(skew)))
+    links = ['<link name="base"/>']
+    joints = []
+    parent = "base"
+    for kind in ("revolute", "continuous", "prismatic"):
+        for axis in axes:
+            index = len(joints)
+            mass = rng.uniform(0.5, 3.0)
+            com = " ".join(f"{x:.6f}" for x in rng.uniform(-0.1, 0.1, 3))
+            xyz = " ".join(f"{x:.6f}" for x in rng.uniform(-0.3, 0.3, 3))
+            rpy = " ".join(f"{x:.6f}" for x in rng.uniform(-1.0, 1.0, 3))
+            d = rng.uniform(0.01, 0.1, 3)
+            links.append(
+                f'<link name="link{index}"><inertial><origin xyz="{com}" rpy="0 0 0"/>'
+                f'<mass value="{mass:.6f}"/><inertia ixx="{d[0]:.6f}" ixy="0.001" ixz="0"'
+                f' iyy="{d[1]:.6f}" iyz="0.002" izz="{d[2]:.6f}"/></inertial></link>'
+            )
+            limit = '<limit lower="-2" upper="2" effort="10" velocity="3"/>'
+            joints.append(
+                f'<joint name="joint{index}" type="{kind}"><parent link="{parent}"/>'
+                f'<child link="link{index}"/><origin xyz="{xyz}" rpy="{rpy}"/>'
+                f'<axis xyz="{axis}"/>{"" if kind == "continuous" else limit}</joint>'
+            )
+            parent = f"link{index}"
+    urdf = f'<robot name="every_arm_joint">{"".join(links)}{"".join(joints)}</robot>'
+    return pin.buildModelFromXML(urdf)
 
 
 def _load(name: str) -> pin.Model:
