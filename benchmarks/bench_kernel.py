@@ -381,7 +381,15 @@ def compare_with(other: Path, states: int = 50) -> None:
                 ):
                     difference = float(np.max(np.abs(np.asarray(ours) - np.asarray(others))))
                     worst[function] = max(worst[function], difference)
+        timings: dict[Path, list[float]] = {build_kernel(): [], Path(other): []}
+        for _ in range(5):  # interleaved: both kernels see the same load
+            for executable, times in timings.items():
+                start = time.perf_counter()
+                run_kernel(model, executable)
+                times.append(time.perf_counter() - start)
+        mine_ms, theirs_ms = (min(times) * 1e3 for times in timings.values())
         print(f"{name:<16} " + " ".join(f"{worst[f]:>15.1e}" for f in FUNCTION_NAMES))
+        print(f"{'  generate':<16} this {mine_ms:.1f} ms, other {theirs_ms:.1f} ms (best of 5)")
         counts = [
             f"{mine[f].n_instructions()}/{theirs[f].n_instructions()}" for f in FUNCTION_NAMES
         ]
