@@ -80,14 +80,16 @@ FUNCTION_NAMES: tuple[str, ...] = (
 )
 
 _HEADER = "kernel.hpp"
-# Translation units, heaviest first so that a parallel build packs well on few cores.
+# Translation units, heaviest first so that a parallel build packs well on few cores
+# (CPU seconds measured with the arm joint collection: kernel.cpp 50, aba 33, minv 26,
+# crba 23, rnea 23, kinematics 21 at load 10; see benchmarks/README.md).
 _UNITS: tuple[str, ...] = (
+    "kernel.cpp",
     "aba.cpp",
     "minv.cpp",
     "crba.cpp",
     "rnea.cpp",
     "kinematics.cpp",
-    "kernel.cpp",
 )
 _EXECUTABLE = "fbl_pin_kernel"
 _MANIFEST = "manifest.json"
@@ -111,9 +113,10 @@ _LIBS: tuple[str, ...] = ("pinocchio_default", "boost_serialization", "casadi")
 # shared by environments with identical wheels loads the running environment's libraries.
 _LDFLAGS: tuple[str, ...] = ("-Wl,--enable-new-dtags",)
 
-# Peak resident memory of one compiler process on the heaviest unit (measured: 2.9 GB);
-# the number of parallel jobs is limited so that they fit in the available memory.
-_BYTES_PER_JOB = 3_500_000_000
+# Peak resident memory of one compiler process on the heaviest unit (measured: 1.9 GB,
+# kernel.cpp, with the arm joint collection; 2.9 GB before it); the number of parallel
+# jobs is limited so that they fit in the available memory.
+_BYTES_PER_JOB = 2_200_000_000
 _STDERR_TAIL = 8000
 
 
@@ -690,8 +693,8 @@ def _build_into(
         jobs = _parallel_jobs(len(_UNITS))
         _progress(
             f"compiling the symbolic-dynamics kernel (Pinocchio on casadi::SX) into {root / key}."
-            f" This happens once per pin/casadi/compiler version and takes about 3-6 minutes"
-            f" with {jobs} parallel job(s) and up to {3 * jobs} GB of RAM."
+            f" This happens once per pin/casadi/compiler version and takes 1-3 CPU minutes"
+            f" in all, shared by {jobs} parallel job(s), and up to {2 * jobs} GB of RAM."
         )
         start = time.monotonic()
         failed_log = root / f"{key}-failed.log"
