@@ -80,15 +80,18 @@ FUNCTION_NAMES: tuple[str, ...] = (
 )
 
 _HEADER = "kernel.hpp"
-# Translation units, heaviest first so that a parallel build packs well on few cores
-# (CPU seconds measured with the arm joint collection: kernel.cpp 50, aba 33, minv 26,
-# crba 23, rnea 23, kinematics 21 at load 10; see benchmarks/README.md).
+# Translation units in the order they start (measured with the arm joint collection, CPU
+# seconds and peak RSS at load 10, see benchmarks/README.md: kernel.cpp 55 s, 1.9 GB;
+# aba 33 s, 1.3 GB; minv 27, crba 24, rnea 23 s, 1.2 GB; kinematics 16 s, 1.1 GB). The
+# algorithm units first, heaviest first; kernel.cpp, the largest in memory, starts after
+# them, so that its peak (at its end) meets only kinematics.cpp's start: started first,
+# alongside aba.cpp, the two peaks met at 3.04 GB summed.
 _UNITS: tuple[str, ...] = (
-    "kernel.cpp",
     "aba.cpp",
     "minv.cpp",
     "crba.cpp",
     "rnea.cpp",
+    "kernel.cpp",
     "kinematics.cpp",
 )
 _EXECUTABLE = "fbl_pin_kernel"
