@@ -36,9 +36,6 @@
 #include <stdexcept>
 #include <string>
 
-// The one instantiation of the symbolic model and data (declared `extern` in kernel.hpp).
-template struct pinocchio::DataTpl<fbl_kernel::SX, 0, fbl_kernel::JointCollectionArmTpl>;
-
 namespace
 {
   using fbl_kernel::SX;

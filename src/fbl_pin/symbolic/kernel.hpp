@@ -8,8 +8,8 @@
 // file with casadi's FileSerializer.
 //
 // Each algorithm lives in its own translation unit (rnea.cpp, crba.cpp, aba.cpp,
-// minv.cpp, kinematics.cpp; kernel.cpp holds main, the model loading and the one
-// instantiation of the symbolic model and data) so that the expensive template
+// minv.cpp, kinematics.cpp, which also holds the one instantiation of the symbolic data;
+// kernel.cpp holds main and the model loading) so that the expensive template
 // instantiations compile in parallel and no single compiler process needs more than a
 // few GB of RAM.
 //
@@ -115,7 +115,7 @@ namespace fbl_kernel
   using DataSX = ::pinocchio::DataTpl<SX, 0, JointCollectionArmTpl>;
 } // namespace fbl_kernel
 
-// Instantiated once, in kernel.cpp, instead of in every unit that makes a DataSX.
+// Instantiated once, in kinematics.cpp, instead of in every unit that makes a DataSX.
 extern template struct ::pinocchio::DataTpl<::casadi::SX, 0, fbl_kernel::JointCollectionArmTpl>;
 
 namespace fbl_kernel

@@ -81,11 +81,11 @@ FUNCTION_NAMES: tuple[str, ...] = (
 
 _HEADER = "kernel.hpp"
 # Translation units in the order they start (measured with the arm joint collection, CPU
-# seconds and peak RSS at load 10, see benchmarks/README.md: kernel.cpp 55 s, 1.9 GB;
-# aba 33 s, 1.3 GB; minv 27, crba 24, rnea 23 s, 1.2 GB; kinematics 16 s, 1.1 GB). The
+# seconds and peak RSS, see benchmarks/README.md: kernel.cpp 39-49 s, 1.7-1.9 GB; aba
+# 31 s, 1.3 GB; crba, rnea 25, minv 23 s, 1.2 GB; kinematics 19-29 s, 1.1-1.2 GB). The
 # algorithm units first, heaviest first; kernel.cpp, the largest in memory, starts after
-# them, so that its peak (at its end) meets only kinematics.cpp's start: started first,
-# alongside aba.cpp, the two peaks met at 3.04 GB summed.
+# them, so that its peak (at its end) meets only kinematics.cpp: started first, alongside
+# aba.cpp, the two peaks met at 3.04 GB summed.
 _UNITS: tuple[str, ...] = (
     "aba.cpp",
     "minv.cpp",

@@ -11,6 +11,10 @@
 #include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
 
+// The one instantiation of the symbolic data (declared `extern` in kernel.hpp), here in the
+// lightest unit rather than in kernel.cpp, the heaviest.
+template struct pinocchio::DataTpl<fbl_kernel::SX, 0, fbl_kernel::JointCollectionArmTpl>;
+
 namespace fbl_kernel
 {
   ::casadi::Function make_frame_position_function(const ModelSX & model, const Inputs & in)
