@@ -80,19 +80,19 @@ FUNCTION_NAMES: tuple[str, ...] = (
 )
 
 _HEADER = "kernel.hpp"
-# Translation units in the order they start (measured with the arm joint collection, CPU
-# seconds and peak RSS, see benchmarks/README.md: kernel.cpp 39-49 s, 1.7-1.9 GB; aba
-# 31 s, 1.3 GB; crba, rnea 25, minv 23 s, 1.2 GB; kinematics 19-29 s, 1.1-1.2 GB). The
-# algorithm units first, heaviest first; kernel.cpp, the largest in memory, starts after
-# them, so that its peak (at its end) meets only kinematics.cpp: started first, alongside
-# aba.cpp, the two peaks met at 3.04 GB summed.
+# Translation units in the order they start (measured with the arm joint collection at
+# load 3.5, see benchmarks/README.md: kernel.cpp 31 CPU s, 1.8 GB peak RSS; aba 23 s,
+# 1.3 GB; minv, crba, rnea, kinematics 18-20 s, 1.2-1.25 GB). The algorithm units first,
+# heaviest first, and kernel.cpp, the largest in memory, last: its peak (at its end)
+# then meets no other unit's. Started first, alongside aba.cpp, the two peaks met at
+# 3.04 GB summed.
 _UNITS: tuple[str, ...] = (
     "aba.cpp",
     "minv.cpp",
     "crba.cpp",
     "rnea.cpp",
-    "kernel.cpp",
     "kinematics.cpp",
+    "kernel.cpp",
 )
 _EXECUTABLE = "fbl_pin_kernel"
 _MANIFEST = "manifest.json"
