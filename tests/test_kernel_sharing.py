@@ -1,10 +1,10 @@
 """One kernel build shared by virtual environments whose wheels are identical.
 
-The cache key holds the wheels' content (the SHA-256 of every installed file, from their
-``RECORD``), not the folders they are installed in, and the kernel runs with the current
+The cache key holds the wheels' content (their ``RECORD``, which lists the SHA-256 of
+every installed file), not the folders they are installed in, and the kernel runs with the current
 environment's library folders first on ``LD_LIBRARY_PATH``, which its ``RUNPATH`` yields
-to. These tests check the digest (same wheels, other folders or installer: same key;
-one file changed: other key) and, on the real kernel, that the dynamic loader takes the
+to. These tests check the digest (same wheels, other folders: same key; one file changed:
+other key) and, on the real kernel, that the dynamic loader takes the
 libraries from the folders :func:`kernel_environment` names.
 """
 
@@ -28,19 +28,23 @@ libpinocchio-4.1.0.dist-info/RECORD,,
 """
 
 
-def test_identical_wheels_give_one_digest_whoever_installed_them() -> None:
-    # uv writes another INSTALLER (and its hash) and may order the lines differently.
-    by_uv = RECORD.replace("zuuue4knoyJ-UwPPXg8fezS7VCrXJQrAP7zeNuwvFQg,4", "other,2")
-    reordered = "".join(reversed(by_uv.splitlines(keepends=True)))
-    assert kb.wheels_digest([("libpinocchio", RECORD)]) == kb.wheels_digest(
-        [("libpinocchio", reordered)]
+def test_the_digest_is_that_of_the_records() -> None:
+    # Same RECORD (same files, same hashes), wherever installed: same digest.
+    record = RECORD.encode()
+    assert kb.wheels_digest([("libpinocchio", record)]) == kb.wheels_digest(
+        [("libpinocchio", bytes(record))]
     )
+    assert len(kb.wheels_digest([("libpinocchio", record)])) == 64
 
 
 def test_one_changed_file_changes_the_digest() -> None:
-    patched = RECORD.replace("GauJIGFuYQ", "GauJIGFuYR")
-    assert kb.wheels_digest([("libpinocchio", RECORD)]) != kb.wheels_digest(
+    patched = RECORD.replace("GauJIGFuYQ", "GauJIGFuYR").encode()
+    assert kb.wheels_digest([("libpinocchio", RECORD.encode())]) != kb.wheels_digest(
         [("libpinocchio", patched)]
+    )
+    # The same RECORD under another distribution's name is another set of wheels.
+    assert kb.wheels_digest([("libpinocchio", RECORD.encode())]) != kb.wheels_digest(
+        [("casadi", RECORD.encode())]
     )
 
 

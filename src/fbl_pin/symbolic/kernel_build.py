@@ -11,8 +11,9 @@ inputs, and writes the resulting ``casadi.Function`` objects to a file.
 The executable is compiled once per combination of sources, ``pin`` and ``casadi``
 wheels and compiler (the cache key), never per robot, into
 ``$XDG_CACHE_HOME/fbl_pin/kernel/<key>/`` (default ``~/.cache/fbl_pin/kernel/<key>/``).
-The wheels enter the key by their content (the SHA-256 of every installed file, from
-their ``RECORD``), not by where they are installed: virtual environments with identical
+The wheels enter the key by their content (their ``RECORD``, the SHA-256 of every
+installed file; Boost by its wheel's name, version and tags), not by where they are
+installed: virtual environments with identical
 wheels share one build, and the kernel is always run with the current environment's
 library folders first on ``LD_LIBRARY_PATH`` (:func:`kernel_environment`; the executable
 records its first environment as a ``RUNPATH``, which that variable overrides).
@@ -36,6 +37,7 @@ from it; fbl_pin does not use that path because PyPI users never have it.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import shlex
@@ -137,8 +139,8 @@ class Toolchain:
         Installed versions of the ``pin`` and ``casadi`` distributions.
     wheels_digest : str
         SHA-256 of the installed content of the distributions the kernel compiles and
-        links against (:data:`KERNEL_DISTRIBUTIONS`); empty if one has no ``RECORD``, and
-        then the cache key uses the folders instead.
+        links against (:data:`KERNEL_DISTRIBUTIONS`, :data:`KERNEL_VERSIONED_DISTRIBUTIONS`);
+        empty if one has no ``RECORD``, and then the cache key uses the folders instead.
     """
 
     include_dirs: tuple[Path, ...]
@@ -148,23 +150,29 @@ class Toolchain:
     wheels_digest: str = ""
 
 
-#: Distributions whose files the kernel compiles against or links with: Pinocchio's
-#: headers and libraries, Boost (headers, serialization), casadi (headers, Eigen, library).
-KERNEL_DISTRIBUTIONS: tuple[str, ...] = ("libpinocchio", "cmeel-boost", "casadi")
+#: Distributions whose files the kernel compiles against or links with, identified by
+#: their ``RECORD`` (every installed file with its SHA-256): Pinocchio's headers and
+#: libraries, casadi's headers, Eigen and library.
+KERNEL_DISTRIBUTIONS: tuple[str, ...] = ("libpinocchio", "casadi")
+#: The same, identified by name, version and wheel tags only (``WHEEL``): Boost, whose
+#: 2 MB ``RECORD`` would cost every process ~15 ms to hash. A PyPI wheel's file name
+#: (name, version, tags) never stands for two different files.
+KERNEL_VERSIONED_DISTRIBUTIONS: tuple[str, ...] = ("cmeel-boost",)
 
 
-def wheels_digest(records: Sequence[tuple[str, str]]) -> str:
-    """SHA-256 over the installed files of some distributions, as their ``RECORD`` lists them.
+def wheels_digest(records: Sequence[tuple[str, bytes]]) -> str:
+    """SHA-256 over the ``RECORD`` (or ``WHEEL``) files of some installed distributions.
 
-    Each ``RECORD`` line names a file (relative to ``site-packages``) with its SHA-256;
-    the lines of the distribution's own metadata folder (``*.dist-info/``: which installer
-    wrote it, from where) are left out, so identical wheels installed in two environments
-    by pip or by uv give the same digest.
+    A ``RECORD`` names every installed file (relative to ``site-packages``) with its
+    SHA-256 and size, so two environments whose digests agree hold the same files: they
+    may share a kernel build. The file is hashed as it is: an installer that writes it
+    differently (another ``INSTALLER`` line, another order) only costs a separate build,
+    never a shared one between different wheels.
 
     Parameters
     ----------
-    records : sequence of (str, str)
-        ``(distribution name, text of its RECORD)``.
+    records : sequence of (str, bytes)
+        ``(distribution name, bytes of its RECORD or WHEEL)``.
 
     Returns
     -------
@@ -173,26 +181,30 @@ def wheels_digest(records: Sequence[tuple[str, str]]) -> str:
     """
     digest = hashlib.sha256()
     for name, record in records:
-        digest.update(name.encode() + b"\0")
-        for line in sorted(record.splitlines()):
-            if line and ".dist-info/" not in line.split(",", 1)[0]:
-                digest.update(line.encode() + b"\n")
+        digest.update(name.encode() + b"\0" + hashlib.sha256(record).digest())
     return digest.hexdigest()
 
 
+@functools.cache
 def _installed_wheels_digest() -> str:
-    """:func:`wheels_digest` of :data:`KERNEL_DISTRIBUTIONS`; empty if a ``RECORD`` is missing."""
+    """:func:`wheels_digest` of the kernel's distributions; empty if one cannot be read.
+
+    Computed once per process (a few milliseconds).
+    """
     import importlib.metadata
 
     records = []
-    for name in KERNEL_DISTRIBUTIONS:
+    wanted = [(name, "RECORD") for name in KERNEL_DISTRIBUTIONS]
+    wanted += [(name, "WHEEL") for name in KERNEL_VERSIONED_DISTRIBUTIONS]
+    for name, file in wanted:
         try:
-            record = importlib.metadata.distribution(name).read_text("RECORD")
+            distribution = importlib.metadata.distribution(name)
         except importlib.metadata.PackageNotFoundError:
-            record = None
-        if not record:
             return ""
-        records.append((name, record))
+        text = distribution.read_text(file)
+        if not text:
+            return ""
+        records.append((f"{name} {distribution.version} {file}", text.encode()))
     return wheels_digest(records)
 
 
