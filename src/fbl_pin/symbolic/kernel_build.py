@@ -9,8 +9,14 @@ written by ``pinocchio.Model.saveToBinary``, runs Pinocchio's RNEA, CRBA, ABA,
 inputs, and writes the resulting ``casadi.Function`` objects to a file.
 
 The executable is compiled once per combination of sources, ``pin`` and ``casadi``
-versions and compiler (the cache key), never per robot, into
+wheels and compiler (the cache key), never per robot, into
 ``$XDG_CACHE_HOME/fbl_pin/kernel/<key>/`` (default ``~/.cache/fbl_pin/kernel/<key>/``).
+The wheels enter the key by their content (their ``RECORD``, the SHA-256 of every
+installed file; Boost by its wheel's name, version and tags), not by where they are
+installed: virtual environments with identical
+wheels share one build, and the kernel is always run with the current environment's
+library folders first on ``LD_LIBRARY_PATH`` (:func:`kernel_environment`; the executable
+records its first environment as a ``RUNPATH``, which that variable overrides).
 A file lock keeps parallel processes (pytest workers) from building it twice; the build
 happens in a temporary directory that is renamed into place when complete, so a cache
 entry is either whole or absent. The compiler is ``c++`` unless the conventional ``CXX``
@@ -31,6 +37,7 @@ from it; fbl_pin does not use that path because PyPI users never have it.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import shlex
@@ -75,7 +82,12 @@ FUNCTION_NAMES: tuple[str, ...] = (
 )
 
 _HEADER = "kernel.hpp"
-# Translation units, heaviest first so that a parallel build packs well on few cores.
+# Translation units in the order they start (measured with the arm joint collection at
+# load 3.5, see benchmarks/README.md: kernel.cpp 31 CPU s, 1.8 GB peak RSS; aba 23 s,
+# 1.3 GB; minv, crba, rnea, kinematics 18-20 s, 1.2-1.25 GB). The algorithm units first,
+# heaviest first, and kernel.cpp, the largest in memory, last: its peak (at its end)
+# then meets no other unit's. Started first, alongside aba.cpp, the two peaks met at
+# 3.04 GB summed.
 _UNITS: tuple[str, ...] = (
     "aba.cpp",
     "minv.cpp",
@@ -102,10 +114,14 @@ _DEFINES: tuple[str, ...] = (
     "PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
 )
 _LIBS: tuple[str, ...] = ("pinocchio_default", "boost_serialization", "casadi")
+# The rpath as a RUNPATH, which LD_LIBRARY_PATH overrides (kernel_environment): a build
+# shared by environments with identical wheels loads the running environment's libraries.
+_LDFLAGS: tuple[str, ...] = ("-Wl,--enable-new-dtags",)
 
-# Peak resident memory of one compiler process on the heaviest unit (measured: 2.9 GB);
-# the number of parallel jobs is limited so that they fit in the available memory.
-_BYTES_PER_JOB = 3_500_000_000
+# Peak resident memory of one compiler process on the heaviest unit (measured: 1.9 GB,
+# kernel.cpp, with the arm joint collection; 2.9 GB before it); the number of parallel
+# jobs is limited so that they fit in the available memory.
+_BYTES_PER_JOB = 2_200_000_000
 _STDERR_TAIL = 8000
 
 
@@ -121,12 +137,75 @@ class Toolchain:
         Library search paths, also written into the executable's rpath.
     pin_version, casadi_version : str
         Installed versions of the ``pin`` and ``casadi`` distributions.
+    wheels_digest : str
+        SHA-256 of the installed content of the distributions the kernel compiles and
+        links against (:data:`KERNEL_DISTRIBUTIONS`, :data:`KERNEL_VERSIONED_DISTRIBUTIONS`);
+        empty if one has no ``RECORD``, and then the cache key uses the folders instead.
     """
 
     include_dirs: tuple[Path, ...]
     library_dirs: tuple[Path, ...]
     pin_version: str
     casadi_version: str
+    wheels_digest: str = ""
+
+
+#: Distributions whose files the kernel compiles against or links with, identified by
+#: their ``RECORD`` (every installed file with its SHA-256): Pinocchio's headers and
+#: libraries, casadi's headers, Eigen and library.
+KERNEL_DISTRIBUTIONS: tuple[str, ...] = ("libpinocchio", "casadi")
+#: The same, identified by name, version and wheel tags only (``WHEEL``): Boost, whose
+#: 2 MB ``RECORD`` would cost every process ~15 ms to hash. A PyPI wheel's file name
+#: (name, version, tags) never stands for two different files.
+KERNEL_VERSIONED_DISTRIBUTIONS: tuple[str, ...] = ("cmeel-boost",)
+
+
+def wheels_digest(records: Sequence[tuple[str, bytes]]) -> str:
+    """SHA-256 over the ``RECORD`` (or ``WHEEL``) files of some installed distributions.
+
+    A ``RECORD`` names every installed file (relative to ``site-packages``) with its
+    SHA-256 and size, so two environments whose digests agree hold the same files: they
+    may share a kernel build. The file is hashed as it is: an installer that writes it
+    differently (another ``INSTALLER`` line, another order) only costs a separate build,
+    never a shared one between different wheels.
+
+    Parameters
+    ----------
+    records : sequence of (str, bytes)
+        ``(distribution name, bytes of its RECORD or WHEEL)``.
+
+    Returns
+    -------
+    str
+        Hexadecimal SHA-256.
+    """
+    digest = hashlib.sha256()
+    for name, record in records:
+        digest.update(name.encode() + b"\0" + hashlib.sha256(record).digest())
+    return digest.hexdigest()
+
+
+@functools.cache
+def _installed_wheels_digest() -> str:
+    """:func:`wheels_digest` of the kernel's distributions; empty if one cannot be read.
+
+    Computed once per process (a few milliseconds).
+    """
+    import importlib.metadata
+
+    records = []
+    wanted = [(name, "RECORD") for name in KERNEL_DISTRIBUTIONS]
+    wanted += [(name, "WHEEL") for name in KERNEL_VERSIONED_DISTRIBUTIONS]
+    for name, file in wanted:
+        try:
+            distribution = importlib.metadata.distribution(name)
+        except importlib.metadata.PackageNotFoundError:
+            return ""
+        text = distribution.read_text(file)
+        if not text:
+            return ""
+        records.append((f"{name} {distribution.version} {file}", text.encode()))
+    return wheels_digest(records)
 
 
 def _cmeel_prefix() -> Path:
@@ -181,7 +260,34 @@ def find_toolchain() -> Toolchain:
         library_dirs=library_dirs,
         pin_version=importlib.metadata.version("pin"),
         casadi_version=importlib.metadata.version("casadi"),
+        wheels_digest=_installed_wheels_digest(),
     )
+
+
+def kernel_environment(toolchain: Toolchain) -> dict[str, str]:
+    """The environment to run the kernel in: this one's wheel libraries first.
+
+    A kernel built in another virtual environment with identical wheels (same cache key)
+    then loads this environment's ``libpinocchio_default``, Boost and ``libcasadi``, even
+    if the one it was built in has been removed.
+
+    Parameters
+    ----------
+    toolchain : Toolchain
+        The installed wheels (:func:`find_toolchain`).
+
+    Returns
+    -------
+    dict of str to str
+        A copy of ``os.environ`` with the toolchain's library folders prepended to
+        ``LD_LIBRARY_PATH``.
+    """
+    environment = dict(os.environ)
+    folders = [str(path) for path in toolchain.library_dirs]
+    if environment.get("LD_LIBRARY_PATH"):
+        folders.append(environment["LD_LIBRARY_PATH"])
+    environment["LD_LIBRARY_PATH"] = os.pathsep.join(folders)
+    return environment
 
 
 def _source_dir() -> Path:
@@ -268,6 +374,13 @@ def _cache_key(sources: dict[str, bytes], toolchain: Toolchain, compiler_id: str
     digest = hashlib.sha256()
     for name in sorted(sources):
         digest.update(name.encode() + b"\0" + sources[name] + b"\0")
+    # The wheels by content when their RECORDs are there (environments with identical
+    # wheels share a build), else by where they are installed.
+    wheels = (
+        (toolchain.wheels_digest,)
+        if toolchain.wheels_digest
+        else tuple(str(path) for path in toolchain.include_dirs + toolchain.library_dirs)
+    )
     for part in (
         toolchain.pin_version,
         toolchain.casadi_version,
@@ -275,7 +388,8 @@ def _cache_key(sources: dict[str, bytes], toolchain: Toolchain, compiler_id: str
         *_CXXFLAGS,
         *_DEFINES,
         *_LIBS,
-        *(str(path) for path in toolchain.include_dirs + toolchain.library_dirs),
+        *_LDFLAGS,
+        *wheels,
     ):
         digest.update(part.encode() + b"\0")
     return digest.hexdigest()[:20]
@@ -290,7 +404,12 @@ def _answers_version(executable: Path, toolchain: Toolchain) -> bool:
     """True if ``executable --version`` runs and names the installed pin and casadi."""
     try:
         result = subprocess.run(
-            [str(executable), "--version"], capture_output=True, text=True, timeout=60, check=False
+            [str(executable), "--version"],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=False,
+            env=kernel_environment(toolchain),
         )
     except (OSError, subprocess.TimeoutExpired):
         return False
@@ -553,6 +672,7 @@ def _link(build: Path, command: Sequence[str], toolchain: Toolchain, failed_log:
     argv = [
         *command,
         "-pthread",
+        *_LDFLAGS,
         "-o",
         str(build / _EXECUTABLE),
         *(str(build / f"{unit}.o") for unit in _UNITS),
@@ -588,8 +708,8 @@ def _build_into(
         jobs = _parallel_jobs(len(_UNITS))
         _progress(
             f"compiling the symbolic-dynamics kernel (Pinocchio on casadi::SX) into {root / key}."
-            f" This happens once per pin/casadi/compiler version and takes about 3-6 minutes"
-            f" with {jobs} parallel job(s) and up to {3 * jobs} GB of RAM."
+            f" This happens once per pin/casadi/compiler version and takes 1-3 CPU minutes"
+            f" in all, shared by {jobs} parallel job(s), and up to {2 * jobs} GB of RAM."
         )
         start = time.monotonic()
         failed_log = root / f"{key}-failed.log"
