@@ -313,39 +313,9 @@ def shlex_join(words: list[str]) -> str:
 
 
 def every_arm_joint() -> pin.Model:
-    """A URDF chain of the twelve joint types of the arm collection, seeded geometry.
-
-    Pinocchio's URDF parser makes revolute, continuous and prismatic joints about x, y or
-    z into RX .. PZ and the others into their unaligned types.
-    """
-    rng = np.random.default_rng(14)
-    skew = rng.normal(size=3)
-    axes = ("1 0 0", "0 1 0", "0 0 1", " ".join(f"{x:.6f}" for x in skew / np.linalg.norm(skew)))
-    links = ['<link name="base"/>']
-    joints = []
-    parent = "base"
-    for kind in ("revolute", "continuous", "prismatic"):
-        for axis in axes:
-            index = len(joints)
-            mass = rng.uniform(0.5, 3.0)
-            com = " ".join(f"{x:.6f}" for x in rng.uniform(-0.1, 0.1, 3))
-            xyz = " ".join(f"{x:.6f}" for x in rng.uniform(-0.3, 0.3, 3))
-            rpy = " ".join(f"{x:.6f}" for x in rng.uniform(-1.0, 1.0, 3))
-            d = rng.uniform(0.01, 0.1, 3)
-            links.append(
-                f'<link name="link{index}"><inertial><origin xyz="{com}" rpy="0 0 0"/>'
-                f'<mass value="{mass:.6f}"/><inertia ixx="{d[0]:.6f}" ixy="0.001" ixz="0"'
-                f' iyy="{d[1]:.6f}" iyz="0.002" izz="{d[2]:.6f}"/></inertial></link>'
-            )
-            limit = '<limit lower="-2" upper="2" effort="10" velocity="3"/>'
-            joints.append(
-                f'<joint name="joint{index}" type="{kind}"><parent link="{parent}"/>'
-                f'<child link="link{index}"/><origin xyz="{xyz}" rpy="{rpy}"/>'
-                f'<axis xyz="{axis}"/>{"" if kind == "continuous" else limit}</joint>'
-            )
-            parent = f"link{index}"
-    urdf = f'<robot name="every_arm_joint">{"".join(links)}{"".join(joints)}</robot>'
-    return pin.buildModelFromXML(urdf)
+    """The test suite's chain of the twelve joint types of the arm collection."""
+    urdf = Path(__file__).resolve().parents[1] / "tests" / "data" / "every_arm_joint.urdf"
+    return pin.buildModelFromUrdf(str(urdf))
 
 
 def compare_with(other: Path, states: int = 50) -> None:
