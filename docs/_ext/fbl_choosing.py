@@ -44,6 +44,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from _text_tables import text_table
 from docutils import nodes
 from sphinx.application import Sphinx
 from sphinx.util import logging
@@ -181,29 +182,13 @@ COLUMNS: list[tuple[str, int, Any]] = [
 
 def table_node(rows: list[Choice], caption: str) -> nodes.table:
     """A docutils table of ``rows`` (text nodes only: the writer escapes them)."""
-    table = nodes.table(classes=["fbl-choosing"])
-    table += nodes.title(text=caption)
-    group = nodes.tgroup(cols=len(COLUMNS))
-    table += group
-    for _, width, _ in COLUMNS:
-        group += nodes.colspec(colwidth=width)
-    head = nodes.thead()
-    group += head
-    head += _row([nodes.Text(heading) for heading, _, _ in COLUMNS])
-    body = nodes.tbody()
-    group += body
-    for choice in rows:
-        body += _row([cell(choice) for _, _, cell in COLUMNS])
-    return table
-
-
-def _row(cells: list[nodes.Node]) -> nodes.row:
-    row = nodes.row()
-    for content in cells:
-        entry = nodes.entry()
-        entry += nodes.paragraph("", "", content)
-        row += entry
-    return row
+    return text_table(
+        [heading for heading, _, _ in COLUMNS],
+        [[cell(choice) for _, _, cell in COLUMNS] for choice in rows],
+        [width for _, width, _ in COLUMNS],
+        classes=["fbl-choosing"],
+        caption=caption,
+    )
 
 
 def iterations_of(config: Any) -> int | None:

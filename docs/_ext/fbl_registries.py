@@ -19,6 +19,7 @@ import re
 from pathlib import Path
 from typing import Any
 
+from _text_tables import text_table
 from docutils import nodes
 from sphinx.application import Sphinx
 from sphinx.util.docutils import SphinxDirective
@@ -70,32 +71,6 @@ def by_layer(layers: dict[str, int]) -> list[tuple[int, list[str]]]:
     return [(layer, sorted(grouped[layer])) for layer in sorted(grouped)]
 
 
-def table(headings: list[str], rows: list[list[nodes.Node]], widths: list[int]) -> nodes.table:
-    """A docutils table of text cells."""
-    out = nodes.table()
-    group = nodes.tgroup(cols=len(headings))
-    out += group
-    for width in widths:
-        group += nodes.colspec(colwidth=width)
-    head = nodes.thead()
-    group += head
-    head += _row([nodes.Text(heading) for heading in headings])
-    body = nodes.tbody()
-    group += body
-    for cells in rows:
-        body += _row(cells)
-    return out
-
-
-def _row(cells: list[nodes.Node]) -> nodes.row:
-    row = nodes.row()
-    for content in cells:
-        entry = nodes.entry()
-        entry += nodes.paragraph("", "", content)
-        row += entry
-    return row
-
-
 def _literals(names: list[str]) -> nodes.inline:
     inline = nodes.inline()
     for k, name in enumerate(names):
@@ -114,7 +89,7 @@ class Layers(SphinxDirective):
         rows: list[list[nodes.Node]] = [
             [nodes.Text(str(layer)), _literals(names)] for layer, names in by_layer(read_layers())
         ]
-        return [table(["layer", "modules and packages of fbl_pin"], rows, [6, 60])]
+        return [text_table(["layer", "modules and packages of fbl_pin"], rows, [6, 60])]
 
 
 class Laws(SphinxDirective):
@@ -133,7 +108,7 @@ class Laws(SphinxDirective):
             for name, law in fp.LAWS.items()
         ]
         headings = ["name", "description", "network role", "CasADi form (C)", "task space"]
-        return [table(headings, rows, [10, 40, 8, 8, 6])]
+        return [text_table(headings, rows, [10, 40, 8, 8, 6])]
 
 
 class Plants(SphinxDirective):
@@ -147,7 +122,7 @@ class Plants(SphinxDirective):
             rows.append(
                 [nodes.literal(text=name), nodes.Text(plain(summary[0]) if summary else "")]
             )
-        return [table(["name", "builder"], rows, [10, 60])]
+        return [text_table(["name", "builder"], rows, [10, 60])]
 
 
 def setup(app: Sphinx) -> dict[str, Any]:

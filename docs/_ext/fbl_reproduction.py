@@ -43,6 +43,7 @@ import time
 from pathlib import Path
 from typing import Any, ClassVar
 
+from _text_tables import text_table
 from docutils import nodes
 from docutils.parsers.rst import directives
 from sphinx.application import Sphinx
@@ -113,28 +114,12 @@ def _cell(row: Row, attribute: str, notes: list[str]) -> nodes.Node:
 def table_node(rows: list[Row]) -> nodes.table:
     """The reproduction table (text nodes only: the writer escapes them)."""
     notes = notes_of(rows)
-    table = nodes.table(classes=["fbl-reproduction"])
-    group = nodes.tgroup(cols=len(COLUMNS))
-    table += group
-    for heading, _ in COLUMNS:
-        group += nodes.colspec(colwidth=30 if heading == "quantity" else 8)
-    head = nodes.thead()
-    group += head
-    head += _row([nodes.Text(heading) for heading, _ in COLUMNS])
-    body = nodes.tbody()
-    group += body
-    for row in rows:
-        body += _row([_cell(row, attribute, notes) for _, attribute in COLUMNS])
-    return table
-
-
-def _row(cells: list[nodes.Node]) -> nodes.row:
-    row = nodes.row()
-    for content in cells:
-        entry = nodes.entry()
-        entry += nodes.paragraph("", "", content)
-        row += entry
-    return row
+    return text_table(
+        [heading for heading, _ in COLUMNS],
+        [[_cell(row, attribute, notes) for _, attribute in COLUMNS] for row in rows],
+        [30 if heading == "quantity" else 8 for heading, _ in COLUMNS],
+        classes=["fbl-reproduction"],
+    )
 
 
 def notes_node(rows: list[Row]) -> nodes.enumerated_list:
