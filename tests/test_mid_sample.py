@@ -204,9 +204,25 @@ def test_bad_input_is_refused_with_the_library_errors(two_link):
     # the CasADi form needs a stateless wrapped law with a CasADi form
     with pytest.raises(fp.InvalidArgument, match="keeps a state of its own"):
         MidSamplePrediction(fp.make_controller("adaptive", two_link), two_link, 1e-3).symbolic()
-    online = fp.make_controller("pd", two_link, sampling="mid-sample")
+    pd_mid = fp.make_controller("pd", two_link, sampling="mid-sample")
     # PD's CasADi form has no params: the state is still τ_prev, ÿ_d,prev and the flag
-    assert online.symbolic().state_size == 2 + 2 + 1
+    assert pd_mid.symbolic().state_size == 2 + 2 + 1
+
+
+def test_a_law_that_learns_from_its_samples_is_refused_and_versions_follow_the_law(two_link):
+    # nctc-online identifies its correction from the states it is given: mid-sample it
+    # would learn from predicted states, so it is refused. A wrapped network law's version
+    # is the network's, so retraining it rebuilds the compiled form.
+    network, _ = fp.train_nctc(two_link, samples=300, iterations=2, seed=0)
+    online = fp.OnlineNeuralComputedTorque(network, dt=1e-3)
+    with pytest.raises(fp.InvalidArgument, match="learns from the states it is given"):
+        MidSamplePrediction(online, two_link, 1e-3)
+    nctc = fp.NeuralComputedTorque(network)
+    mid = MidSamplePrediction(nctc, two_link, 1e-3)
+    before = mid.symbolic_version()
+    assert before == nctc.symbolic_version() is not None
+    network.subnetworks[0].set_parameters(network.subnetworks[0].parameters * 1.01)
+    assert mid.symbolic_version() != before
 
 
 @pytest.mark.parametrize("configuration", ["angles", "pinocchio"])

@@ -69,6 +69,7 @@ the option, against 1.1e-5 … 4.1e-4 rad under the plain hold. On the SO-100, 1
 
 from __future__ import annotations
 
+from collections.abc import Hashable
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
@@ -136,16 +137,23 @@ class MidSamplePrediction(Controller):
     Raises
     ------
     InvalidArgument
-        If ``law`` is not a controller (or already mid-sample), ``robot`` is not a robot
-        with as many joints as the law, ``dt`` is not positive, or the law was built for
-        another sample time.
+        If ``law`` is not a controller (or already mid-sample, or learns from the states
+        it is given, as ``nctc-online`` does), ``robot`` is not a robot with as many joints
+        as the law, ``dt`` is not positive, or the law was built for another sample time.
     """
 
     def __init__(self, law: Controller, robot: Robot, dt: float):
+        from .online_retraining import OnlineNeuralComputedTorque  # scipy: not at start-up
+
         if not isinstance(law, Controller):
             raise InvalidArgument(f"law must be a fbl_pin.Controller; got {type(law).__name__}")
         if isinstance(law, MidSamplePrediction):
             raise InvalidArgument(f"controller {law.name!r} is already evaluated mid-sample")
+        if isinstance(law, OnlineNeuralComputedTorque):
+            raise InvalidArgument(
+                f"controller {law.name!r} learns from the states it is given; evaluated "
+                "mid-sample it would learn from predicted ones: use sampling='zoh'"
+            )
         if not isinstance(robot, Robot):
             raise InvalidArgument(f"robot must be a fbl_pin.Robot; got {type(robot).__name__}")
         if robot.nq != law.nq:
@@ -262,6 +270,10 @@ class MidSamplePrediction(Controller):
         """The wrapped law's report, plus ``{"sampling": "mid-sample"}``."""
         return {**self.law.run_report(), "sampling": "mid-sample"}
 
+    def symbolic_version(self) -> Hashable:
+        """The wrapped law's version: a retrained network rebuilds the compiled form."""
+        return self.law.symbolic_version()
+
     def reset(self) -> None:
         """Forget the previous sample (and reset the wrapped law)."""
         self.law.reset()
@@ -337,7 +349,10 @@ def mid_sample_function(law: ca.Function, robot: Robot, dt: float) -> ca.Functio
     state = ca.SX.sym("state", nq + ny + 1)
     tau_previous, ddy_previous, started = state[:nq], state[nq : nq + ny], state[nq + ny]
     dynamics = symbolic_dynamics(robot.model)
-    model = ca.DM(dynamic_parameters(robot.model))
+    # The prediction uses the law's own model: its parameter port when the law has one of
+    # the robot's size (CTC, FL with parameters left as a port), else the robot's values.
+    nominal = dynamic_parameters(robot.model)
+    model = params if int(params.numel()) == nominal.size else ca.DM(nominal)
     acceleration = started * dynamics.aba(q, v, tau_previous, model)
     jerk = started * (ddy - ddy_previous) / dt
     predicted = [
