@@ -227,7 +227,7 @@ def test_a_law_that_learns_from_its_samples_is_refused_and_versions_follow_the_l
 
 @pytest.mark.parametrize("configuration", ["angles", "pinocchio"])
 def test_generated_c_of_the_option_carries_its_state_and_equals_python(
-    tmp_path: Path, configuration: str
+    tmp_path: Path, configuration: str, capsys: pytest.CaptureFixture[str]
 ):
     # The C example of a mid-sample FL (stateful: law_config.h carries the state from line
     # to line) replays a Python run of the same option sample by sample, on kinova (its q
@@ -259,7 +259,13 @@ def test_generated_c_of_the_option_carries_its_state_and_equals_python(
     assert np.max(np.abs(tau - run.tau)) <= 1e-12 * (1.0 + np.max(np.abs(run.tau)))
     # and the CLI generates the same law
     assert main(["codegen", "--robot", "kinova", "--law", "fl", "--sampling", "mid-sample",
-                 "--out", str(tmp_path / "cli"), "--name", "kinova_fl"]) == 0  # fmt: skip
+                 "--dt", "1e-3", "--out", str(tmp_path / "cli"),
+                 "--name", "kinova_fl"]) == 0  # fmt: skip
+    # the state is for one sample time: without --dt the CLI refuses, naming it
+    assert main(["codegen", "--robot", "kinova", "--law", "fl", "--sampling", "mid-sample",
+                 "--out", str(tmp_path / "nodt")]) == 2  # fmt: skip
+    assert "give --dt SECONDS" in capsys.readouterr().err
+    assert not (tmp_path / "nodt").exists()
     assert "Sampling: mid-sample" in (tmp_path / "cli" / "kinova_fl.h").read_text()
     with pytest.raises(fp.InvalidArgument, match="dt"):
         generate_law(robot, "fl", sampling="mid-sample", dt=0.0)

@@ -14,7 +14,7 @@ or, worse, drop the offending element with a note on stderr only. The rules:
   ``<inertia>`` (the massless placeholder that UR and Franka files write). Its inertia
   tensor [kg m²] must be finite and positive-semidefinite, and its principal moments
   A <= B <= C must satisfy A + B >= C, as every rigid body's do, both to
-  :data:`INERTIA_TOLERANCE` of the moments' sum (:data:`INERTIA_FLOOR` at least). Its
+  ``urdf_physics.INERTIA_TOLERANCE`` of the moments' sum (``INERTIA_FLOOR`` at least). Its
   ``<origin>`` must be finite.
 * **Joints.** ``<origin>`` finite; revolute, continuous and prismatic joints need a
   finite, non-zero ``<axis xyz>``. A non-unit axis is accepted: Pinocchio normalises it.
@@ -30,7 +30,7 @@ or, worse, drop the offending element with a note on stderr only. The rules:
   :attr:`Robot.locked_joints`.
 * **Cross-check.** What Pinocchio built must match the XML: each Pinocchio joint body's
   mass and spatial inertia must equal the sum of those of the URDF links merged into it,
-  to :data:`BUILD_TOLERANCE`, so nothing urdfdom dropped goes unnoticed.
+  to ``urdf_physics.BUILD_TOLERANCE``, so nothing urdfdom dropped goes unnoticed.
 
 :class:`Robot` itself checks every body of its model (finite, non-negative mass; finite
 centre of mass; physical rotational inertia) and the joint count before it allocates
@@ -138,7 +138,7 @@ class Robot:
         base (free-flyer or planar root joint; fbl_pin controls fixed-base arms), a joint
         other than revolute, continuous or prismatic (spherical, composite), or a
         body whose mass is negative or not finite, whose centre of mass is not finite, or
-        whose rotational inertia is not physical (see ``INERTIA_TOLERANCE``).
+        whose rotational inertia is not physical (see ``urdf_physics.INERTIA_TOLERANCE``).
     """
 
     def __init__(

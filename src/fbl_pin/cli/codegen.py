@@ -11,6 +11,7 @@ from ..codegen import CONFIGURATIONS, LAWS, STRICT_FLAGS, compile_c, generate_la
 from ..codegen.embedded import TARGETS, resource_report, with_report
 from ..codegen.laws import EXAMPLE_SOURCE
 from ..controllers.mid_sample import SAMPLINGS
+from ..exceptions import InvalidArgument
 from ..robot import load_robot
 from ..toolchain.identifiers import check_c_identifier
 from .arguments import add_gain_arguments, floats, gains_from_arguments
@@ -90,9 +91,9 @@ def add_command(commands: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--dt",
         type=float,
-        default=1e-3,
-        help="sample time [s] the law is generated for (mid-sample and the laws that "
-        "learn from their samples; default 1 ms)",
+        default=None,
+        help="sample time [s] the law is generated for: required with --sampling "
+        "mid-sample; for the laws that learn from their samples 1 ms by default",
     )
     add_gain_arguments(parser)
     parser.add_argument(
@@ -135,6 +136,12 @@ def run(args: argparse.Namespace) -> int:
     """
     if args.name is not None:  # before loading anything, and named as the user typed it
         check_c_identifier(args.name, "--name")
+    if args.sampling == "mid-sample" and args.dt is None:
+        raise InvalidArgument(
+            "--sampling mid-sample generates a law for one sample time: give --dt SECONDS "
+            "(the period of the loop that will call it)"
+        )
+    dt = 1e-3 if args.dt is None else args.dt  # [s]
     robot = load_robot(args.robot)
     if args.masses is not None:
         robot = robot.with_masses(args.masses)
@@ -152,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
         precision=args.precision,
         configuration=args.configuration,
         sampling=args.sampling,
-        dt=args.dt,
+        dt=dt,
     )
     if args.report:
         reports = []

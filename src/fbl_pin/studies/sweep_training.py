@@ -133,6 +133,10 @@ class _OneBlasThread:
         finally:
             with self._lock:
                 self._users -= 1
+                if limits is not self._limits:
+                    # this thread's own settings; the process-wide BLAS limit it recorded
+                    # as original is the 1 another training holds
+                    limits.restore_original_limits()
                 if self._users == 0 and self._limits is not None:
                     self._limits.restore_original_limits()
                     self._limits = None

@@ -21,7 +21,9 @@ A file lock keeps parallel processes (pytest workers) from building it twice; th
 happens in a temporary directory that is renamed into place when complete, so a cache
 entry is either whole or absent. The compiler is ``c++`` unless the conventional ``CXX``
 environment variable or the ``compiler`` argument of :func:`build_kernel` names another
-(split like a shell does, so ``CXX="ccache g++"`` works).
+(split like a shell does, so ``CXX="ccache g++"`` works). The build and the run are for
+Linux with the GNU toolchain (``RUNPATH`` via ``--enable-new-dtags``, ``LD_LIBRARY_PATH``);
+other systems would need their own linker flags and library search variable.
 
 Each entry's ``manifest.json`` records the compiler's identity and the executable's size
 and SHA-256; an executable that does not match (truncated, overwritten) is rebuilt, never
