@@ -96,12 +96,23 @@ NOTEBOOK_CELL_TIMEOUT_S = 600
 NOTEBOOK_WORKERS = 2
 
 
+#: Installed distributions a notebook's outputs also depend on (their versions are keyed).
+NOTEBOOK_DEPENDENCIES = ("pin", "casadi", "mujoco", "numpy", "scipy", "matplotlib")
+
+
 def _package_digest() -> str:
-    """SHA-256 of every source file of the package (what a notebook's outputs depend on)."""
+    """SHA-256 of every source file of the package and the versions of its dependencies."""
+    from importlib.metadata import PackageNotFoundError, version
+
     digest = hashlib.sha256()
     for path in sorted(SOURCE.rglob("*")):
         if path.is_file() and "__pycache__" not in path.parts:
             digest.update(str(path.relative_to(SOURCE)).encode() + b"\0" + path.read_bytes())
+    for name in NOTEBOOK_DEPENDENCIES:
+        try:
+            digest.update(f"{name}=={version(name)}\0".encode())
+        except PackageNotFoundError:
+            digest.update(f"{name} absent\0".encode())
     return digest.hexdigest()
 
 
@@ -248,8 +259,9 @@ def _prepare_notebooks(app: Any) -> None:
         return
     STUDIES.mkdir(exist_ok=True)
     for source in NOTEBOOKS.glob("*.ipynb"):
-        if not (STUDIES / source.name).is_file():
-            shutil.copyfile(source, STUDIES / source.name)
+        copy = STUDIES / source.name
+        if not copy.is_file() or copy.stat().st_mtime < source.stat().st_mtime:
+            shutil.copyfile(source, copy)  # a changed notebook is shown as it now reads
 
 
 # Top-level pages have no section to navigate: no empty left sidebar there.
