@@ -7,7 +7,7 @@ import pytest
 
 import fbl_pin as fp
 from fbl_pin.controllers import NeuralComputedTorque
-from fbl_pin.exceptions import InvalidArgument
+from fbl_pin.exceptions import InvalidArgument, TrainingDiverged
 from fbl_pin.learning import collect_plant_data, default_excitation_gains, nctc_data
 from fbl_pin.learning.experiment import backward_differences
 from fbl_pin.learning.network_cache import cached_network
@@ -431,9 +431,9 @@ def test_compiled_pattern_update_is_the_casadi_update_bit_for_bit():
 
     sizes = ((5, 10, 5, 1), (4, 10, 5, 1))
     indices = ((0, 1, 2, 3, 4), (0, 1, 3, 5))
-    one_c, chunk_c = _compiled(sizes, indices, True)
+    one_c, chunk_c = _compiled(sizes, indices, 6, True)
     assert one_c.class_name() != "SXFunction" and chunk_c.class_name() != "SXFunction"
-    one_vm = _one_pattern(sizes, indices, True)
+    one_vm = _one_pattern(sizes, indices, 6, True)
     chunk_vm = one_vm.mapaccum("pattern_chunk", CHUNK)
     rng = np.random.default_rng(0)
     theta = rng.normal(0.0, 0.5, one_vm.size1_in(0))
@@ -444,3 +444,129 @@ def test_compiled_pattern_update_is_the_casadi_update_bit_for_bit():
     virtual = np.asarray(chunk_vm(theta, xs, ds, rates))
     np.testing.assert_array_equal(compiled, virtual)
     assert np.abs(compiled[:, -1] - theta).max() > 1e-3  # the patterns did move the weights
+
+
+def test_a_diverging_run_raises_training_diverged_and_keeps_the_last_finite_weights():
+    """η = 1e300 really overflows: pattern 1 makes the output weights ~1e299; pattern 2 sits
+    at the middle of the input box (scaled x = 0, so y = 0 and z = 0 are unsaturated), its
+    hidden error signal W₁ᵀ δ_z is ~1e299, η δ overflows to inf and inf · x = inf · 0 is NaN.
+    """
+    from fbl_pin.neural.pattern_training import _epoch_function
+
+    model = _one_hidden_layer_model()
+    features = np.array([[0.3, -0.7], [0.0, 0.0], [1.0, 1.0], [-1.0, -1.0]])
+    targets = np.array([[0.2], [0.4], [5.0], [-5.0]])
+    model.fit_scalers(features, targets)
+    net = model.subnetworks[0]
+    start = net.parameters
+    start[6:9] = 0.0  # the biases, which biases=False zeroes before the first epoch
+    start[12:] = 0.0
+    eta = 1e300
+    # The epoch itself (not a guard's fiction) leaves non-finite weights.
+    epoch = _epoch_function([net.layer_sizes], model.input_indices, 2, False)
+    xs = model.input_scaler.transform(features).T
+    ds = model.output_scaler.transform(targets).T
+    assert not np.isfinite(epoch(start, xs, ds, np.array([eta]))).all()
+    with pytest.raises(TrainingDiverged, match=r"epoch 1 .*reduce learning_rate"):
+        train_pattern_backprop(
+            model,
+            features,
+            targets,
+            learning_rate=eta,
+            max_epochs=3,
+            error_goal=0.0,
+            shuffle=False,
+            progress=False,
+        )
+    # The model holds the last finite weights: those before epoch 1, biases zeroed.
+    np.testing.assert_array_equal(net.parameters, start)
+
+
+def _numpy_epoch(weights: list[np.ndarray], xs: np.ndarray, ds: np.ndarray, eta: float) -> None:
+    """Eq. 3.6-3.12 pattern by pattern in numpy, bias-free, updating ``weights`` in place."""
+    for x, d in zip(xs, ds, strict=True):
+        outputs = [x]
+        for w in weights:
+            outputs.append(np.tanh(0.5 * w @ outputs[-1]))
+        z = outputs[-1]
+        delta = 0.5 * (d - z) * (1.0 - z**2)  # eq. 3.9
+        increments = []
+        for layer in range(len(weights) - 1, -1, -1):
+            increments.insert(0, eta * np.outer(delta, outputs[layer]))  # eq. 3.11-3.12
+            if layer > 0:  # eq. 3.10, with the weights before this pattern's update
+                delta = (1.0 - outputs[layer] ** 2) * (weights[layer].T @ delta)
+        for w, increment in zip(weights, increments, strict=True):
+            w += increment
+
+
+def test_sub_networks_that_leave_the_last_features_unused_train_as_numpy_says():
+    """4 features, sub-networks on (0, 1) and (1, 2): feature 3 feeds none of them.
+
+    The compiled update takes the whole scaled feature vector (its size is the model's
+    n_features, not the largest index used + 1). Two epochs in recorded order equal the
+    numpy loop of eq. 3.6-3.12 to 1e-13 (the same arithmetic in another summation order,
+    weights and activations of order one over 2 × 40 updates: a few ulp each).
+    """
+    model = NeuralModel(4, [(0, 1), (1, 2)], hidden=(4, 3), output_activation="bipolar", seed=5)
+    rng = np.random.default_rng(1)
+    features = rng.uniform(-2.0, 2.0, (40, 4))
+    targets = np.stack(
+        [np.sin(features[:, 0]) * features[:, 1], features[:, 1] - features[:, 2]], 1
+    )
+    model.fit_scalers(features, targets)
+    xs = model.input_scaler.transform(features)
+    ds = model.output_scaler.transform(targets)
+    expected = []
+    for k, (net, idx) in enumerate(zip(model.subnetworks, model.input_indices, strict=True)):
+        weights = [np.array(net.weights(layer)) for layer in range(net.n_layers)]
+        for _ in range(2):
+            _numpy_epoch(weights, xs[:, list(idx)], ds[:, [k]], 0.1)
+        expected.append(weights)
+    train_pattern_backprop(
+        model,
+        features,
+        targets,
+        learning_rate=0.1,
+        max_epochs=2,
+        error_goal=0.0,
+        shuffle=False,
+        progress=False,
+    )
+    for net, weights in zip(model.subnetworks, expected, strict=True):
+        for layer, w in enumerate(weights):
+            np.testing.assert_allclose(net.weights(layer), w, rtol=0, atol=1e-13)
+            np.testing.assert_array_equal(net.biases(layer), 0.0)
+    initial = NeuralModel(4, [(0, 1), (1, 2)], hidden=(4, 3), output_activation="bipolar", seed=5)
+    assert np.abs(initial.subnetworks[0].weights(0) - expected[0][0]).max() > 1e-3  # it moved
+
+
+def test_the_chunked_epoch_is_the_sequential_one_pattern_updates():
+    """N = 503 > CHUNK: one mapaccum chunk of 500 and 3 one-pattern calls (compiled C) equal
+    503 calls of the one-pattern update in CasADi's virtual machine, to 1e-12 (the same
+    instruction list; only the compiler's evaluation of it differs, to rounding)."""
+    from fbl_pin.neural.pattern_training import CHUNK, _epoch_function, _one_pattern
+
+    sizes = ((3, 10, 5, 1), (2, 10, 5, 1))
+    indices = ((0, 1, 2), (1, 3))
+    n = CHUNK + 3
+    rng = np.random.default_rng(4)
+    one = _one_pattern(sizes, indices, 4, True)
+    theta = rng.normal(0.0, 0.5, one.size1_in(0))
+    xs = rng.uniform(-1, 1, (4, n))
+    ds = rng.uniform(-0.9, 0.9, (2, n))
+    rate = np.array([0.05, 0.02])
+    sequential = theta
+    for column in range(n):
+        sequential = np.asarray(one(sequential, xs[:, column], ds[:, column], rate)).ravel()
+    chunked = _epoch_function(sizes, indices, 4, True)(theta, xs, ds, rate)
+    np.testing.assert_allclose(chunked, sequential, rtol=0, atol=1e-12)
+    assert np.abs(sequential - theta).max() > 1e-2  # 503 patterns did move the weights
+
+
+@pytest.mark.parametrize("iterations", [0, -3])
+def test_recipes_refuse_a_non_positive_iteration_budget(two_link, iterations):
+    """0 used to mean "the default" silently (``iterations or DEFAULT``); now it is refused,
+    before any data are collected."""
+    for train in (train_nctc, fp.train_nfl, fp.train_literal_nfl):
+        with pytest.raises(InvalidArgument, match="iterations must be an integer >= 1"):
+            train(two_link, iterations=iterations)

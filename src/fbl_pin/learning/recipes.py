@@ -38,6 +38,7 @@ from ..neural import (
     train_levenberg_marquardt,
 )
 from ..neural.pattern_training import train_pattern_backprop
+from ..neural.training import check_count
 from ..robot import Robot
 from ..sim import Plant
 from .envelope import EnvelopeSpec, as_envelope, envelope_data
@@ -276,7 +277,7 @@ def _train_thesis(
         data.tau,
         learning_rate=recipe.learning_rate,
         error_goal=recipe.error_goal,
-        max_epochs=max_epochs or recipe.max_epochs,
+        max_epochs=recipe.max_epochs if max_epochs is None else max_epochs,
         biases=recipe.biases,
         shuffle=recipe.shuffle,
         seed=seed,
@@ -293,6 +294,17 @@ DEFAULT_NCTC_ITERATIONS = 500
 DEFAULT_BACKPROP_EPOCHS = 1000
 #: LM iterations of the NFL default.
 DEFAULT_NFL_ITERATIONS = 300
+
+
+def _checked_iterations(iterations: int | None) -> int | None:
+    """``iterations`` of a recipe: None (the recipe's default) or an integer of at least 1.
+
+    Raises
+    ------
+    InvalidArgument
+        For 0, a negative number or a non-integer (0 would otherwise train nothing).
+    """
+    return None if iterations is None else check_count("iterations", iterations, 1)
 
 
 def train_nctc(
@@ -368,6 +380,7 @@ def train_nctc(
     """
     if method not in ("lm", "backprop"):
         raise InvalidArgument(f"method must be 'lm' or 'backprop'; got {method!r}")
+    iterations = _checked_iterations(iterations)
     n = plant.nq
     if check_recipe(recipe) == "thesis":
         if method != "lm" or tuple(hidden) != (10, 5) or envelope is not None:
@@ -413,7 +426,7 @@ def train_nctc(
             model,
             data.nctc_features(),
             data.tau,
-            max_iterations=iterations or DEFAULT_NCTC_ITERATIONS,
+            max_iterations=DEFAULT_NCTC_ITERATIONS if iterations is None else iterations,
             seed=seed,
             progress=progress,
         )
@@ -422,7 +435,7 @@ def train_nctc(
             model,
             data.nctc_features(),
             data.tau,
-            epochs=iterations or DEFAULT_BACKPROP_EPOCHS,
+            epochs=DEFAULT_BACKPROP_EPOCHS if iterations is None else iterations,
             learning_rate=0.01,
             batch_size=32,
             momentum=0.9,
@@ -544,6 +557,7 @@ def train_nfl(
         - *the sine, its noise and the PD gains*: those of
           :func:`~fbl_pin.nfl_data` (§4.5 gives no values).
     """
+    iterations = _checked_iterations(iterations)
     n = plant.nq
     thesis = check_recipe(recipe) == "thesis"
     if thesis and (tuple(hidden) != (10, 5) or tuple(beta_hidden) != (10,)):
@@ -567,7 +581,7 @@ def train_nfl(
         data.nfl_state(),
         data.nfl_input(),
         data.tau,
-        max_iterations=iterations or DEFAULT_NFL_ITERATIONS,
+        max_iterations=DEFAULT_NFL_ITERATIONS if iterations is None else iterations,
         seed=seed,
         progress=progress,
     )
@@ -605,6 +619,7 @@ def train_literal_nfl(
     epoch budget). ``τ = v`` is odd in the scaled inputs (``v`` and ``τ`` have the same
     range), so the bias-free network can represent it.
     """
+    iterations = _checked_iterations(iterations)
     n = plant.nq
     thesis = check_recipe(recipe) == "thesis"
     if data is None:
@@ -629,7 +644,7 @@ def train_literal_nfl(
         model,
         literal_nfl_features(data),
         data.tau,
-        max_iterations=iterations or DEFAULT_NCTC_ITERATIONS,
+        max_iterations=DEFAULT_NCTC_ITERATIONS if iterations is None else iterations,
         seed=seed,
         progress=progress,
     )

@@ -324,11 +324,10 @@ class MLP:
             fan_in = self.layer_sizes[layer]
             fan_out = self.layer_sizes[layer + 1]
             # the products straight into the Jacobian's columns (a view, no temporary)
-            np.multiply(
-                sensitivity[:, :, :, None],
-                activations[layer][:, None, None, :],
-                out=jacobian[:, w].reshape(n, k, fan_out, fan_in),
-            )
+            block = jacobian[:, w].reshape(n, k, fan_out, fan_in)
+            if block.base is not jacobian:  # a copy would silently drop the products
+                raise RuntimeError("the Jacobian's weight columns are not a view; report a bug")
+            np.multiply(sensitivity[:, :, :, None], activations[layer][:, None, None, :], out=block)
             jacobian[:, b] = sensitivity.reshape(n * k, fan_out)
             if layer > 0:
                 sensitivity = sensitivity @ self._weights[layer]

@@ -113,8 +113,11 @@ def train_pattern_backprop(
     Raises
     ------
     InvalidArgument
-        For a model that is not bipolar throughout or uneven depths, bad data, a bad
-        hyper-parameter, or a diverging run.
+        For a model that is not bipolar throughout or uneven depths, bad data, or a bad
+        hyper-parameter.
+    TrainingDiverged
+        If an epoch leaves a non-finite weight (too large a ``learning_rate``); the
+        model keeps the weights of the last finite epoch.
     """
     eta = check_positive("learning_rate", learning_rate)
     goal = check_positive("error_goal", error_goal, allow_zero=True)
@@ -135,7 +138,7 @@ def train_pattern_backprop(
     theta = np.concatenate([net.parameters for net in nets])
     if not biases:
         theta[_bias_mask(sizes)] = 0.0
-    epoch_step = _epoch_function(sizes, model.input_indices, biases)
+    epoch_step = _epoch_function(sizes, model.input_indices, model.n_features, biases)
     xs = np.ascontiguousarray(split.xs_train.T)  # (n_features, N): one pattern per column
     ds = np.ascontiguousarray(split.ys_train.T)  # (parts, N)
     rate = np.full(parts, eta)  # set to 0 for a sub-network that reached the goal
@@ -160,16 +163,19 @@ def train_pattern_backprop(
     ):
         for epoch in range(1, epochs + 1):
             order = rng.permutation(n) if shuffle else np.arange(n)
-            theta = epoch_step(theta, xs[:, order], ds[:, order], rate)
+            stepped = epoch_step(theta, xs[:, order], ds[:, order], rate)
+            if not np.isfinite(stepped).all():
+                _set_parameters(nets, theta)  # the last finite weights
+                raise TrainingDiverged(
+                    f"pattern back-propagation diverged at epoch {epoch} (a weight became "
+                    f"non-finite); reduce learning_rate (now {eta}). The model keeps the "
+                    f"weights after epoch {epoch - 1}."
+                )
+            theta = stepped
             mse = epoch_mse()
             history.append(mse)
             bar.update(1)
             bar.set_postfix(mse=f"{float(mse.max()):.3g}", refresh=False)
-            if not np.all(np.isfinite(mse)):
-                raise TrainingDiverged(
-                    f"pattern back-propagation diverged at epoch {epoch}; reduce "
-                    f"learning_rate (now {eta})"
-                )
             reached = (mse <= goal) & ~stopped
             done_at[reached] = epoch
             stopped |= reached
@@ -210,7 +216,7 @@ def train_pattern_backprop(
 #: update); the remainder of an epoch goes through the one-pattern function.
 CHUNK = 500
 
-Sizes = Sequence[tuple[int, ...]]
+_Sizes = Sequence[tuple[int, ...]]
 
 
 def _layer_slices(sizes: tuple[int, ...], start: int) -> list[tuple[int, int, int]]:
@@ -222,7 +228,7 @@ def _layer_slices(sizes: tuple[int, ...], start: int) -> list[tuple[int, int, in
     return slices
 
 
-def _offsets(sizes: Sizes) -> list[int]:
+def _offsets(sizes: _Sizes) -> list[int]:
     """Start of each sub-network's parameters in the stacked vector."""
     starts = [0]
     for layer_sizes in sizes:
@@ -230,7 +236,7 @@ def _offsets(sizes: Sizes) -> list[int]:
     return starts
 
 
-def _bias_mask(sizes: Sizes) -> NDArray[np.bool_]:
+def _bias_mask(sizes: _Sizes) -> NDArray[np.bool_]:
     """True at every bias of the stacked parameter vector."""
     starts = _offsets(sizes)
     mask = np.zeros(starts[-1], dtype=bool)
@@ -247,17 +253,20 @@ def _set_parameters(nets: Sequence[MLP], theta: NDArray[np.float64]) -> None:
         net.set_parameters(np.asarray(theta[starts[k] : starts[k + 1]], dtype=float))
 
 
-def _one_pattern(sizes: Sizes, indices: Sequence[tuple[int, ...]], biases: bool) -> ca.Function:
+def _one_pattern(
+    sizes: _Sizes, indices: Sequence[tuple[int, ...]], n_features: int, biases: bool
+) -> ca.Function:
     """``θ' = update(θ, x, d, η)``: eq. 3.6-3.12 for one pattern, every sub-network at once.
 
     ``θ`` stacks the sub-networks' flat parameters (per layer ``W`` row-major, then ``b``),
-    ``x`` is the scaled feature vector, ``d`` the scaled targets (one per sub-network) and
-    ``η`` the learning rate of each sub-network (0 once it reached the goal). Every
-    error signal uses the weights before this pattern's update (eq. 3.10 before 3.11).
+    ``x`` is the scaled feature vector (all ``n_features``, used or not), ``d`` the
+    scaled targets (one per sub-network) and ``η`` the learning rate of each sub-network
+    (0 once it reached the goal). Every error signal uses the weights before this
+    pattern's update (eq. 3.10 before 3.11).
     """
     starts = _offsets(sizes)
     theta = ca.SX.sym("theta", starts[-1])
-    x = ca.SX.sym("x", max(max(idx) for idx in indices) + 1)
+    x = ca.SX.sym("x", n_features)
     d = ca.SX.sym("d", len(sizes))
     rate = ca.SX.sym("rate", len(sizes))
     updated = []
@@ -295,7 +304,7 @@ def _one_pattern(sizes: Sizes, indices: Sequence[tuple[int, ...]], biases: bool)
     )
 
 
-EpochStep = Callable[
+_EpochStep = Callable[
     [NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]],
     NDArray[np.float64],
 ]
@@ -303,7 +312,10 @@ EpochStep = Callable[
 
 @functools.lru_cache(maxsize=16)
 def _compiled(
-    sizes: tuple[tuple[int, ...], ...], indices: tuple[tuple[int, ...], ...], biases: bool
+    sizes: tuple[tuple[int, ...], ...],
+    indices: tuple[tuple[int, ...], ...],
+    n_features: int,
+    biases: bool,
 ) -> tuple[ca.Function, ca.Function]:
     """The one-pattern update and its :data:`CHUNK`-pattern ``mapaccum``, compiled to C.
 
@@ -311,7 +323,7 @@ def _compiled(
     toolchain's cache). Without a working C compiler both run in CasADi's virtual machine:
     the same instructions in the same order, so the same numbers, only slower.
     """
-    one = _one_pattern(sizes, indices, biases)
+    one = _one_pattern(sizes, indices, n_features, biases)
     chunk = one.mapaccum("pattern_chunk", CHUNK)
     try:
         return compile_function(one), compile_function(chunk)
@@ -319,10 +331,15 @@ def _compiled(
         return one, chunk
 
 
-def _epoch_function(sizes: Sizes, indices: Sequence[tuple[int, ...]], biases: bool) -> EpochStep:
+def _epoch_function(
+    sizes: _Sizes, indices: Sequence[tuple[int, ...]], n_features: int, biases: bool
+) -> _EpochStep:
     """One epoch: the patterns' columns in the given order, one update each."""
     one, chunk = _compiled(
-        tuple(tuple(s) for s in sizes), tuple(tuple(i) for i in indices), bool(biases)
+        tuple(tuple(s) for s in sizes),
+        tuple(tuple(i) for i in indices),
+        int(n_features),
+        bool(biases),
     )
 
     def epoch(
