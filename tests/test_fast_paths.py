@@ -226,6 +226,10 @@ def test_plain_branch_equals_general_branch(step: str, monkeypatch: pytest.Monke
         (fp.PD(robot), _quintic(robot), {}),
         (fp.ComputedTorque(robot), _quintic(robot), {"events": events}),
         (tip, task, {"q0": q0, "duration": 1.0}),
+        # a law with a state of its own (the parameter estimate, reset at the start)
+        (fp.make_controller("adaptive", robot), _quintic(robot), {}),
+        # the torque evaluated mid-sample (a predicted state, a shifted reference)
+        (fp.make_controller("ctc", robot, sampling="mid-sample"), _quintic(robot), {}),
     ]
     calls = _count_plain_steps(monkeypatch)
     for substeps in (1, 3):
@@ -303,15 +307,22 @@ class _NaNFrom(fp.Controller):
 def test_non_finite_torque_stops_at_its_sample_with_its_state(first_bad: int, step: str) -> None:
     robot = fp.load_robot("ur5")
     healthy = fp.simulate(robot, fp.ComputedTorque(robot), _quintic(robot))
+    plants = []
     for limit in (None, [NO_LIMIT] * robot.nq):  # plain and general branch
         law = _NaNFrom(robot, first_bad)
+        plant = fp.PinocchioPlant(robot, step=step)
         with pytest.raises(fp.SimulationDiverged, match="non-finite torque") as caught:
-            fp.simulate(
-                fp.PinocchioPlant(robot, step=step), law, _quintic(robot), torque_limit=limit
-            )
+            fp.simulate(plant, law, _quintic(robot), torque_limit=limit)
         assert caught.value.time == healthy.time[first_bad]
         assert np.abs(caught.value.q - healthy.q[first_bad]).max() <= TOLERANCE
         assert np.abs(caught.value.v - healthy.v[first_bad]).max() <= TOLERANCE
+        plants.append(plant)
+    # both branches leave the plant where the torque was computed: not stepped under it
+    plain, general = plants
+    assert plain.time == general.time == healthy.time[first_bad]
+    assert np.isfinite(plain.q).all() and np.isfinite(plain.v).all()
+    # the same plant steps on the same numbers (the limit clips nothing): bitwise
+    assert np.array_equal(plain.q, general.q) and np.array_equal(plain.v, general.v)
 
 
 def test_non_finite_torque_on_rk45_stops_before_the_step() -> None:
@@ -325,3 +336,66 @@ def test_non_finite_torque_on_rk45_stops_before_the_step() -> None:
     assert caught.value.time == healthy.time[50]
     assert np.abs(caught.value.q - healthy.q[50]).max() <= TOLERANCE
     assert np.abs(caught.value.v - healthy.v[50]).max() <= TOLERANCE
+
+
+@pytest.mark.parametrize("step", ["auto", "numeric"])
+def test_plain_run_leaves_the_plant_a_state_of_its_own(step: str) -> None:
+    """The plain branch's state rows are the plant's during the run, copies after it."""
+    robot = fp.load_robot("two_link")
+    plant = fp.PinocchioPlant(robot, step=step)
+    results = fp.simulate(plant, fp.ComputedTorque(robot), _quintic(robot))
+    last_q, last_v = results.q[-1].copy(), results.v[-1].copy()
+    assert np.array_equal(plant.q, last_q) and np.array_equal(plant.v, last_v)
+    assert plant.time == results.time[-1]
+    plant.q[...] = 7.0  # writing the plant's state in place ...
+    plant.v[...] = 7.0
+    plant.advance(np.zeros(robot.nq))  # ... or stepping it
+    assert np.array_equal(results.q[-1], last_q)  # ... leaves the results as they were
+    assert np.array_equal(results.v[-1], last_v)
+
+
+PUSH = np.array([3.0, -2.0])  # a constant joint torque disturbance [N m]
+
+
+class _Pushed(fp.PinocchioPlant):
+    """A plant whose own ``advance`` adds a constant disturbance torque to its input."""
+
+    def advance(self, torque, stage_torque=None):  # type: ignore[no-untyped-def]
+        return super().advance(torque + PUSH, stage_torque)
+
+
+@pytest.mark.parametrize("step", ["auto", "numeric"])
+def test_a_subclass_overriding_advance_is_driven_through_it(
+    step: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Not the plain branch: the override is called, as a disturbance event would be."""
+    robot = fp.load_robot("two_link")
+    law, trajectory = fp.ComputedTorque(robot), _quintic(robot)
+    calls = _count_plain_steps(monkeypatch)
+    pushed = fp.simulate(_Pushed(robot, step=step), law, trajectory)
+    assert calls[0] == 0  # the general branch, which calls advance
+    # The same arithmetic as the base plant under a TorqueDisturbance of PUSH over the
+    # whole run (the loop adds it to the torque before advance): bitwise.
+    event = fp.TorqueDisturbance(0.0, np.inf, PUSH)
+    disturbed = fp.simulate(fp.PinocchioPlant(robot, step=step), law, trajectory, events=[event])
+    for name in ("q", "v", "tau"):
+        assert np.array_equal(getattr(pushed, name), getattr(disturbed, name)), name
+    # and the push acts: CTC tracks within 1e-6 rad undisturbed; 3 N m on the arm's
+    # ~1 kg m^2 inertia, against K_p = 100 s^-2, moves it by ~1e-2 rad
+    undisturbed = fp.simulate(fp.PinocchioPlant(robot, step=step), law, trajectory)
+    assert np.abs(pushed.q - undisturbed.q).max() > 1e-3
+
+
+def test_inertias_edited_in_place_on_the_plants_robot_are_integrated() -> None:
+    """The compiled step follows robot.model's inertias as they are at the run's start."""
+    robot = fp.load_robot("two_link").copy()  # edited below: not the shared robot
+    law, trajectory = fp.ComputedTorque(robot.copy()), _quintic(robot)
+    fast, numeric = fp.PinocchioPlant(robot), fp.PinocchioPlant(robot, step="numeric")
+    before = fp.simulate(fast, law, trajectory)
+    robot.model.inertias[2].mass *= 3.0  # in place, on the plants' own robot
+    after, reference = fp.simulate(fast, law, trajectory), fp.simulate(numeric, law, trajectory)
+    assert fast.compiled
+    _close(after, reference)  # the numeric plant reads robot.model at every step
+    # the controller's model is now wrong by a factor 3 on the last link's mass: the
+    # tracking error grows far above the exact model's (CTC's 1e-6 rad)
+    assert np.abs(after.q - before.q).max() > 1e-3

@@ -268,7 +268,14 @@ def _loop(
     # y = q for the base class's output: recorded once after the run, not per sample.
     identity_output = type(controller).output is Controller.output
     q, v = plant.q, plant.v
-    plain = direct and disturbance is None and isinstance(plant, PinocchioPlant)
+    # Only PinocchioPlant's own steps: a subclass's `advance` is honoured (general loop).
+    kind = type(plant)
+    plain = (
+        direct
+        and disturbance is None
+        and kind.advance is PinocchioPlant.advance
+        and getattr(kind, "advance_into", None) is PinocchioPlant.advance_into
+    )
     for k in range(0 if plain else samples + 1):
         if k in changes:
             plant.set_inertias(changes[k])
@@ -328,9 +335,24 @@ def _plain_loop(
     plant writes the new state straight into the histories' next rows (which then are the
     state the controller reads) and returns the squares that the divergence checks compare
     (computed by the compiled step). A non-finite torque is reported at its sample with the
-    state it was computed from, as the general loop does, though the plant has already
-    stepped under it (harmlessly: its state is never read again).
+    state it was computed from, the plant left at that state and time, as the general loop
+    does. At the end (or the divergence) the plant's state becomes copies of those rows.
     """
+    try:
+        _plain_samples(plant, controller, setup, reference, record, identity_output)
+    finally:  # the plant's state, rows of the histories, becomes its own
+        plant._set_state(plant.q.copy(), plant.v.copy())
+
+
+def _plain_samples(
+    plant: PinocchioPlant,
+    controller: Controller,
+    setup: RunSetup,
+    reference: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]],
+    record: dict[str, NDArray[np.float64]],
+    identity_output: bool,
+) -> None:
+    """The samples of :func:`_plain_loop` (the plant's state: rows of ``record``)."""
     time, samples, changes = setup.time, setup.samples, setup.plants
     ref_q, ref_v, ref_a = reference
     out_q, out_v, out_tau, out_y = record["q"], record["v"], record["tau"], record["y"]

@@ -143,6 +143,27 @@ HotStep = tuple[
 ]
 
 
+def _run_hot_step(
+    hot: HotStep, q: NDArray[np.float64], v: NDArray[np.float64], torque: NDArray[np.float64]
+) -> None:
+    """One sample period of the compiled step from ``(q, v)`` under the held ``torque``.
+
+    The result is left in the step's output arrays ``hot[3]`` (q [rad]), ``hot[4]``
+    (v [rad/s]) and ``hot[5]`` (the squares ‖[q; v]‖², ‖torque‖²).
+    """
+    in_q, in_v, in_tau, out_q, out_v, _, trigger, more = hot
+    # `[...] =` copies into an array in half the time of `[:] =`
+    in_q[...] = q
+    in_v[...] = v
+    in_tau[...] = torque
+    trigger()
+    if more:
+        for _ in range(more):
+            in_q[...] = out_q
+            in_v[...] = out_v
+            trigger()
+
+
 class PinocchioPlant(Plant):
     """The arm's own Pinocchio model, integrated by RK4 or RK45 (``pinocchio.aba``).
 
@@ -227,22 +248,28 @@ class PinocchioPlant(Plant):
         self._q, self._v = q, v
 
     def set_inertias(self, robot: Robot) -> None:
-        """Integrate ``robot``'s own Pinocchio model from now on."""
+        """Integrate ``robot``'s own Pinocchio model from now on.
+
+        The inertias are read from ``robot.model`` now (10 floats a body): edited in place
+        since the plant was built, they are integrated as edited. Its kinematics are taken
+        to be the plant's own when ``robot`` is the plant's robot (edit a robot through its
+        methods, which return new robots, not its model in place).
+        """
         self._model, self._data = robot.model, robot.data
         if self.step == "numeric" or self.integrator != "rk4" or self._unavailable:
             return
         # The compiled step has the plant's kinematics built in: another arm of the same
         # number of joints (which Pinocchio accepts) is integrated numerically.
-        if robot is self.robot:  # every reset: no signature or parameters to compare
-            self._fast_ok, self._params, self._kind = True, self._own, "own"
+        if robot is self.robot:  # every reset: no signature to compare
+            self._fast_ok = True
         else:
             self._fast_ok = robot.kinematic_signature() == self._signature()
             if not self._fast_ok:
                 self._hot = None
                 return
-            self._params = dynamic_parameters(robot.model)
-            # The plant's own inertias: the step with them folded in; others: the generic.
-            self._kind = "own" if np.array_equal(self._params, self._own) else "generic"
+        self._params = dynamic_parameters(robot.model)
+        # The plant's own inertias: the step with them folded in; others: the generic.
+        self._kind = "own" if np.array_equal(self._params, self._own) else "generic"
         self._bind(self._steps.get(self._kind))
 
     def _signature(self) -> bytes:
@@ -322,19 +349,9 @@ class PinocchioPlant(Plant):
         if hot is None and self._fast_ok and stage_torque is None:
             hot = self._compiled_step()
         if hot is not None and stage_torque is None:
-            in_q, in_v, in_tau, out_q, out_v, _, trigger, more = hot
-            # `[...] =` copies into an array in half the time of `[:] =`
-            in_q[...] = self._q
-            in_v[...] = self._v
-            in_tau[...] = torque
-            trigger()
-            if more:
-                for _ in range(more):
-                    in_q[...] = out_q
-                    in_v[...] = out_v
-                    trigger()
-            q = self._q = out_q.copy()
-            v = self._v = out_v.copy()
+            _run_hot_step(hot, self._q, self._v, torque)
+            q = self._q = hot[3].copy()
+            v = self._v = hot[4].copy()
             self._samples += 1
             return q, v
         if self.integrator == "rk45":
@@ -375,7 +392,8 @@ class PinocchioPlant(Plant):
         -------
         [state, torque] : list of float
             ‖[q; v]‖² of the new state and ‖torque‖², non-finite for a non-finite state or
-            torque.
+            torque. For a non-finite torque, ``q``, ``v``, the plant's state and time are
+            left as they were (the loop stops at the torque's sample, as the general loop).
         """
         hot = self._hot
         if hot is None and self._fast_ok:
@@ -388,21 +406,15 @@ class PinocchioPlant(Plant):
             q[...] = q_new
             v[...] = v_new
             return [float(q_new.dot(q_new) + v_new.dot(v_new)), torque_square]
-        in_q, in_v, in_tau, out_q, out_v, squares, trigger, more = hot
-        in_q[...] = self._q
-        in_v[...] = self._v
-        in_tau[...] = torque
-        trigger()
-        if more:
-            for _ in range(more):
-                in_q[...] = out_q
-                in_v[...] = out_v
-                trigger()
-        q[...] = out_q
-        v[...] = out_v
+        _run_hot_step(hot, self._q, self._v, torque)
+        squares = hot[5].tolist()
+        if not squares[1] < math.inf:  # the loop stops: the plant stays at the last state
+            return squares
+        q[...] = hot[3]
+        v[...] = hot[4]
         self._q, self._v = q, v
         self._samples += 1
-        return squares.tolist()
+        return squares
 
     def _rk4_staged(self, first: NDArray[np.float64], stage_torque: StageTorque) -> None:
         """RK4 whose torque is evaluated at every stage but the period's first."""
