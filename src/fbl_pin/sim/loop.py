@@ -369,7 +369,8 @@ def _plain_samples(
             out_y[k] = output(q)
         q, v = out_q[k + 1], out_v[k + 1]
         state, torque = advance_into(tau, q, v)
-        if not torque < infinity:
+        if not torque < infinity:  # the plant back where the torque was computed
+            plant._rewind(out_q[k], out_v[k], k)
             raise diverged(
                 float(time[k]), out_q[k], out_v[k], "the controller returned a non-finite torque"
             )

@@ -392,8 +392,9 @@ class PinocchioPlant(Plant):
         -------
         [state, torque] : list of float
             ‖[q; v]‖² of the new state and ‖torque‖², non-finite for a non-finite state or
-            torque. For a non-finite torque, ``q``, ``v``, the plant's state and time are
-            left as they were (the loop stops at the torque's sample, as the general loop).
+            torque. On a non-finite torque the compiled step has stepped (the numeric
+            reference has not): the loop, which stops there, puts the plant back
+            (:meth:`_rewind`).
         """
         hot = self._hot
         if hot is None and self._fast_ok:
@@ -407,14 +408,15 @@ class PinocchioPlant(Plant):
             v[...] = v_new
             return [float(q_new.dot(q_new) + v_new.dot(v_new)), torque_square]
         _run_hot_step(hot, self._q, self._v, torque)
-        squares = hot[5].tolist()
-        if not squares[1] < math.inf:  # the loop stops: the plant stays at the last state
-            return squares
         q[...] = hot[3]
         v[...] = hot[4]
         self._q, self._v = q, v
         self._samples += 1
-        return squares
+        return hot[5].tolist()
+
+    def _rewind(self, q: NDArray[np.float64], v: NDArray[np.float64], samples: int) -> None:
+        """Put the plant back at ``(q, v)`` after ``samples`` periods (a refused step)."""
+        self._q, self._v, self._samples = q, v, samples
 
     def _rk4_staged(self, first: NDArray[np.float64], stage_torque: StageTorque) -> None:
         """RK4 whose torque is evaluated at every stage but the period's first."""
