@@ -394,7 +394,7 @@ class PinocchioPlant(Plant):
             ‖[q; v]‖² of the new state and ‖torque‖², non-finite for a non-finite state or
             torque. On a non-finite torque the compiled step has stepped (the numeric
             reference has not): the loop, which stops there, puts the plant back
-            (:meth:`_rewind`).
+            (``_rewind``).
         """
         hot = self._hot
         if hot is None and self._fast_ok:
