@@ -37,6 +37,7 @@ from fbl_pin.controllers import FeedbackLinearization
 from fbl_pin.controllers.slotine_li import identifiability
 from fbl_pin.symbolic import dynamic_parameters, symbolic_dynamics
 from fbl_pin.toolchain.build import compile_c
+from references import WrappedReference
 
 #: The fixed-base arms of example-robot-data (issue 11).
 CATALOGUE = (
@@ -201,18 +202,6 @@ def test_symbolic_dynamics_of_a_continuous_arm_equal_pinocchio(arms):
 
 
 # -- the continuous-joint wrap on kinova --------------------------------------------------------
-class WrappedReference(fp.Trajectory):
-    """A reference whose continuous joints' angles are given wrapped to (−π, π]."""
-
-    def __init__(self, robot: fp.Robot, inner: fp.Trajectory):
-        self.robot, self.inner = robot, inner
-        self.dimension, self.duration = inner.dimension, inner.duration
-
-    def _evaluate(self, t):  # type: ignore[no-untyped-def]
-        reference = self.inner._evaluate(t)
-        return reference._replace(position=self.robot.wrapped(reference.position))
-
-
 def test_a_reference_crossing_pi_gives_no_jump_in_error_or_torque(arms):
     robot = arms["kinova"]
     start = np.array([3.0, 0.5, 0.5, -3.0, 0.5, 3.0])

@@ -21,6 +21,7 @@ from fbl_pin.cli import main
 from fbl_pin.codegen import compile_c, export_law, generate_law
 from fbl_pin.controllers import SAMPLINGS
 from fbl_pin.controllers.mid_sample import MidSamplePrediction
+from references import WrappedReference
 
 OMEGA = 20.0
 
@@ -44,18 +45,6 @@ class Recorder(fp.Controller):
     def compute(self, q, v, y_desired, dy_desired, ddy_desired):  # type: ignore[no-untyped-def]
         self.calls.append([np.array(x) for x in (q, v, y_desired, dy_desired, ddy_desired)])
         return self.tau.copy()
-
-
-class WrappedReference(fp.Trajectory):
-    """A reference whose continuous joints' angles are given wrapped to (−π, π]."""
-
-    def __init__(self, robot: fp.Robot, inner: fp.Trajectory):
-        self.robot, self.inner = robot, inner
-        self.dimension, self.duration = inner.dimension, inner.duration
-
-    def _evaluate(self, t):  # type: ignore[no-untyped-def]
-        reference = self.inner._evaluate(t)
-        return reference._replace(position=self.robot.wrapped(reference.position))
 
 
 def test_the_law_is_asked_at_the_predicted_mid_sample_state_and_reference(two_link):

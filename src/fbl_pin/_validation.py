@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -43,6 +44,20 @@ def check_vector(name: str, value: Any, size: int | None = None) -> NDArray[np.f
     if not np.all(np.isfinite(array)):
         raise InvalidArgument(f"{name} must be finite; got {array}")
     return array
+
+
+def check_choice(name: str, value: Any, choices: Sequence[str], meaning: str = "") -> str:
+    """Return ``value`` if it is one of the strings ``choices``.
+
+    Raises
+    ------
+    InvalidArgument
+        Otherwise, naming the choices and, in parentheses, what they mean (``meaning``).
+    """
+    if not isinstance(value, str) or value not in choices:
+        explained = f" ({meaning})" if meaning else ""
+        raise InvalidArgument(f"{name} must be one of {list(choices)}; got {value!r}{explained}")
+    return value
 
 
 def check_positive(name: str, value: Any, *, allow_zero: bool = False) -> float:

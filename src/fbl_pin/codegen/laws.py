@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._files import output_folder
-from .._validation import check_positive
+from .._validation import check_choice, check_positive
 from ..controllers import (
     LAW_INPUTS,
     SymbolicComputedTorque,
@@ -279,13 +279,13 @@ def check_configuration(configuration: object) -> str:
     InvalidArgument
         Otherwise, naming the choices.
     """
-    if not isinstance(configuration, str) or configuration not in CONFIGURATIONS:
-        raise InvalidArgument(
-            f"configuration must be one of {list(CONFIGURATIONS)}; got {configuration!r} "
-            "('angles': q holds one angle or length per joint, nv entries; 'pinocchio': "
-            "q is Pinocchio's configuration, nq entries, (cos, sin) per continuous joint)"
-        )
-    return configuration
+    return check_choice(
+        "configuration",
+        configuration,
+        CONFIGURATIONS,
+        "'angles': q holds one angle or length per joint, nv entries; 'pinocchio': q is "
+        "Pinocchio's configuration, nq entries, (cos, sin) per continuous joint",
+    )
 
 
 def pinocchio_configuration_port(function: ca.Function, robot: Robot) -> ca.Function:

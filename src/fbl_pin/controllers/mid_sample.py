@@ -76,7 +76,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from .._validation import check_positive
+from .._validation import check_choice, check_positive
 from ..exceptions import InvalidArgument
 from ..robot import Robot
 from .base import Controller
@@ -98,13 +98,13 @@ def check_sampling(sampling: object) -> str:
     InvalidArgument
         Otherwise, naming the choices.
     """
-    if not isinstance(sampling, str) or sampling not in SAMPLINGS:
-        raise InvalidArgument(
-            f"sampling must be one of {list(SAMPLINGS)}; got {sampling!r} ('zoh': the law at "
-            "the sampling instant, held; 'mid-sample': the law at the state and reference "
-            "predicted half a sample ahead)"
-        )
-    return sampling
+    return check_choice(
+        "sampling",
+        sampling,
+        SAMPLINGS,
+        "'zoh': the law at the sampling instant, held; 'mid-sample': the law at the state "
+        "and reference predicted half a sample ahead",
+    )
 
 
 class MidSamplePrediction(Controller):
