@@ -222,8 +222,12 @@ def _cmeel_prefix() -> Path:
     )
 
 
+@functools.cache
 def find_toolchain() -> Toolchain:
     """Locate the include and library directories of the installed ``pin`` and ``casadi``.
+
+    Found once per process (the wheels do not change under a running interpreter; reading
+    their versions and records costs some 10 ms a call); a failure is not remembered.
 
     Returns
     -------
