@@ -18,6 +18,19 @@ def best_of(function: Callable[[], object], repeats: int = 7, number: int = 1) -
     return best
 
 
+def interleaved_best(runs: dict[str, Callable[[], object]], rounds: int) -> dict[str, float]:
+    """Smallest wall time of each run [s], over ``rounds`` rounds that take turns.
+
+    Every round times each run once (after :func:`best_of`'s warm-up), so a slow spell of
+    the machine falls on all contenders alike.
+    """
+    best = dict.fromkeys(runs, float("inf"))
+    for _ in range(rounds):
+        for name, run in runs.items():
+            best[name] = min(best[name], best_of(run, repeats=1))
+    return best
+
+
 def microseconds(seconds: float) -> str:
     """Format a duration in microseconds."""
     return f"{seconds * 1e6:9.2f} µs"

@@ -16,7 +16,7 @@ import argparse
 
 import numpy as np
 
-from _timing import best_of
+from _timing import interleaved_best
 from fbl_pin import ComputedTorque, MuJoCoPlant, Quintic, load_robot, simulate, unmodelled_plant
 
 
@@ -36,10 +36,7 @@ def main() -> None:
         name: (lambda plant=plant: simulate(plant, controller, quintic))
         for name, plant in plants.items()
     }
-    best = dict.fromkeys(plants, float("inf"))
-    for _ in range(repeats):
-        for name, run in runs.items():
-            best[name] = min(best[name], best_of(run, repeats=1))
+    best = interleaved_best(runs, repeats)
     print(f"two-link CTC, 2 s at 1 kHz (2000 samples), fbl_pin.simulate, min of {repeats}")
     for name, plant in plants.items():
         error = max(runs[name]().metrics.max_abs_error)

@@ -16,7 +16,7 @@ import argparse
 
 import numpy as np
 
-from _timing import best_of
+from _timing import interleaved_best
 from fbl_pin import ComputedTorque, MuJoCoPlant, PinocchioPlant, Quintic, load_robot, simulate
 
 
@@ -36,10 +36,7 @@ def main() -> None:
         name: (lambda plant=plant: simulate(plant, controller, quintic))
         for name, plant in plants.items()
     }
-    best = dict.fromkeys(plants, float("inf"))
-    for _ in range(repeats):
-        for name, run in runs.items():
-            best[name] = min(best[name], best_of(run, repeats=1))
+    best = interleaved_best(runs, repeats)
     results = {name: run() for name, run in runs.items()}
     same = np.abs(results["mujoco"].q - results["pinocchio"].q).max()
     errors = {name: result.metrics.max_abs_error for name, result in results.items()}
