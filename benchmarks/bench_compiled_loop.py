@@ -13,6 +13,12 @@ one RK4 step per sample, 2000 samples):
   ``libmujoco`` and headers: ``mj_inverse`` for the same computed torque and ``mj_step`` with
   MuJoCo's RK4 on fbl_pin's ``MuJoCoPlant`` model of the same URDF, all in C.
 
+- ``plant step``: the fixed loop's own plant step alone (its four forward dynamics and the
+  RK4 arithmetic, the same generated C and flags) in a C driver,
+  ``benchmarks/plant_step_driver.c``: the least any loop that simulates this plant by RK4
+  costs per sample, before the controller. ``step/budget`` compares it with an eighth of
+  MuJoCo's loop (the issue's 8x): above 1, no controller fits the budget.
+
 Each contender's time is the minimum of ``--repeats`` runs, in interleaved rounds of 3 runs
 each (the C driver times its own runs, without process start-up), reported per sample. The
 fixed and generic fbl_pin histories are compared (goal <= 1e-12), and MuJoCo's joint angles
@@ -31,6 +37,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import casadi as ca
 import mujoco
 import numpy as np
 
@@ -105,6 +112,38 @@ def mujoco_c_loop(
     return float(output.stdout.split()[0]), q
 
 
+def plant_step_seconds(step: ca.Function, nq: int, repeats: int) -> float:
+    """Best time of one RK4 step of the plant [s], the generated C alone in a C driver."""
+    with tempfile.TemporaryDirectory(prefix="fbl_pin_bench_step_") as tmp:
+        folder = Path(tmp)
+        generator = ca.CodeGenerator("step.c", {"with_header": True})
+        generator.add(step)
+        generator.generate(f"{folder}/")
+        executable = folder / "plant_step_driver"
+        command = [
+            *find_compiler().split(),
+            "-std=c99",  # as the loop's library (toolchain.build.STRICT_FLAGS)
+            *FAST_LOOP_FLAGS,
+            "-D_POSIX_C_SOURCE=199309L",
+            f"-Dstep={step.name()}",
+            f"-Dstep_work={step.name()}_work",
+            f"-I{folder}",
+            str(folder / "step.c"),
+            str(HERE / "plant_step_driver.c"),
+            "-lm",
+            "-o",
+            str(executable),
+        ]
+        subprocess.run(command, check=True)
+        output = subprocess.run(
+            [str(executable), str(nq), str(SAMPLES), str(repeats)],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
+    return float(output.stdout.split()[0])
+
+
 def first_build_seconds(controller: ComputedTorque, robot: object) -> float:
     """Wall time of a fresh build of the fixed loop (a unique flag defeats the cache)."""
     tag = f"-DFBL_PIN_BENCH_BUILD={time.time_ns()}"
@@ -123,8 +162,9 @@ def main() -> None:
     options = parser.parse_args()
     print(f"2 s at 1 kHz ({SAMPLES} samples), CTC, RK4; minimum of {options.repeats} runs")
     print(
-        f"{'robot':<9}{'fixed':>10}{'generic':>10}{'MuJoCo C':>10}   [us/sample]"
-        f"{'MuJoCo/fixed':>14}{'generic/fixed':>15}{'|fixed-generic|':>17}{'|q_mj-q|':>10}"
+        f"{'robot':<9}{'fixed':>10}{'generic':>10}{'MuJoCo C':>10}{'step':>10}   [us/sample]"
+        f"{'MuJoCo/fixed':>14}{'generic/fixed':>15}{'step/budget':>13}"
+        f"{'|fixed-generic|':>17}{'|q_mj-q|':>10}"
         + (f"{'build [s]':>11}" if options.build_time else "")
     )
     for name in options.robots:
@@ -146,12 +186,14 @@ def main() -> None:
         kv = np.broadcast_to(np.asarray(gains.kv, dtype=float), (n,)).copy()
         # Interleaved rounds (each contender 3 runs per round), so that a slow spell of the
         # shared machine hits all three; the minimum over all runs is kept.
-        best = dict.fromkeys(("fixed", "generic", "mujoco"), np.inf)
+        best = dict.fromkeys(("fixed", "generic", "mujoco", "step"), np.inf)
         for _ in range(max(1, options.repeats // 3)):
             for label, run in runs.items():
                 best[label] = min(best[label], best_of(run, repeats=3))
             seconds, q_mujoco = mujoco_c_loop(name, reference, kp, kv, 3)
             best["mujoco"] = min(best["mujoco"], seconds)
+            step = plant_step_seconds(fixed.functions["plant"], n, 3) * SAMPLES
+            best["step"] = min(best["step"], step)
         a, b = runs["fixed"](), runs["generic"]()
         gap = max(
             float(np.abs(getattr(a, f) - getattr(b, f)).max()) for f in ("q", "v", "tau", "y")
@@ -159,8 +201,9 @@ def main() -> None:
         per = {label: seconds / SAMPLES * 1e6 for label, seconds in best.items()}
         print(
             f"{name:<9}{per['fixed']:>10.3f}{per['generic']:>10.3f}{per['mujoco']:>10.3f}"
-            f"{'':>14}{per['mujoco'] / per['fixed']:>14.1f}x"
-            f"{per['generic'] / per['fixed']:>14.2f}x{gap:>17.1e}"
+            f"{per['step']:>10.3f}{'':>14}{per['mujoco'] / per['fixed']:>14.1f}x"
+            f"{per['generic'] / per['fixed']:>14.2f}x{per['step'] / (per['mujoco'] / 8):>13.2f}"
+            f"{gap:>17.1e}"
             f"{np.abs(q_mujoco - a.q).max():>10.1e}"
             + (f"{build:>11.1f}" if build is not None else "")
         )

@@ -1,28 +1,33 @@
 """The compiled loop specialised to fixed inertias equals the parameterised one.
 
 ``CompiledClosedLoop(..., fixed_params=True)`` folds the plant's and the controller's
-inertial parameters into the generated C (CSE, ``-Os -march=native``): the same arithmetic
-on the same numbers except that products of constants are done once at generation time, so
-the two loops differ by rounding only. :func:`fbl_pin.simulate_compiled` takes it when no
-event changes the inertias and keeps the parameterised loop (inertias as inputs) otherwise.
+inertial parameters into the generated C (CSE, ``-Os -march=native``, fused multiply-adds,
+the plant's joint placements without rounding residues): the same arithmetic on the same
+numbers except that products of constants are done once at generation time and a product
+and a sum may round once, so the two loops differ by rounding only.
+:func:`fbl_pin.simulate_compiled` takes it when no event changes the inertias and keeps the
+parameterised loop (inertias as inputs) otherwise.
 """
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import fbl_pin as fp
 from fbl_pin.exceptions import InvalidArgument
 from fbl_pin.sim import CompiledClosedLoop
-from fbl_pin.sim.compiled_loop import FAST_LOOP_FLAGS, LOOP_FLAGS, _loops
-from fbl_pin.symbolic import dynamic_parameters
+from fbl_pin.sim.compiled_loop import FAST_LOOP_FLAGS, LOOP_FLAGS, _exact_placements, _loops
+from fbl_pin.symbolic import dynamic_parameters, symbolic_dynamics
 
 pytestmark = pytest.mark.codegen
 
-# Folding a constant product (m * c, say) rounds once instead of at every evaluation: a
-# relative ~1e-16 per operation, which the stable tracking loop does not amplify (measured
-# <= 2e-13 rad, rad/s and <= 1e-12 relative in the torque over 0.5 s on the three arms).
+# Folding a constant product (m * c, say) rounds once instead of at every evaluation, and
+# so does a fused multiply-add: a relative ~1e-16 per operation, which the stable tracking
+# loop does not amplify (measured <= 2e-13 rad, rad/s and <= 1e-12 relative in the torque
+# over 0.5 s on the three arms).
 TOLERANCE = 1e-12
 
 
@@ -132,3 +137,40 @@ def test_specialise_must_be_a_bool(two_link, thesis_quintic):
         fp.simulate_compiled(
             two_link, fp.ComputedTorque(two_link), thesis_quintic, specialise="yes"
         )
+
+
+def _aba_instructions(model) -> int:
+    """SX instructions of the model's ABA with its inertias folded, as the specialised step."""
+    dynamics = symbolic_dynamics(model)
+    q, v, tau = (ca.SX.sym(name, model.nq) for name in ("q", "v", "tau"))
+    a = dynamics.aba(q, v, tau, ca.SX(ca.DM(dynamic_parameters(model))))
+    return ca.Function("aba", [q, v, tau], [a], {"cse": True}).n_instructions()
+
+
+def test_exact_placements_remove_only_rounding_residues(panda, ur5):
+    exact = _exact_placements(panda.model)
+    changes = []
+    for joint in range(panda.model.njoints):
+        before, after = panda.model.jointPlacements[joint], exact.jointPlacements[joint]
+        pairs = ((before.rotation, after.rotation), (before.translation, after.translation))
+        for old, new in pairs:
+            changed = old != new
+            changes += list(np.abs(old - new)[changed])
+            # what changed is now exactly 0 or ±1
+            assert set(np.abs(new[changed])) <= {0.0, 1.0}
+    # Panda's URDF rounds π/2 in 6 rpy's: 12 rotation entries of ~2.2e-16 (cos fl(π/2)
+    # composed); each moves by at most 4 ulps of 1, far below the URDF's digits
+    assert len(changes) == 12
+    assert max(changes) <= 4 * np.finfo(float).eps
+    # the model's dynamics are the same to rounding: ABA on seeded states
+    rng = np.random.default_rng(0)
+    data, exact_data = panda.model.createData(), exact.createData()
+    for _ in range(5):
+        q, v, tau = rng.uniform(-1, 1, (3, panda.nq))
+        a = pin.aba(panda.model, data, q, v, tau)
+        b = pin.aba(exact, exact_data, q, v, tau)
+        assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(a).max())
+    # and the folded ABA is a fifth smaller (measured 3174 -> 2485 instructions)
+    assert _aba_instructions(exact) <= 0.8 * _aba_instructions(panda.model)
+    # UR5's residues (4.9e-12, from the URDF's truncated 1.570796325) are modelled: kept
+    assert _exact_placements(ur5.model) is ur5.model

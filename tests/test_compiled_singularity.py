@@ -106,7 +106,14 @@ def test_compiled_raises_at_the_python_sample(two_link, through_singularity, max
     assert (run.status, run.last) == (SINGULAR, sample)
     assert isinstance(run.singularity, SingularDecoupling)
     assert_same_error(run.singularity, python)
-    np.testing.assert_array_equal(run.singularity.state, compiled.state)
+    # the parameterised loop against simulate_compiled's specialised one (inertias folded,
+    # fused multiply-adds): rounding, amplified as between the engines
+    np.testing.assert_allclose(
+        run.singularity.state,
+        compiled.state,
+        rtol=0,
+        atol=STATE_TOLERANCE * np.abs(compiled.state).max(),
+    )
     np.testing.assert_array_equal(
         run.singularity.state, np.concatenate([run.q[sample], run.v[sample]])
     )
@@ -206,7 +213,9 @@ def test_non_finite_decoupling_matrix(two_link, through_singularity):
 def test_regular_task_space_runs_are_unchanged(two_link):
     # A run that meets no singularity: the checked compiled loop gives the unchecked one's
     # histories (the torque-only law of the loop before the check) to the bit, and the
-    # Python engine's to rounding.
+    # Python engine's to rounding. To the bit on the parameterised loop (-O2, no fused
+    # multiply-adds); the specialised loop may fuse the two laws' products differently, so
+    # it equals them to rounding.
     q0 = np.array([0.3, 0.6])
     for options in (
         {},
@@ -221,12 +230,16 @@ def test_regular_task_space_runs_are_unchanged(two_link):
         controller = task_fl(two_link)
         start = controller.output(q0)
         trajectory = Quintic(start, start + np.array([0.2, -0.1]), 1.0)
-        checked = simulate_compiled(two_link, controller, trajectory, q0=q0, **options)
-        free = simulate_compiled(two_link, unchecked(controller), trajectory, q0=q0, **options)
+        checked, free = (
+            simulate_compiled(two_link, law, trajectory, q0=q0, specialise=False, **options)
+            for law in (controller, unchecked(controller))
+        )
+        fast = simulate_compiled(two_link, controller, trajectory, q0=q0, **options)
         python = simulate(two_link, task_fl(two_link), trajectory, q0=q0, **options)
         for field in ("q", "v", "tau", "y"):
             np.testing.assert_array_equal(getattr(checked, field), getattr(free, field))
             assert np.max(np.abs(getattr(checked, field) - getattr(python, field))) <= 1e-10
+            assert np.max(np.abs(getattr(checked, field) - getattr(fast, field))) <= 1e-10
 
 
 def test_larger_sparse_decoupling_matrix(two_link, through_singularity):

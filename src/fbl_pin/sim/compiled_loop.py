@@ -13,9 +13,11 @@ gains or of sample times reuses one compiled library (:class:`CompiledClosedLoop
 A run with one set of inertias throughout (no mass change) takes a second library
 specialised to them (``fixed_params=True``): the inertias are constants CasADi folds into
 the expressions (UR5's RK4 step: 8694 -> 5349 SX instructions, its CTC law 1233 -> 684),
-common subexpressions are merged, and the C is compiled at ``-Os -march=native`` (this
-machine only; exported C, :mod:`fbl_pin.codegen`, stays portable). Its cache key holds the
-inertias and the CPU. It equals the parameterised loop to rounding (<= 1e-12).
+common subexpressions are merged, the plant's joint placements lose their rounding
+residues (Panda's ABA: 3174 -> 2485 instructions), and the C is compiled at ``-Os
+-march=native`` with fused multiply-adds (this machine only; exported C,
+:mod:`fbl_pin.codegen`, stays portable). Its cache key holds the inertias and the CPU. It
+equals the parameterised loop to rounding (<= 1e-12).
 
 What it reproduces from :func:`~fbl_pin.simulate` (``evaluation="sampled"``,
 ``integrator="rk4"``): zero-order hold, ``substeps``, mass changes and plant changes at any
@@ -57,6 +59,7 @@ from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import check_positive, check_vector
@@ -91,13 +94,15 @@ LOOP_FLAGS = ("-O2",)
 #: Optimisation of the specialised loop (``fixed_params``): built and loaded on this
 #: machine only (never exported: :mod:`fbl_pin.codegen` keeps portable flags), so it may use
 #: this CPU's instructions; its cache key carries the CPU (:func:`~fbl_pin.toolchain.build.
-#: host_cpu_identity`). ``-std=c99`` keeps ``-ffp-contract=off``: no fused multiply-adds, the
-#: same roundings as the portable build. ``-Os`` rather than ``-O3``: the generated code is
-#: long and straight, and the smaller one runs faster (measured side by side, 60
-#: interleaved rounds, bit-identical results: UR5 0.97-0.99 against 1.01-1.04 µs/sample,
-#: Panda 2.04-2.05 against 2.09, two_link 0.158 against 0.161; ``-Os`` fastest in 51-56 of
-#: the 60 rounds on UR5, 46-51 on Panda).
-FAST_LOOP_FLAGS = ("-Os", "-march=native")
+#: host_cpu_identity`). ``-ffp-contract=fast`` lets the compiler fuse a product and a sum
+#: into one multiply-add (one rounding instead of two; with the parameters folded, the
+#: loop equals the parameterised one to rounding already): UR5 0.94 -> 0.89 µs/sample,
+#: Panda 1.96 -> 1.72, the histories within 6e-17 of the parameterised loop's (15
+#: interleaved rounds). ``-Os`` rather than ``-O3``: the generated code is long and
+#: straight, and the smaller one runs faster (UR5 0.89 against 0.90 µs/sample, Panda 1.72
+#: against 1.75; without fused multiply-adds, 60 interleaved rounds: UR5 0.97-0.99 against
+#: 1.01-1.04, Panda 2.04-2.05 against 2.09, ``-Os`` fastest in 51-56 of the rounds on UR5).
+FAST_LOOP_FLAGS = ("-Os", "-march=native", "-ffp-contract=fast")
 
 _STATUS = {
     1: "the controller returned a non-finite torque",
@@ -172,15 +177,52 @@ def _symbolic_law(controller: Controller) -> SymbolicLaw:
 _INLINED_ABA = 600
 
 
-def _rk4_step(plant: Robot, fixed_params: NDArray[np.float64] | None = None) -> ca.Function:
+#: An entry of a joint placement this close to 0 or ±1 is a rounding residue of it
+#: (:func:`_exact_placements`): 4 ulps of 1.
+_ROUNDING_RESIDUE = 4 * float(np.finfo(float).eps)
+
+
+def _exact_placements(model: pin.Model) -> pin.Model:
+    """``model`` with the rounding residues of its joint placements set to 0 or ±1.
+
+    A URDF's ``rpy="1.5707963267948966 0 0"`` is π/2 rounded, and Pinocchio's rotation
+    then holds 6e-17 or 2.2e-16 where it means 0 (and 1 - 1e-16 where it means 1):
+    constants CasADi cannot fold, which make each product with the rotation dense.
+    Entries within :data:`_ROUNDING_RESIDUE` of 0 or ±1 are set to them, a change far
+    below the resolution of the URDF's own digits. Panda's ABA on its 12 such entries
+    shrinks from 3174 to 2485 instructions. Residues of a URDF's truncated digits are
+    modelled values and stay: UR5's 4.9e-12 (``1.570796325``), xarm7's 6.8e-12,
+    SO-100's 2e-11; over the catalogue the rounding residues are <= 2.3e-16 and the
+    others >= 2e-11.
+
+    Returns
+    -------
+    pinocchio.Model
+        A copy with exact placements, or ``model`` itself if it has no residue.
+    """
+    exact = model.copy()
+    changed = False
+    for joint in range(model.njoints):
+        placement = model.jointPlacements[joint]
+        rotation, translation = placement.rotation.copy(), placement.translation.copy()
+        for values in (rotation, translation):
+            for target in (0.0, 1.0, -1.0):
+                residue = (np.abs(values - target) <= _ROUNDING_RESIDUE) & (values != target)
+                values[residue] = target
+                changed |= bool(residue.any())
+        exact.jointPlacements[joint] = pin.SE3(rotation, translation)
+    return exact if changed else model
+
+
+def _rk4_step(model: pin.Model, fixed_params: NDArray[np.float64] | None = None) -> ca.Function:
     """One RK4 step of the plant under a held torque: the step of the Python plant.
 
     With ``fixed_params`` the inertial parameters are constants of the expression graph
     (CasADi folds them: UR5's step shrinks from 8694 to 5349 instructions); the
     ``params`` port stays, unused, so that the C loop calls every step alike.
     """
-    dynamics = symbolic_dynamics(plant.model)
-    n = plant.nq
+    dynamics = symbolic_dynamics(model)
+    n = model.nv  # the angles: a continuous joint's is one
     q, v, tau = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("tau", n)
     params, h = ca.SX.sym("params", dynamics.params.shape[0]), ca.SX.sym("h")
     specialised = fixed_params is not None
@@ -378,7 +420,12 @@ class CompiledClosedLoop:
         functions = [
             (f"{name}_law", law_c),
             (f"{name}_output", symbolic.output_function),
-            (f"{name}_plant", _rk4_step(plant, self.plant_params if fixed_params else None)),
+            (
+                f"{name}_plant",
+                _rk4_step(_exact_placements(plant.model), self.plant_params)
+                if fixed_params
+                else _rk4_step(plant.model),
+            ),
         ]
         if flags is None:
             flags = FAST_LOOP_FLAGS if self.fixed_params else LOOP_FLAGS
@@ -432,6 +479,10 @@ class CompiledClosedLoop:
             flags=flags,
         )
         self.flags = tuple(flags)
+        #: The generated Functions: ``"law"``, ``"output"`` and ``"plant"`` (its RK4 step).
+        self.functions: dict[str, ca.Function] = {
+            label.removeprefix(f"{name}_"): function for label, function in functions
+        }
         self._function = ctypes.CDLL(str(self.library))[f"{name}_run"]
         self._function.argtypes = _ARGTYPES
         self._function.restype = ctypes.c_int
