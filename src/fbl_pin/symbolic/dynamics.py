@@ -19,11 +19,9 @@ Lie derivatives need.
 from __future__ import annotations
 
 import hashlib
-import tempfile
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import casadi
 import numpy as np
@@ -32,7 +30,7 @@ from numpy.typing import NDArray
 
 from ..exceptions import InvalidArgument, InvalidRobot
 from ..toolchain.identifiers import c_identifier
-from .kernel_run import run_kernel
+from .kernel_run import model_binary, run_kernel
 
 #: Number of dynamic parameters of one body (Pinocchio's ``Inertia.toDynamicParameters``).
 PARAMETERS_PER_BODY = 10
@@ -278,10 +276,7 @@ _cache_lock = threading.Lock()
 
 
 def _model_digest(model: pinocchio.Model) -> str:
-    with tempfile.TemporaryDirectory(prefix="fbl_pin_model_") as tmp:
-        path = Path(tmp) / "model.bin"
-        model.saveToBinary(str(path))
-        return hashlib.sha256(path.read_bytes()).hexdigest()
+    return hashlib.sha256(model_binary(model)).hexdigest()
 
 
 def symbolic_dynamics(model: pinocchio.Model) -> SymbolicDynamics:
@@ -289,8 +284,10 @@ def symbolic_dynamics(model: pinocchio.Model) -> SymbolicDynamics:
 
     The kernel executable is compiled on the very first call of an installation (minutes,
     see :func:`fbl_pin.symbolic.build_kernel`); generating the Functions of one model then
-    takes tens of milliseconds, and repeated calls with an identical model in the same
-    process return the cached object.
+    takes tens of milliseconds, once: later processes load them from the kernel's cache
+    (:func:`fbl_pin.symbolic.run_kernel`), models that differ only in their inertias share
+    them, and repeated calls with an identical model in the same process return the cached
+    object.
 
     Parameters
     ----------

@@ -42,6 +42,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import re
 import shlex
 import shutil
 import subprocess
@@ -187,27 +188,130 @@ def wheels_digest(records: Sequence[tuple[str, bytes]]) -> str:
     return digest.hexdigest()
 
 
-@functools.cache
-def _installed_wheels_digest() -> str:
-    """:func:`wheels_digest` of the kernel's distributions; empty if one cannot be read.
+def _normalized(name: str) -> str:
+    """A distribution's name as ``importlib.metadata`` compares it (PEP 503, underscores)."""
+    return re.sub(r"[-_.]+", "_", name).lower()
 
-    Computed once per process (a few milliseconds).
+
+def _dist_info_folders(names: Sequence[str]) -> dict[str, Path] | None:
+    """The ``.dist-info`` folder of each distribution, found as ``importlib.metadata`` does.
+
+    The first entry of ``sys.path`` holding a ``<name>-<version>.dist-info`` (or
+    ``.egg-info``) folder of a distribution is the one installed. Listing the few folders of
+    ``sys.path`` costs well under a millisecond; importing ``importlib.metadata`` (``email``,
+    ``csv``, ``zipfile``) costs 20-45 ms, which every ``fbl-pin`` process would pay.
+
+    Returns
+    -------
+    dict of str to Path or None
+        The folder of each name; None when one is not found in a plain folder (an
+        ``.egg-info``, an entry of ``sys.path`` that is an archive), so that the caller
+        asks ``importlib.metadata`` itself.
     """
+    wanted = {_normalized(name): name for name in names}
+    found: dict[str, Path] = {}
+    for entry in sys.path:
+        folder = entry or "."
+        try:
+            children = os.listdir(folder)
+        except OSError:
+            if os.path.exists(folder):
+                return None  # a zip archive (or unreadable): importlib.metadata reads those
+            continue
+        for child in children:
+            stem, _, suffix = child.rpartition(".")
+            if suffix not in ("dist-info", "egg-info"):
+                continue
+            name = wanted.get(_normalized(stem.partition("-")[0]))
+            if name is None or name in found:
+                continue
+            if suffix != "dist-info":
+                return None
+            found[name] = Path(folder, child)
+        if len(found) == len(wanted):
+            return found
+    return None
+
+
+def _metadata_version(folder: Path) -> str | None:
+    """The ``Version`` field of a ``.dist-info`` folder's ``METADATA`` (its header part)."""
+    try:
+        text = (folder / "METADATA").read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return None
+    for line in text.splitlines():
+        if not line.strip():
+            break  # the header ends at the first blank line; the description follows
+        field, colon, value = line.partition(":")
+        if colon and field.strip().lower() == "version":
+            return value.strip()
+    return None
+
+
+@dataclass(frozen=True)
+class _Wheels:
+    """What the kernel's cache key takes from the installed wheels (:func:`find_toolchain`)."""
+
+    pin_version: str
+    casadi_version: str
+    digest: str
+
+
+def _wheels_from_folders() -> _Wheels | None:
+    """:class:`_Wheels` read straight from the ``.dist-info`` folders; None if not found.
+
+    Reads the same files as :func:`_wheels_from_metadata`, decoded the same way, so the
+    digest (and the kernel's cache key) is the same as ``importlib.metadata`` gives.
+    """
+    wanted = [(name, "RECORD") for name in KERNEL_DISTRIBUTIONS]
+    wanted += [(name, "WHEEL") for name in KERNEL_VERSIONED_DISTRIBUTIONS]
+    folders = _dist_info_folders(["pin", "casadi", *(name for name, _ in wanted)])
+    if folders is None:
+        return None
+    versions = {name: _metadata_version(folder) for name, folder in folders.items()}
+    if versions["pin"] is None or versions["casadi"] is None:
+        return None
+    records = []
+    for name, file in wanted:
+        try:
+            text = (folders[name] / file).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            text = ""
+        if not text or versions[name] is None:
+            return _Wheels(versions["pin"], versions["casadi"], "")
+        records.append((f"{name} {versions[name]} {file}", text.encode()))
+    return _Wheels(versions["pin"], versions["casadi"], wheels_digest(records))
+
+
+def _wheels_from_metadata() -> _Wheels:
+    """:class:`_Wheels` through ``importlib.metadata`` (the reference, and the fallback)."""
     import importlib.metadata
 
     records = []
     wanted = [(name, "RECORD") for name in KERNEL_DISTRIBUTIONS]
     wanted += [(name, "WHEEL") for name in KERNEL_VERSIONED_DISTRIBUTIONS]
+    digest = ""
     for name, file in wanted:
         try:
             distribution = importlib.metadata.distribution(name)
         except importlib.metadata.PackageNotFoundError:
-            return ""
+            break
         text = distribution.read_text(file)
         if not text:
-            return ""
+            break
         records.append((f"{name} {distribution.version} {file}", text.encode()))
-    return wheels_digest(records)
+    else:
+        digest = wheels_digest(records)
+    return _Wheels(importlib.metadata.version("pin"), importlib.metadata.version("casadi"), digest)
+
+
+def _installed_wheels() -> _Wheels:
+    """The installed wheels' versions and :func:`wheels_digest` (empty if a record is missing).
+
+    Read from the ``.dist-info`` folders directly (about a millisecond), through
+    ``importlib.metadata`` when they are not in plain folders of ``sys.path``.
+    """
+    return _wheels_from_folders() or _wheels_from_metadata()
 
 
 def _cmeel_prefix() -> Path:
@@ -226,8 +330,9 @@ def _cmeel_prefix() -> Path:
 def find_toolchain() -> Toolchain:
     """Locate the include and library directories of the installed ``pin`` and ``casadi``.
 
-    Found once per process (the wheels do not change under a running interpreter; reading
-    their versions and records costs some 10 ms a call); a failure is not remembered.
+    Found once per process (the wheels do not change under a running interpreter); their
+    versions and records are read from their ``.dist-info`` folders (about a millisecond,
+    without importing ``importlib.metadata``). A failure is not remembered.
 
     Returns
     -------
@@ -239,8 +344,6 @@ def find_toolchain() -> Toolchain:
     KernelError
         If the headers or libraries are not where the wheels put them.
     """
-    import importlib.metadata  # only here: a numeric run never asks for the kernel
-
     prefix = _cmeel_prefix()
     casadi_dir = Path(casadi.__file__).resolve().parent
     include_dirs = (prefix / "include", casadi_dir / "include", casadi_dir / "include" / "eigen3")
@@ -261,12 +364,13 @@ def find_toolchain() -> Toolchain:
                 **SUPPORTED_VERSIONS
             )
         )
+    wheels = _installed_wheels()
     return Toolchain(
         include_dirs=include_dirs,
         library_dirs=library_dirs,
-        pin_version=importlib.metadata.version("pin"),
-        casadi_version=importlib.metadata.version("casadi"),
-        wheels_digest=_installed_wheels_digest(),
+        pin_version=wheels.pin_version,
+        casadi_version=wheels.casadi_version,
+        wheels_digest=wheels.digest,
     )
 
 
@@ -507,6 +611,11 @@ def _remember_verified(executable: Path, manifest: dict[str, object]) -> None:
         pass  # a read-only cache: the executable is hashed again by the next process
 
 
+# Sound entries found in this process, by cache root, wheels and sources digest: a second
+# search (kernel_is_built, then build_kernel) re-checks the entry instead of keying them all.
+_found_entries: dict[tuple[Path, Toolchain, str], Path] = {}
+
+
 def _find_built_entry(
     root: Path, sources: dict[str, bytes], toolchain: Toolchain, damaged: list[str] | None = None
 ) -> Path | None:
@@ -515,8 +624,27 @@ def _find_built_entry(
     An entry's key hashes the sources, versions, flags, paths and compiler identity; the
     identity is recorded in its manifest, so the key can be recomputed without running
     any compiler and compared with the entry's folder name. Entries that match but fail
-    :func:`entry_mismatch` are described in ``damaged``, if given.
+    :func:`entry_mismatch` are described in ``damaged``, if given. The entry found is
+    remembered for the process and checked again by :func:`entry_mismatch` when asked again.
     """
+    memo = (
+        root,
+        toolchain,
+        hashlib.sha256(b"\0".join(sources[n] for n in sorted(sources))).hexdigest(),
+    )
+    remembered = _found_entries.get(memo)
+    if remembered is not None and entry_mismatch(remembered, toolchain) is None:
+        return remembered
+    found = _search_built_entry(root, sources, toolchain, damaged)
+    if found is not None:
+        _found_entries[memo] = found
+    return found
+
+
+def _search_built_entry(
+    root: Path, sources: dict[str, bytes], toolchain: Toolchain, damaged: list[str] | None
+) -> Path | None:
+    """:func:`_find_built_entry` without the memory: every entry of ``root`` is keyed."""
     try:
         entries = [path for path in root.iterdir() if path.is_dir() and path.name[0] != "."]
     except OSError:

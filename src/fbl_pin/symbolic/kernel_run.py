@@ -6,18 +6,34 @@ per process against the installed ``pin`` and ``casadi`` (the default one also a
 size and SHA-256 recorded when it was built, see :func:`.kernel_build.build_kernel`). The
 model and the output go through a temporary folder that is removed even if the process
 receives ``SIGTERM`` meanwhile.
+
+**Function cache.** What the default kernel writes for a model is kept in its cache entry,
+``<entry>/functions/<model key>.casadi``, so that a later process loads it (a millisecond
+for two_link, ~10 ms for UR5) instead of starting the kernel (20-70 ms). The entry's folder
+name is the kernel's cache key (sources, wheels, compiler), and a rebuilt entry replaces
+the folder, so the cached Functions are always those of the executable next to them. The
+model key is the SHA-256 of the model's binary with every body's inertia set to zero: the
+kernel replaces the inertias by symbolic parameters, so its output does not depend on them
+(tests/test_kernel_function_cache.py checks that it is byte-identical), and the masses a
+Monte Carlo draws share one file. Each file starts with a line holding the SHA-256 of the
+rest; a file that does not match it (truncated, overwritten) or does not deserialize to
+the expected Functions is regenerated, never used. Files are written atomically; a cache
+that cannot be written only costs the next process a kernel run.
 """
 
 from __future__ import annotations
 
+import hashlib
 import subprocess
 import tempfile
+import threading
 from pathlib import Path
 
 import casadi
 import pinocchio
 
-from ..exceptions import KernelError
+from .._files import atomic_write
+from ..exceptions import InvalidArgument, KernelError
 from ..toolchain.cache import terminate_cleanly
 from .kernel_build import (
     FUNCTION_NAMES,
@@ -30,8 +46,35 @@ from .kernel_build import (
 #: Longest a kernel run may take [s] (a 9-joint arm takes well under a second).
 _RUN_TIMEOUT_S = 600.0
 
+#: The folder of a kernel cache entry that holds its Functions, one file per model key.
+FUNCTIONS_FOLDER = "functions"
+_HEADER_PREFIX = b"fbl_pin kernel functions sha256="
+
 _checked: set[Path] = set()
 _default: list[Path] = []
+# The default kernel's Functions by model key, loaded or generated in this process.
+_generated: dict[str, dict[str, casadi.Function]] = {}
+_generated_lock = threading.Lock()
+
+
+def model_binary(model: pinocchio.Model) -> bytes:
+    """The bytes ``model.saveToBinary`` writes to a file, made in memory (~0.3 ms for UR5)."""
+    buffer = pinocchio.serialization.StreamBuffer()
+    model.saveToBinary(buffer)
+    return bytes(buffer.tobytes())
+
+
+def function_key(model: pinocchio.Model) -> str:
+    """SHA-256 (hex) of ``model``'s binary with every body's inertia set to zero.
+
+    What the kernel's output depends on: everything in the model except the inertias, which
+    it replaces by the symbolic ``params``. Models that differ only in masses, centres of
+    mass or rotational inertias have the same key and the same Functions.
+    """
+    canonical = model.copy()
+    for index in range(1, canonical.njoints):
+        canonical.inertias[index] = pinocchio.Inertia.Zero()
+    return hashlib.sha256(model_binary(canonical)).hexdigest()
 
 
 def _default_executable() -> Path:
@@ -78,6 +121,11 @@ def run_kernel(
 ) -> dict[str, casadi.Function]:
     """Generate the symbolic Functions of one model with the compiled kernel.
 
+    With the default kernel, the Functions of a model it has seen before (in this process,
+    or in an earlier one through its entry's function cache, see the module's notes) are
+    loaded instead of generated, without starting the kernel; models that differ only in
+    their inertias share them.
+
     Parameters
     ----------
     model : pinocchio.Model
@@ -85,7 +133,8 @@ def run_kernel(
         Each Function's ``q`` is Pinocchio's configuration, of ``model.nq`` entries (a
         continuous joint as its (cos, sin)); ``v``, ``a`` and ``tau`` have ``model.nv``.
     executable : Path, optional
-        Kernel executable; default :func:`build_kernel` (which builds it if needed).
+        Kernel executable, always run; default :func:`build_kernel` (which builds it if
+        needed), run only for a model whose Functions are not cached.
 
     Returns
     -------
@@ -97,26 +146,82 @@ def run_kernel(
     KernelError
         If the kernel cannot be built or run, or writes something unexpected.
     """
-    toolchain = find_toolchain()
-    if executable is None:
-        executable = _default_executable()
-    _check_executable(executable, toolchain)
-    with terminate_cleanly():
-        functions = _run(model, executable, toolchain)
+    if executable is not None:
+        toolchain = find_toolchain()
+        _check_executable(executable, toolchain)
+        with terminate_cleanly():
+            output = _run(model, executable, toolchain)
+        return _functions(output, f"the kernel's output for model {model.name!r}", executable)
+    key = function_key(model)
+    with _generated_lock:
+        functions = _generated.get(key)
+        if functions is None:
+            functions = _default_functions(model, key)
+            _generated[key] = functions
+    return dict(functions)
+
+
+def _functions(serialized: bytes, what: str, executable: Path) -> dict[str, casadi.Function]:
+    """The Functions of the kernel's serialized output, checked by name."""
+    try:
+        unpacked = casadi.StringDeserializer(serialized.decode("ascii")).unpack()
+    except (RuntimeError, UnicodeDecodeError) as error:
+        raise KernelError(f"cannot read {what}: {error}") from error
+    functions = unpacked if isinstance(unpacked, list) else [unpacked]
     names = tuple(function.name() for function in functions)
     if names != FUNCTION_NAMES:
         raise KernelError(
-            f"the kernel wrote Functions {names}, expected {FUNCTION_NAMES}; "
-            f"rebuild it with fbl_pin.symbolic.build_kernel(force=True)"
+            f"{what} holds Functions {names}, expected {FUNCTION_NAMES}; rebuild the kernel "
+            f"{executable} with fbl_pin.symbolic.build_kernel(force=True)"
         )
     return dict(zip(names, functions, strict=True))
 
 
-def _run(model: pinocchio.Model, executable: Path, toolchain: Toolchain) -> list[casadi.Function]:
-    """Run ``executable`` on ``model`` in a temporary folder; return the Functions it wrote.
+def _function_file(executable: Path, key: str) -> Path:
+    return executable.parent / FUNCTIONS_FOLDER / f"{key}.casadi"
+
+
+def _read_cached(path: Path, executable: Path) -> dict[str, casadi.Function] | None:
+    """The Functions cached in ``path``; None if it is absent or does not match its header."""
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return None
+    header, newline, payload = data.partition(b"\n")
+    if not newline or header != _HEADER_PREFIX + hashlib.sha256(payload).hexdigest().encode():
+        return None
+    try:
+        return _functions(payload, f"the cached Functions {path}", executable)
+    except KernelError:
+        return None
+
+
+def _default_functions(model: pinocchio.Model, key: str) -> dict[str, casadi.Function]:
+    """The default kernel's Functions of ``model``: from its entry's cache, else generated."""
+    executable = _default_executable()
+    path = _function_file(executable, key)
+    cached = _read_cached(path, executable)
+    if cached is not None:
+        return cached
+    toolchain = find_toolchain()
+    _check_executable(executable, toolchain)
+    with terminate_cleanly():
+        output = _run(model, executable, toolchain)
+    functions = _functions(output, f"the kernel's output for model {model.name!r}", executable)
+    header = _HEADER_PREFIX + hashlib.sha256(output).hexdigest().encode() + b"\n"
+    try:
+        atomic_write(path, lambda stream: stream.write(header + output))
+    except (OSError, InvalidArgument):
+        pass  # a read-only cache: the next process runs the kernel again
+    return functions
+
+
+def _run(model: pinocchio.Model, executable: Path, toolchain: Toolchain) -> bytes:
+    """Run ``executable`` on ``model`` in a temporary folder; return what it wrote.
 
     It runs with this environment's wheel libraries first (:func:`.kernel_environment`),
-    whichever environment with identical wheels built it.
+    whichever environment with identical wheels built it. The output is the
+    ``casadi.FileSerializer`` text of the Functions (ASCII).
     """
     try:
         scratch = tempfile.TemporaryDirectory(prefix="fbl_pin_kernel_", ignore_cleanup_errors=True)
@@ -147,7 +252,6 @@ def _run(model: pinocchio.Model, executable: Path, toolchain: Toolchain) -> list
                 f"\n{result.stderr.strip()}"
             )
         try:
-            functions: list[casadi.Function] = casadi.FileDeserializer(str(output_path)).unpack()
-        except RuntimeError as error:
+            return output_path.read_bytes()
+        except OSError as error:
             raise KernelError(f"cannot read the kernel's output {output_path}: {error}") from error
-    return functions

@@ -169,6 +169,9 @@ def compile_function(
 ) -> ca.Function:
     """``function`` compiled to C and loaded back (same ports, same numbers).
 
+    The library is found through :func:`cached_library`, by the serialized Function: once
+    built, later processes load it without generating C or running a compiler.
+
     Parameters
     ----------
     function : casadi.Function
@@ -184,10 +187,17 @@ def compile_function(
         If the compiler is missing or fails, the cache cannot be written, or the built
         library cannot be loaded.
     """
-    code = generate_c(function, name)
-    library = build_library(code, flags=flags)
+    name = name or function.name()
+    # Found by the serialized Function (a millisecond), not by its C (generating UR5's
+    # law takes 7 ms): a later process loads the library without generating C or
+    # starting a compiler (not even for --version).
+    library = cached_library(
+        ["compile_function", name, function.serialize()],
+        lambda: generate_c(function, name),
+        flags=flags,
+    )
     try:
-        return ca.external(code.name, str(library))
+        return ca.external(name, str(library))
     except RuntimeError as error:
         raise CompilationError(
             f"cannot load the compiled library {library} ({error}); delete "
@@ -375,16 +385,20 @@ def cached_library(
 def host_cpu_identity() -> str:
     """The host's CPU, for the cache key of a library built with ``-march=native``.
 
-    The model name and the instruction-set flags of ``/proc/cpuinfo`` (the machine and
-    processor of :mod:`platform` where it cannot be read): a cache folder shared between
-    machines never hands one a library with instructions its CPU lacks.
+    The machine (``uname -m``) with the model name and the instruction-set flags of
+    ``/proc/cpuinfo``, or the processor of :mod:`platform` where that cannot be read: a
+    cache folder shared between machines never hands one a library with instructions its
+    CPU lacks. (``platform.processor()`` runs ``uname -p`` in a subprocess, some 3-10 ms
+    of every process's start, so it is asked only without ``/proc/cpuinfo``.)
     """
-    import platform
-
     try:
         lines = Path("/proc/cpuinfo").read_text(errors="replace").splitlines()
     except OSError:
         lines = []
     wanted = ("model name", "flags", "Features", "CPU implementer", "CPU part")
     found = sorted({line.strip() for line in lines if line.split(":")[0].strip() in wanted})
-    return "\n".join([platform.machine(), platform.processor(), *found])
+    if not found:
+        import platform
+
+        found = [platform.processor()]
+    return "\n".join([os.uname().machine, *found])
