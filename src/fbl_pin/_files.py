@@ -27,14 +27,12 @@ import json
 import math
 import os
 import struct
-import tempfile
-import zipfile
 import zlib
 from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import Any, BinaryIO
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 import numpy as np
 from numpy.typing import NDArray
@@ -44,16 +42,27 @@ from .exceptions import InvalidArgument
 #: Deepest nesting of arrays and objects :func:`parse_json` accepts (a scalar has depth 0).
 MAX_JSON_DEPTH = 32
 
-#: Errors the standard library and NumPy raise on a malformed archive or ``.npy`` entry.
-_ARCHIVE_ERRORS = (
-    OSError,
-    EOFError,
-    ValueError,
-    TypeError,
-    NotImplementedError,
-    zipfile.BadZipFile,
-    zlib.error,
-)
+if TYPE_CHECKING:
+    import zipfile
+
+
+def _archive_errors() -> tuple[type[BaseException], ...]:
+    """Errors the standard library and NumPy raise on a malformed archive or ``.npy`` entry.
+
+    A function, so that ``zipfile`` (some 3 ms) is imported only by a process that reads an
+    archive (an ``except`` clause evaluates it only when an exception is raised).
+    """
+    import zipfile
+
+    return (
+        OSError,
+        EOFError,
+        ValueError,
+        TypeError,
+        NotImplementedError,
+        zipfile.BadZipFile,
+        zlib.error,
+    )
 
 
 # -- writing -------------------------------------------------------------------------------
@@ -86,6 +95,8 @@ def write_temporary(path: Path, write: Callable[[BinaryIO], object]) -> Path:
     atomic), is flushed to disk, and gets the usual ``0644`` permissions (``mkstemp`` would
     leave ``0600``). On any error it is removed; the caller renames or removes it otherwise.
     """
+    import tempfile
+
     handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(handle, "wb") as stream:
@@ -394,8 +405,10 @@ class NpzReader:
             else:
                 stream = file
             _check_end_record(stream, max_entries)
+            import zipfile
+
             self._zip = zipfile.ZipFile(stream)
-        except _ARCHIVE_ERRORS as error:
+        except _archive_errors() as error:
             self.close()
             raise InvalidArgument(f"not a NumPy .npz archive ({error})") from error
         except BaseException:
@@ -415,6 +428,8 @@ class NpzReader:
         known: Collection[str] | Callable[[str], bool] | None,
     ) -> dict[str, zipfile.ZipInfo]:
         """Entries by name, checked from the zip headers alone (nothing decompressed)."""
+        import zipfile
+
         is_known = _membership(known)
         infos = self._zip.infolist()
         if len(infos) > max_entries:
@@ -529,7 +544,7 @@ class NpzReader:
                 else:
                     raise ValueError(f"unsupported .npy format version {version}")
                 offset = member.tell()
-        except _ARCHIVE_ERRORS as error:
+        except _archive_errors() as error:
             raise InvalidArgument(
                 f"entry {name!r} has a malformed .npy header ({error})"
             ) from error
@@ -575,7 +590,7 @@ class NpzReader:
         try:
             with self._zip.open(self._entries[name]) as member:
                 array = np.lib.format.read_array(member, allow_pickle=False)
-        except _ARCHIVE_ERRORS as error:
+        except _archive_errors() as error:
             raise InvalidArgument(f"entry {name!r} is corrupted ({error})") from error
         if array.shape != header.shape or array.dtype != header.dtype:  # pragma: no cover
             raise InvalidArgument(f"entry {name!r} changed while it was read")

@@ -57,7 +57,6 @@ error is the plain difference, bit for bit what it was before continuous joints 
 from __future__ import annotations
 
 import copy
-import importlib.resources
 import math
 import os
 import xml.etree.ElementTree as ElementTree
@@ -563,7 +562,9 @@ def builtin_urdf(name: str) -> Path:
     """Path of a URDF shipped with fbl_pin (see :data:`BUILTIN_ROBOTS`)."""
     if name not in BUILTIN_ROBOTS:
         raise RobotNotFound(f"no built-in robot {name!r}; built-in robots: {BUILTIN_ROBOTS}")
-    return Path(str(importlib.resources.files("fbl_pin") / "urdf" / f"{name}.urdf"))
+    # Beside this module, as the kernel's sources are (importlib.resources would cost every
+    # process ~4 ms of imports for the same folder).
+    return Path(__file__).parent / "urdf" / f"{name}.urdf"
 
 
 def load_robot(source: str | Path, *, max_joints: int = MAX_JOINTS, geometry: bool = True) -> Robot:

@@ -44,14 +44,12 @@ import hashlib
 import os
 import re
 import shlex
-import shutil
-import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import casadi
 import pinocchio
@@ -68,6 +66,9 @@ from ..toolchain.cache import (
     unwritable_message,
     write_manifest,
 )
+
+if TYPE_CHECKING:
+    import subprocess
 
 #: Versions of the wheels the kernel is developed and tested against (see pyproject).
 SUPPORTED_VERSIONS: dict[str, str] = {"pin": "4.1.0", "casadi": "3.8.2"}
@@ -456,6 +457,8 @@ class _Probe:
 
 def _probe_compiler(command: Sequence[str]) -> _Probe:
     """Ask the compiler for its identity, without raising if it cannot be run."""
+    import subprocess
+
     shown = shlex.join(command)
     try:
         result = subprocess.run(
@@ -512,6 +515,8 @@ def _version_line(toolchain: Toolchain) -> str:
 
 def _answers_version(executable: Path, toolchain: Toolchain) -> bool:
     """True if ``executable --version`` runs and names the installed pin and casadi."""
+    import subprocess
+
     try:
         result = subprocess.run(
             [str(executable), "--version"],
@@ -677,6 +682,8 @@ def _built_at(entry: Path) -> float:
 
 def _remove_leftovers(root: Path, key: str) -> None:
     """Remove temporary folders of builds of ``key`` that died (the caller holds the lock)."""
+    import shutil
+
     for path in root.glob(f".{key}-*"):
         if path.is_dir():
             shutil.rmtree(path, ignore_errors=True)
@@ -752,6 +759,8 @@ def _compile(
     build: Path, command: Sequence[str], toolchain: Toolchain, failed_log: Path
 ) -> dict[str, _UnitCost]:
     """Compile every translation unit in ``build`` in parallel; return the cost of each."""
+    import subprocess
+
     flags = [
         *_CXXFLAGS,
         *(f"-D{define}" for define in _DEFINES),
@@ -803,6 +812,8 @@ def _compile(
 
 
 def _link(build: Path, command: Sequence[str], toolchain: Toolchain, failed_log: Path) -> None:
+    import subprocess
+
     argv = [
         *command,
         "-pthread",
@@ -835,6 +846,9 @@ def _build_into(
     The caller holds the entry's lock and has installed :func:`terminate_cleanly`, so the
     temporary directory is removed however the build ends (failure, ``SIGTERM``).
     """
+    import shutil
+    import tempfile
+
     build = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=root))
     try:
         for name, text in sources.items():

@@ -24,8 +24,6 @@ that cannot be written only costs the next process a kernel run.
 from __future__ import annotations
 
 import hashlib
-import subprocess
-import tempfile
 import threading
 from pathlib import Path
 
@@ -88,6 +86,8 @@ def _check_executable(executable: Path, toolchain: Toolchain) -> None:
     """Check once per process that the cached kernel runs and matches the installed wheels."""
     if executable in _checked:
         return
+    import subprocess  # here: a process that finds its Functions cached never runs one
+
     advice = f"delete {executable.parent} or call fbl_pin.symbolic.build_kernel(force=True)"
     try:
         result = subprocess.run(
@@ -223,6 +223,9 @@ def _run(model: pinocchio.Model, executable: Path, toolchain: Toolchain) -> byte
     whichever environment with identical wheels built it. The output is the
     ``casadi.FileSerializer`` text of the Functions (ASCII).
     """
+    import subprocess
+    import tempfile
+
     try:
         scratch = tempfile.TemporaryDirectory(prefix="fbl_pin_kernel_", ignore_cleanup_errors=True)
     except OSError as error:

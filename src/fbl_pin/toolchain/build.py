@@ -22,9 +22,6 @@ import functools
 import hashlib
 import os
 import shlex
-import shutil
-import subprocess
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -83,6 +80,8 @@ def find_compiler() -> str:
     CompilationError
         If none is found (or ``CC`` cannot be parsed).
     """
+    import shutil
+
     variable = os.environ.get("CC", "")
     words = _split_command(variable, "CC") if variable.strip() else []
     candidates = [words] if words else [["cc"], ["gcc"], ["clang"]]
@@ -142,6 +141,8 @@ def compile_c(
     CompilationError
         With the compiler's own message, if it fails.
     """
+    import subprocess
+
     compiler = compiler or find_compiler()
     command = [*_compiler_words(compiler), *STRICT_FLAGS, *flags]
     if shared:
@@ -258,6 +259,8 @@ def build_library(code: CSource, *, flags: Sequence[str] = OPTIMISATION) -> Path
         If no C compiler is found or it fails (the message carries the compiler's output),
         or the cache folder cannot be created or written (the message names it).
     """
+    import tempfile
+
     compiler = find_compiler()
     version = _compiler_version(tuple(_compiler_words(compiler)))
     identity = [code.source, *flags, compiler, version]
@@ -305,6 +308,8 @@ def _compiler_version(command: tuple[str, ...]) -> str:
 
     An upgraded or another compiler so never reuses a library it did not build.
     """
+    import subprocess
+
     try:
         result = subprocess.run(
             [*command, "--version"], capture_output=True, text=True, check=False, timeout=30

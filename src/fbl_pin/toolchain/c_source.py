@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 import re
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -176,6 +175,8 @@ def generate_c_library(
         :func:`~.identifiers.check_no_collisions`); if ``precision`` is unknown or a
         constant does not fit a ``float`` in single precision.
     """
+    import tempfile
+
     check_precision(precision)
     if isinstance(description, str):
         description = [description]
