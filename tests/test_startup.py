@@ -126,6 +126,36 @@ def test_the_parser_lists_every_command_in_order() -> None:
     assert list(cli._sub_commands(only)) == ["simulate"]
 
 
+def test_importing_the_command_line_loads_no_numpy_and_no_sub_command() -> None:
+    run = _fresh(
+        "import sys\nimport fbl_pin.cli\n"
+        "print(sorted(m for m in sys.modules if m.startswith('fbl_pin.')), 'numpy' in sys.modules)"
+    )
+    assert run.stdout.strip() == "['fbl_pin._lazy', 'fbl_pin.cli'] False", run.stderr
+
+
+def test_the_program_pauses_the_collector_and_a_caller_keeps_it_untouched() -> None:
+    # As the program (python -m fbl_pin.cli), main pauses the collector while importing
+    # and freezes what exists; called with arguments it changes nothing. Both print the
+    # same run to the last digit: the collector decides no number.
+    argv = ["simulate", "--duration", "0.2"]
+    program = subprocess.run(
+        [sys.executable, "-m", "fbl_pin.cli", *argv],
+        env=dict(os.environ, PYTHONPATH=str(SOURCE.parent)),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert program.returncode == 0, program.stderr
+    called = _fresh(
+        "import gc\nfrom fbl_pin.cli import main\n"
+        f"assert main({argv!r}) == 0\n"
+        "assert gc.isenabled() and gc.get_freeze_count() == 0, gc.get_freeze_count()\n"
+    )
+    assert called.returncode == 0, called.stderr
+    assert called.stdout == program.stdout
+
+
 def test_simulate_imports_only_its_own_command_and_nothing_heavy(tmp_path: Path) -> None:
     prelude = (
         "from fbl_pin.cli import main\n"

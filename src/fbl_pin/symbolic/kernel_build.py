@@ -220,7 +220,7 @@ def _dist_info_folders(names: Sequence[str]) -> dict[str, Path] | None:
                 return None  # a zip archive (or unreadable): importlib.metadata reads those
             continue
         for child in children:
-            stem, _, suffix = child.rpartition(".")
+            stem, _, suffix = child.lower().rpartition(".")
             if suffix not in ("dist-info", "egg-info"):
                 continue
             name = wanted.get(_normalized(stem.partition("-")[0]))
