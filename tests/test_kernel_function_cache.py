@@ -187,7 +187,9 @@ def test_a_second_simulate_process_starts_no_subprocess_at_all(
     env_first = {**env, "PATH": env["PATH"].split(os.pathsep, 1)[1]}  # real compilers
     first, started = _child(code, env_first)
     assert len(_kernel_runs(started)) == 1
-    assert any(Path(argv[0]).name in ("cc", "gcc") for argv in started)  # the law was compiled
+    assert any(
+        Path(argv[0]).name in ("cc", "gcc", "clang") for argv in started
+    )  # the law was compiled
     second, started = _child(code, env)
     assert started == []  # neither the kernel nor a compiler (not even --version) nor uname
     assert second == first  # the same metrics, to the last printed digit

@@ -192,11 +192,14 @@ def compile_function(
     # Found by the serialized Function (a millisecond), not by its C (generating UR5's
     # law takes 7 ms): a later process loads the library without generating C or
     # starting a compiler (not even for --version).
-    library = cached_library(
-        ["compile_function", name, function.serialize()],
-        lambda: generate_c(function, name),
-        flags=flags,
-    )
+    try:
+        serialized = function.serialize()
+    except RuntimeError:  # not serializable (CasADi says why if the C cannot be made)
+        library = build_library(generate_c(function, name), flags=flags)
+    else:
+        library = cached_library(
+            ["compile_function", name, serialized], lambda: generate_c(function, name), flags=flags
+        )
     try:
         return ca.external(name, str(library))
     except RuntimeError as error:
