@@ -22,9 +22,6 @@ import functools
 import hashlib
 import os
 import shlex
-import shutil
-import subprocess
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -83,6 +80,8 @@ def find_compiler() -> str:
     CompilationError
         If none is found (or ``CC`` cannot be parsed).
     """
+    import shutil
+
     variable = os.environ.get("CC", "")
     words = _split_command(variable, "CC") if variable.strip() else []
     candidates = [words] if words else [["cc"], ["gcc"], ["clang"]]
@@ -142,6 +141,8 @@ def compile_c(
     CompilationError
         With the compiler's own message, if it fails.
     """
+    import subprocess
+
     compiler = compiler or find_compiler()
     command = [*_compiler_words(compiler), *STRICT_FLAGS, *flags]
     if shared:
@@ -169,6 +170,9 @@ def compile_function(
 ) -> ca.Function:
     """``function`` compiled to C and loaded back (same ports, same numbers).
 
+    The library is found through :func:`cached_library`, by the serialized Function: once
+    built, later processes load it without generating C or running a compiler.
+
     Parameters
     ----------
     function : casadi.Function
@@ -184,10 +188,20 @@ def compile_function(
         If the compiler is missing or fails, the cache cannot be written, or the built
         library cannot be loaded.
     """
-    code = generate_c(function, name)
-    library = build_library(code, flags=flags)
+    name = name or function.name()
+    # Found by the serialized Function (a millisecond), not by its C (generating UR5's
+    # law takes 7 ms): a later process loads the library without generating C or
+    # starting a compiler (not even for --version).
     try:
-        return ca.external(code.name, str(library))
+        serialized = function.serialize()
+    except RuntimeError:  # not serializable (CasADi says why if the C cannot be made)
+        library = build_library(generate_c(function, name), flags=flags)
+    else:
+        library = cached_library(
+            ["compile_function", name, serialized], lambda: generate_c(function, name), flags=flags
+        )
+    try:
+        return ca.external(name, str(library))
     except RuntimeError as error:
         raise CompilationError(
             f"cannot load the compiled library {library} ({error}); delete "
@@ -248,6 +262,8 @@ def build_library(code: CSource, *, flags: Sequence[str] = OPTIMISATION) -> Path
         If no C compiler is found or it fails (the message carries the compiler's output),
         or the cache folder cannot be created or written (the message names it).
     """
+    import tempfile
+
     compiler = find_compiler()
     version = _compiler_version(tuple(_compiler_words(compiler)))
     identity = [code.source, *flags, compiler, version]
@@ -295,6 +311,8 @@ def _compiler_version(command: tuple[str, ...]) -> str:
 
     An upgraded or another compiler so never reuses a library it did not build.
     """
+    import subprocess
+
     try:
         result = subprocess.run(
             [*command, "--version"], capture_output=True, text=True, check=False, timeout=30
@@ -375,16 +393,20 @@ def cached_library(
 def host_cpu_identity() -> str:
     """The host's CPU, for the cache key of a library built with ``-march=native``.
 
-    The model name and the instruction-set flags of ``/proc/cpuinfo`` (the machine and
-    processor of :mod:`platform` where it cannot be read): a cache folder shared between
-    machines never hands one a library with instructions its CPU lacks.
+    The machine (``uname -m``) with the model name and the instruction-set flags of
+    ``/proc/cpuinfo``, or the processor of :mod:`platform` where that cannot be read: a
+    cache folder shared between machines never hands one a library with instructions its
+    CPU lacks. (``platform.processor()`` runs ``uname -p`` in a subprocess, some 3-10 ms
+    of every process's start, so it is asked only without ``/proc/cpuinfo``.)
     """
-    import platform
-
     try:
         lines = Path("/proc/cpuinfo").read_text(errors="replace").splitlines()
     except OSError:
         lines = []
     wanted = ("model name", "flags", "Features", "CPU implementer", "CPU part")
     found = sorted({line.strip() for line in lines if line.split(":")[0].strip() in wanted})
-    return "\n".join([platform.machine(), platform.processor(), *found])
+    if not found:
+        import platform
+
+        found = [platform.processor()]
+    return "\n".join([os.uname().machine, *found])
