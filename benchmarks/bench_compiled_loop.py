@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import shlex
 import struct
 import subprocess
 import tempfile
@@ -64,7 +65,7 @@ def mujoco_driver() -> Path:
         return executable
     BUILD.mkdir(parents=True, exist_ok=True)
     command = [
-        *find_compiler().split(),
+        *shlex.split(find_compiler()),
         "-O3",
         "-std=c99",
         "-D_POSIX_C_SOURCE=199309L",
@@ -121,7 +122,7 @@ def plant_step_seconds(step: ca.Function, nq: int, repeats: int) -> float:
         generator.generate(f"{folder}/")
         executable = folder / "plant_step_driver"
         command = [
-            *find_compiler().split(),
+            *shlex.split(find_compiler()),
             "-std=c99",  # as the loop's library (toolchain.build.STRICT_FLAGS)
             *FAST_LOOP_FLAGS,
             "-D_POSIX_C_SOURCE=199309L",

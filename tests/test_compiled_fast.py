@@ -152,16 +152,16 @@ def test_exact_placements_remove_only_rounding_residues(panda, ur5):
     changes = []
     for joint in range(panda.model.njoints):
         before, after = panda.model.jointPlacements[joint], exact.jointPlacements[joint]
-        pairs = ((before.rotation, after.rotation), (before.translation, after.translation))
-        for old, new in pairs:
-            changed = old != new
-            changes += list(np.abs(old - new)[changed])
-            # what changed is now exactly 0 or ±1
-            assert set(np.abs(new[changed])) <= {0.0, 1.0}
-    # Panda's URDF rounds π/2 in 6 rpy's: 12 rotation entries of ~2.2e-16 (cos fl(π/2)
-    # composed); each moves by at most 4 ulps of 1, far below the URDF's digits
-    assert len(changes) == 12
-    assert max(changes) <= 4 * np.finfo(float).eps
+        assert np.array_equal(before.translation, after.translation)
+        if not np.array_equal(before.rotation, after.rotation):
+            changes.append(np.abs(before.rotation - after.rotation).max())
+            # a quarter-turn rotation: a signed permutation matrix, exactly
+            assert set(np.abs(after.rotation).ravel()) == {0.0, 1.0}
+            assert np.array_equal(np.abs(after.rotation).sum(axis=0), np.ones(3))
+    # Panda's URDF rounds π/2 in the rpy of joints 2-7: their rotations were 2.2e-16 (an
+    # ulp of 1) off the quarter turns, below the resolution of the URDF's digits
+    assert len(changes) == 6
+    assert max(changes) <= 2 * np.finfo(float).eps
     # the model's dynamics are the same to rounding: ABA on seeded states
     rng = np.random.default_rng(0)
     data, exact_data = panda.model.createData(), exact.createData()
@@ -172,5 +172,8 @@ def test_exact_placements_remove_only_rounding_residues(panda, ur5):
         assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(a).max())
     # and the folded ABA is a fifth smaller (measured 3174 -> 2485 instructions)
     assert _aba_instructions(exact) <= 0.8 * _aba_instructions(panda.model)
-    # UR5's residues (4.9e-12, from the URDF's truncated 1.570796325) are modelled: kept
+    # UR5's rotations by 1.570796325 rad (4.9e-12 off the quarter turn) are its model, and
+    # so are SO-101's general rotations with entries of 1e-15: both kept
     assert _exact_placements(ur5.model) is ur5.model
+    so101 = fp.load_robot("so101")
+    assert _exact_placements(so101.model) is so101.model

@@ -13,8 +13,8 @@ gains or of sample times reuses one compiled library (:class:`CompiledClosedLoop
 A run with one set of inertias throughout (no mass change) takes a second library
 specialised to them (``fixed_params=True``): the inertias are constants CasADi folds into
 the expressions (UR5's RK4 step: 8694 -> 5349 SX instructions, its CTC law 1233 -> 684),
-common subexpressions are merged, the plant's joint placements lose their rounding
-residues (Panda's ABA: 3174 -> 2485 instructions), and the C is compiled at ``-Os
+common subexpressions are merged, the plant's quarter-turn joint rotations lose their
+rounding residues (Panda's ABA: 3174 -> 2485 instructions), and the C is compiled at ``-Os
 -march=native`` with fused multiply-adds (this machine only; exported C,
 :mod:`fbl_pin.codegen`, stays portable). Its cache key holds the inertias and the CPU. It
 equals the parameterised loop to rounding (<= 1e-12).
@@ -177,41 +177,42 @@ def _symbolic_law(controller: Controller) -> SymbolicLaw:
 _INLINED_ABA = 600
 
 
-#: An entry of a joint placement this close to 0 or ±1 is a rounding residue of it
-#: (:func:`_exact_placements`): 4 ulps of 1.
+#: A joint placement's rotation this close to a quarter-turn one (a signed permutation
+#: matrix), entry by entry, is that rotation rounded (:func:`_exact_placements`): 4 ulps.
 _ROUNDING_RESIDUE = 4 * float(np.finfo(float).eps)
 
 
 def _exact_placements(model: pin.Model) -> pin.Model:
-    """``model`` with the rounding residues of its joint placements set to 0 or ±1.
+    """``model`` with its quarter-turn joint rotations made exact.
 
     A URDF's ``rpy="1.5707963267948966 0 0"`` is π/2 rounded, and Pinocchio's rotation
-    then holds 6e-17 or 2.2e-16 where it means 0 (and 1 - 1e-16 where it means 1):
-    constants CasADi cannot fold, which make each product with the rotation dense.
-    Entries within :data:`_ROUNDING_RESIDUE` of 0 or ±1 are set to them, a change far
-    below the resolution of the URDF's own digits. Panda's ABA on its 12 such entries
-    shrinks from 3174 to 2485 instructions. Residues of a URDF's truncated digits are
-    modelled values and stay: UR5's 4.9e-12 (``1.570796325``), xarm7's 6.8e-12,
-    SO-100's 2e-11; over the catalogue the rounding residues are <= 2.3e-16 and the
-    others >= 2e-11.
+    then holds 2.2e-16 (or 6e-17) where the quarter turn has 0, and 1 - 1e-16 where it has
+    1: constants CasADi cannot fold, which make each product with the rotation dense.
+    A rotation within :data:`_ROUNDING_RESIDUE` of a signed permutation matrix, entry by
+    entry, is replaced by it: a change below the resolution of the URDF's own digits.
+    Other rotations stay as they are, whatever their small entries: a rotation by
+    1.570796325 rad (UR5's URDF, 4.9e-12 from the quarter turn) is the model, and so are
+    the entries of a general rotation. Panda's 6 quarter-turn joint frames hold its 12
+    residues; its ABA shrinks from 3174 to 2485 instructions with them exact.
 
     Returns
     -------
     pinocchio.Model
-        A copy with exact placements, or ``model`` itself if it has no residue.
+        A copy with the quarter-turn rotations exact, or ``model`` itself if it has none
+        to change.
     """
-    exact = model.copy()
-    changed = False
+    exact: pin.Model | None = None
     for joint in range(model.njoints):
         placement = model.jointPlacements[joint]
-        rotation, translation = placement.rotation.copy(), placement.translation.copy()
-        for values in (rotation, translation):
-            for target in (0.0, 1.0, -1.0):
-                residue = (np.abs(values - target) <= _ROUNDING_RESIDUE) & (values != target)
-                values[residue] = target
-                changed |= bool(residue.any())
-        exact.jointPlacements[joint] = pin.SE3(rotation, translation)
-    return exact if changed else model
+        quarter_turns = np.round(placement.rotation)
+        is_signed_permutation = np.all(np.abs(quarter_turns).sum(axis=0) == 1) and np.all(
+            np.abs(quarter_turns).sum(axis=1) == 1
+        )
+        residue = np.abs(placement.rotation - quarter_turns).max()
+        if is_signed_permutation and 0 < residue <= _ROUNDING_RESIDUE:
+            exact = model.copy() if exact is None else exact
+            exact.jointPlacements[joint] = pin.SE3(quarter_turns, placement.translation)
+    return model if exact is None else exact
 
 
 def _rk4_step(model: pin.Model, fixed_params: NDArray[np.float64] | None = None) -> ca.Function:
@@ -318,7 +319,9 @@ class CompiledClosedLoop:
         Specialise the loop to the plant's and the controller's inertial parameters of
         today (the plant model's, ``controller.params``): they become constants that CasADi
         folds into the generated code (about 1.6x fewer instructions on UR5), common
-        subexpressions are merged and the library is built with :data:`FAST_LOOP_FLAGS`.
+        subexpressions are merged, the plant's quarter-turn joint rotations are made
+        exact (their rounding residues dropped: ``_exact_placements``) and the library is
+        built with :data:`FAST_LOOP_FLAGS`.
         :meth:`run` then refuses other ``plant_params`` or ``controller_params`` (a Monte
         Carlo over masses or a mass-change event needs the parameterised loop). The cache
         key of the library includes the parameters (they are in the generated code).
