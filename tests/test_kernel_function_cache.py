@@ -6,7 +6,7 @@ kernel; the wheels that key the entry are read from their ``.dist-info`` folders
 through ``importlib.metadata``. Checked across real processes: every subprocess a child
 starts from Python is recorded by a spy on ``subprocess.Popen`` (the kernel, its
 ``--version`` check, a compiler, ``uname``), and compilers on ``PATH`` that record their
-calls and fail catch any compiler started otherwise.
+calls (and fail, unless a process is to compile) catch any compiler started otherwise.
 """
 
 from __future__ import annotations
@@ -15,11 +15,13 @@ import dataclasses
 import hashlib
 import json
 import os
+import shlex
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import casadi
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -63,9 +65,12 @@ for _ in range(5):
 print(json.dumps(values))
 """
 
+#: Records its call, then fails if $FBL_TEST_COMPILERS_FAIL is set, else runs the real one:
+#: both processes of a test see the same compiler (a library is keyed by its compiler).
 RECORDING_COMPILER = """#!/bin/sh
 echo "$0 $*" >> "{log}"
-exit 1
+[ -n "$FBL_TEST_COMPILERS_FAIL" ] && exit 1
+exec {real} "$@"
 """
 
 
@@ -83,12 +88,14 @@ def _environment(cache: Path, tmp_path: Path) -> dict[str, str]:
     env = {key: value for key, value in os.environ.items() if key not in ("CC", "CXX")}
     env["XDG_CACHE_HOME"] = str(cache)
     env["FBL_TEST_SPAWNS"] = str(tmp_path / "spawns.json")
+    env["FBL_TEST_COMPILERS_FAIL"] = "1"
     env["PYTHONPATH"] = os.pathsep.join([str(SOURCE), *filter(None, [env.get("PYTHONPATH")])])
     folder = tmp_path / "bin"
     folder.mkdir(exist_ok=True)
     for name in ("cc", "gcc", "clang", "c++", "g++", "clang++"):
         script = folder / name
-        script.write_text(RECORDING_COMPILER.format(log=tmp_path / "compiler-calls.log"))
+        real = shlex.quote(shutil.which(name, path=env["PATH"]) or "false")
+        script.write_text(RECORDING_COMPILER.format(log=tmp_path / "compiler-calls.log", real=real))
         script.chmod(0o755)
     env["PATH"] = os.pathsep.join([str(folder), env["PATH"]])
     return env
@@ -150,7 +157,18 @@ def test_a_second_process_loads_the_functions_without_the_kernel(
 
 
 @pytest.mark.kernel
-@pytest.mark.parametrize("damage", ["truncated", "one byte changed", "header only", "garbage"])
+@pytest.mark.parametrize(
+    "damage",
+    [
+        "truncated",
+        "one byte changed",
+        "header only",
+        "garbage",
+        "the first key scheme",
+        "no Functions",
+        "another model's Functions",
+    ],
+)
 def test_a_damaged_functions_file_is_regenerated(
     private_cache: Path, tmp_path: Path, damage: str
 ) -> None:
@@ -159,9 +177,8 @@ def test_a_damaged_functions_file_is_regenerated(
     (cached,) = _function_files(private_cache)
     good = cached.read_bytes()
     header, _, payload = good.partition(b"\n")
-    assert (
-        header == b"fbl_pin kernel functions sha256=" + hashlib.sha256(payload).hexdigest().encode()
-    )
+    assert header == kr._header(payload)
+    assert header.endswith(hashlib.sha256(kr._FORMAT + b"\n" + payload).hexdigest().encode())
     if damage == "truncated":
         cached.write_bytes(good[: len(good) // 2])
     elif damage == "one byte changed":  # same size: only the digest tells
@@ -169,8 +186,19 @@ def test_a_damaged_functions_file_is_regenerated(
         cached.write_bytes(good[:middle] + bytes([good[middle] ^ 1]) + good[middle + 1 :])
     elif damage == "header only":
         cached.write_bytes(header + b"\n")
-    else:
+    elif damage == "garbage":
         cached.write_bytes(b"not a casadi file at all\n\0\xff")
+    elif damage == "the first key scheme":  # its header: the digest of the payload alone
+        old = b"fbl_pin kernel functions sha256=" + hashlib.sha256(payload).hexdigest().encode()
+        cached.write_bytes(old + b"\n" + payload)
+    else:  # a valid digest over something else: no Functions, or another model's
+        if damage == "no Functions":
+            serializer = casadi.StringSerializer()
+            serializer.pack([casadi.DM([1.0, 2.0]), casadi.DM(3.0)])
+            other = serializer.encode().encode("ascii")
+        else:
+            other = kr._run(load_robot("ur5").model, build_kernel(), kb.find_toolchain())
+        cached.write_bytes(kr._header(other) + b"\n" + other)
     second, started = _child(DYNAMICS, env)
     assert len(_kernel_runs(started)) == 1  # the damage was seen: generated again
     assert second == first  # the right Functions, bit for bit
@@ -184,16 +212,17 @@ def test_a_second_simulate_process_starts_no_subprocess_at_all(
     # The whole default run: the compiled CTC law and plant step, the kernel's Functions.
     env = _environment(private_cache, tmp_path)
     code = "from fbl_pin.cli import main\nraise SystemExit(main(['simulate', '--duration', '0.5']))"
-    env_first = {**env, "PATH": env["PATH"].split(os.pathsep, 1)[1]}  # real compilers
+    env_first = {k: v for k, v in env.items() if k != "FBL_TEST_COMPILERS_FAIL"}  # compile
     first, started = _child(code, env_first)
     assert len(_kernel_runs(started)) == 1
     assert any(
         Path(argv[0]).name in ("cc", "gcc", "clang") for argv in started
     )  # the law was compiled
-    second, started = _child(code, env)
+    compiled = (tmp_path / "compiler-calls.log").read_text()
+    second, started = _child(code, env)  # the same compiler, failing if started
     assert started == []  # neither the kernel nor a compiler (not even --version) nor uname
     assert second == first  # the same metrics, to the last printed digit
-    assert not (tmp_path / "compiler-calls.log").exists()
+    assert (tmp_path / "compiler-calls.log").read_text() == compiled
 
 
 # -- one file per kinematic structure -------------------------------------------------------

@@ -2,8 +2,8 @@
 
 Imports are checked in fresh interpreters (``sys.modules`` of a subprocess), since this
 test process has imported everything already. The compiled loop's cache is checked across
-processes: the second process runs with compilers on ``PATH`` that record every call and
-fail, so a single compiler start (even ``--version``) is seen.
+processes: both run with compilers on ``PATH`` that record every call (and in the second
+process fail), so a single compiler start (even ``--version``) is seen.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ import ast
 import importlib
 import json
 import os
+import shlex
 import shutil
 import subprocess
 import sys
@@ -156,6 +157,24 @@ def test_the_program_pauses_the_collector_and_a_caller_keeps_it_untouched() -> N
     assert called.stdout == program.stdout
 
 
+def test_main_as_the_program_leaves_the_collector_on_with_the_start_frozen() -> None:
+    # main() without argv is the program (sys.argv): after it the collector runs again and
+    # what the imports made stays frozen; with argv given, nothing is frozen.
+    state = "print(gc.isenabled(), gc.get_freeze_count() > 0, gc.get_freeze_count() == 0)"
+    program = _fresh(
+        "import gc, sys\nfrom fbl_pin.cli import main\n"
+        "sys.argv = ['fbl-pin', 'robots']\nassert main() == 0\n" + state
+    )
+    assert program.returncode == 0, program.stderr
+    assert program.stdout.splitlines()[-1] == "True True False"
+    caller = _fresh(
+        "import gc\nfrom fbl_pin.cli import main\nassert main(['robots']) == 0\n" + state
+    )
+    assert caller.returncode == 0, caller.stderr
+    assert caller.stdout.splitlines()[-1] == "True False True"
+    assert caller.stdout == program.stdout.replace("True True False", "True False True")
+
+
 def test_simulate_imports_only_its_own_command_and_nothing_heavy(tmp_path: Path) -> None:
     prelude = (
         "from fbl_pin.cli import main\n"
@@ -188,9 +207,12 @@ def test_a_changed_urdf_is_validated_again(tmp_path: Path, monkeypatch) -> None:
 
 
 # -- caches found without a compiler -------------------------------------------------------------
+#: Records its call, then fails if $FBL_TEST_COMPILERS_FAIL is set, else runs the real one
+#: (a cached library is keyed by its compiler, so both processes must see the same one).
 RECORDING_COMPILER = """#!/bin/sh
 echo "$0 $*" >> "{log}"
-exit 1
+[ -n "$FBL_TEST_COMPILERS_FAIL" ] && exit 1
+exec {real} "$@"
 """
 
 
@@ -198,7 +220,8 @@ def _compilers_that_record(folder: Path, log: Path) -> str:
     folder.mkdir()
     for name in ("cc", "gcc", "clang", "c++", "g++", "clang++"):
         script = folder / name
-        script.write_text(RECORDING_COMPILER.format(log=log))
+        real = shlex.quote(shutil.which(name) or "false")
+        script.write_text(RECORDING_COMPILER.format(log=log, real=real))
         script.chmod(0o755)
     return str(folder)
 
@@ -219,23 +242,25 @@ def test_the_compiled_loop_is_reused_by_a_second_process_without_a_compiler(
 ) -> None:
     env = {key: value for key, value in os.environ.items() if key not in ("CC", "CXX")}
     env["XDG_CACHE_HOME"] = str(private_cache)
+    log = tmp_path / "compiler-calls.log"
+    env["PATH"] = os.pathsep.join([_compilers_that_record(tmp_path / "bin", log), env["PATH"]])
     command = "from fbl_pin.cli import main\nraise SystemExit(main({argv!r}))"
     argv = ["simulate", "--engine", "compiled", "--duration", "0.5"]
     first = _fresh(command.format(argv=argv), env)
     assert first.returncode == 0, first.stderr
     libraries = list((private_cache / "fbl_pin" / "codegen").rglob("*.so"))
     assert len(libraries) == 1  # the first process generated and compiled the loop
+    compiled = log.read_text()
 
-    log = tmp_path / "compiler-calls.log"
-    env["PATH"] = os.pathsep.join([_compilers_that_record(tmp_path / "bin", log), env["PATH"]])
+    env["FBL_TEST_COMPILERS_FAIL"] = "1"
     second = _fresh(command.format(argv=argv), env)
     assert second.returncode == 0, second.stderr
-    assert not log.exists(), log.read_text()  # not one compiler start, not even --version
+    assert log.read_text() == compiled  # not one compiler start, not even --version
     assert second.stdout == first.stdout  # the same metrics, to the last printed digit
     # The recording compilers do catch a process that needs one: another law's loop.
     third = _fresh(command.format(argv=[*argv, "--controller", "pd"]), env)
     assert third.returncode == 2 and "compiler" in third.stderr
-    assert log.read_text()
+    assert log.read_text() != compiled
 
 
 def test_cached_library_is_found_by_what_the_c_is_generated_from(

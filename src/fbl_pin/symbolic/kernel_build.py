@@ -162,6 +162,11 @@ KERNEL_DISTRIBUTIONS: tuple[str, ...] = ("libpinocchio", "casadi")
 #: 2 MB ``RECORD`` would cost every process ~15 ms to hash. A PyPI wheel's file name
 #: (name, version, tags) never stands for two different files.
 KERNEL_VERSIONED_DISTRIBUTIONS: tuple[str, ...] = ("cmeel-boost",)
+#: The metadata file read of each distribution for :func:`wheels_digest`, in that order.
+_WHEEL_FILES: tuple[tuple[str, str], ...] = (
+    *((name, "RECORD") for name in KERNEL_DISTRIBUTIONS),
+    *((name, "WHEEL") for name in KERNEL_VERSIONED_DISTRIBUTIONS),
+)
 
 
 def wheels_digest(records: Sequence[tuple[str, bytes]]) -> str:
@@ -264,16 +269,14 @@ def _wheels_from_folders() -> _Wheels | None:
     Reads the same files as :func:`_wheels_from_metadata`, decoded the same way, so the
     digest (and the kernel's cache key) is the same as ``importlib.metadata`` gives.
     """
-    wanted = [(name, "RECORD") for name in KERNEL_DISTRIBUTIONS]
-    wanted += [(name, "WHEEL") for name in KERNEL_VERSIONED_DISTRIBUTIONS]
-    folders = _dist_info_folders(["pin", "casadi", *(name for name, _ in wanted)])
+    folders = _dist_info_folders(["pin", "casadi", *(name for name, _ in _WHEEL_FILES)])
     if folders is None:
         return None
     versions = {name: _metadata_version(folder) for name, folder in folders.items()}
     if versions["pin"] is None or versions["casadi"] is None:
         return None
     records = []
-    for name, file in wanted:
+    for name, file in _WHEEL_FILES:
         try:
             text = (folders[name] / file).read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError):
@@ -289,10 +292,8 @@ def _wheels_from_metadata() -> _Wheels:
     import importlib.metadata
 
     records = []
-    wanted = [(name, "RECORD") for name in KERNEL_DISTRIBUTIONS]
-    wanted += [(name, "WHEEL") for name in KERNEL_VERSIONED_DISTRIBUTIONS]
     digest = ""
-    for name, file in wanted:
+    for name, file in _WHEEL_FILES:
         try:
             distribution = importlib.metadata.distribution(name)
         except importlib.metadata.PackageNotFoundError:

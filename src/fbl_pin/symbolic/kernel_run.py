@@ -1,9 +1,10 @@
 """Running the compiled symbolic-dynamics kernel on one model (see :mod:`.kernel_build`).
 
 The kernel reads a Pinocchio model written by ``pinocchio.Model.saveToBinary`` and writes
-the ``casadi.Function`` objects of :data:`FUNCTION_NAMES`; the executable is checked once
-per process against the installed ``pin`` and ``casadi`` (the default one also against the
-size and SHA-256 recorded when it was built, see :func:`.kernel_build.build_kernel`). The
+the ``casadi.Function`` objects of :data:`FUNCTION_NAMES`; when it is run, the executable is
+checked (once per process) against the installed ``pin`` and ``casadi`` (the default one is
+found by :func:`.kernel_build.build_kernel`, which checks the size and SHA-256 recorded when
+it was built). The
 model and the output go through a temporary folder that is removed even if the process
 receives ``SIGTERM`` meanwhile.
 
@@ -15,10 +16,13 @@ the folder, so the cached Functions are always those of the executable next to t
 model key is the SHA-256 of the model's binary with every body's inertia set to zero: the
 kernel replaces the inertias by symbolic parameters, so its output does not depend on them
 (tests/test_kernel_function_cache.py checks that it is byte-identical), and the masses a
-Monte Carlo draws share one file. Each file starts with a line holding the SHA-256 of the
-rest; a file that does not match it (truncated, overwritten) or does not deserialize to
-the expected Functions is regenerated, never used. Files are written atomically; a cache
-that cannot be written only costs the next process a kernel run.
+Monte Carlo draws share one file. Each file starts with a line holding the format tag
+(``_FORMAT``, which names this key scheme) and the SHA-256 of the tag and the rest; a file
+that does not match it (truncated, overwritten, written under another key scheme), does not
+deserialize to the expected Functions, or whose Functions do not fit the model (the sizes
+of ``q``, ``v``, ``a``, ``tau`` and ``params``) is regenerated, never used. Files are
+written atomically; a cache that cannot be written only costs the next process a kernel
+run.
 """
 
 from __future__ import annotations
@@ -46,7 +50,10 @@ _RUN_TIMEOUT_S = 600.0
 
 #: The folder of a kernel cache entry that holds its Functions, one file per model key.
 FUNCTIONS_FOLDER = "functions"
-_HEADER_PREFIX = b"fbl_pin kernel functions sha256="
+#: The format and key scheme of a cached Functions file: hashed with its content, so a file
+#: written under another scheme never matches. Change it whenever :func:`function_key` or
+#: the file's layout changes.
+_FORMAT = b"fbl_pin kernel functions v2 (key: model binary with zero inertias)"
 
 _checked: set[Path] = set()
 _default: list[Path] = []
@@ -147,11 +154,7 @@ def run_kernel(
         If the kernel cannot be built or run, or writes something unexpected.
     """
     if executable is not None:
-        toolchain = find_toolchain()
-        _check_executable(executable, toolchain)
-        with terminate_cleanly():
-            output = _run(model, executable, toolchain)
-        return _functions(output, f"the kernel's output for model {model.name!r}", executable)
+        return _generate(model, executable)[1]
     key = function_key(model)
     with _generated_lock:
         functions = _generated.get(key)
@@ -168,6 +171,12 @@ def _functions(serialized: bytes, what: str, executable: Path) -> dict[str, casa
     except (RuntimeError, UnicodeDecodeError) as error:
         raise KernelError(f"cannot read {what}: {error}") from error
     functions = unpacked if isinstance(unpacked, list) else [unpacked]
+    if not all(isinstance(function, casadi.Function) for function in functions):
+        kinds = sorted({type(function).__name__ for function in functions})
+        raise KernelError(
+            f"{what} holds {', '.join(kinds)}, not casadi Functions; rebuild the kernel "
+            f"{executable} with fbl_pin.symbolic.build_kernel(force=True)"
+        )
     names = tuple(function.name() for function in functions)
     if names != FUNCTION_NAMES:
         raise KernelError(
@@ -181,34 +190,60 @@ def _function_file(executable: Path, key: str) -> Path:
     return executable.parent / FUNCTIONS_FOLDER / f"{key}.casadi"
 
 
-def _read_cached(path: Path, executable: Path) -> dict[str, casadi.Function] | None:
-    """The Functions cached in ``path``; None if it is absent or does not match its header."""
+def _header(payload: bytes) -> bytes:
+    """First line of a cached Functions file: ``_FORMAT``, and the SHA-256 of it and ``payload``."""
+    digest = hashlib.sha256(_FORMAT + b"\n" + payload).hexdigest().encode()
+    return _FORMAT + b" sha256=" + digest
+
+
+def _fit_mismatch(functions: dict[str, casadi.Function], model: pinocchio.Model) -> str | None:
+    """Which input of ``functions`` has another size than ``model``'s; None if all fit."""
+    expected = {"q": model.nq, "v": model.nv, "a": model.nv, "tau": model.nv}
+    expected["params"] = 10 * (model.njoints - 1)  # a 10-vector of inertial parameters per body
+    for name, function in functions.items():
+        for index in range(function.n_in()):
+            port = function.name_in(index)
+            if port in expected and function.size_in(index) != (expected[port], 1):
+                return f"{name}'s {port} is {function.size_in(index)}, not ({expected[port]}, 1)"
+    return None
+
+
+def _read_cached(
+    path: Path, executable: Path, model: pinocchio.Model
+) -> dict[str, casadi.Function] | None:
+    """The Functions cached in ``path``; None if absent, not matching its header or ``model``."""
     try:
         data = path.read_bytes()
     except OSError:
         return None
     header, newline, payload = data.partition(b"\n")
-    if not newline or header != _HEADER_PREFIX + hashlib.sha256(payload).hexdigest().encode():
+    if not newline or header != _header(payload):
         return None
     try:
-        return _functions(payload, f"the cached Functions {path}", executable)
+        functions = _functions(payload, f"the cached Functions {path}", executable)
     except KernelError:
         return None
+    return functions if _fit_mismatch(functions, model) is None else None
+
+
+def _generate(model: pinocchio.Model, executable: Path) -> tuple[bytes, dict[str, casadi.Function]]:
+    """Run ``executable`` (checked first) on ``model``: its output and the Functions in it."""
+    toolchain = find_toolchain()
+    _check_executable(executable, toolchain)
+    with terminate_cleanly():
+        output = _run(model, executable, toolchain)
+    return output, _functions(output, f"the kernel's output for model {model.name!r}", executable)
 
 
 def _default_functions(model: pinocchio.Model, key: str) -> dict[str, casadi.Function]:
     """The default kernel's Functions of ``model``: from its entry's cache, else generated."""
     executable = _default_executable()
     path = _function_file(executable, key)
-    cached = _read_cached(path, executable)
+    cached = _read_cached(path, executable, model)
     if cached is not None:
         return cached
-    toolchain = find_toolchain()
-    _check_executable(executable, toolchain)
-    with terminate_cleanly():
-        output = _run(model, executable, toolchain)
-    functions = _functions(output, f"the kernel's output for model {model.name!r}", executable)
-    header = _HEADER_PREFIX + hashlib.sha256(output).hexdigest().encode() + b"\n"
+    output, functions = _generate(model, executable)
+    header = _header(output) + b"\n"
     try:
         atomic_write(path, lambda stream: stream.write(header + output))
     except (OSError, InvalidArgument):

@@ -1,8 +1,8 @@
 """Compile generated C with the system compiler and load it back as a CasADi Function.
 
 Shared libraries are cached per user (``$XDG_CACHE_HOME/fbl_pin/codegen`` or
-``~/.cache/fbl_pin/codegen``) under the hash of their source, flags and compiler, so a law
-is compiled once, not once per run.
+``~/.cache/fbl_pin/codegen``) under the hash of their source, flags and compiler (its
+command and ``--version``), so a law is compiled once, not once per run.
 
 The cache does not trust its own files: next to every library a small manifest
 (``lib<name>.so.manifest.json``, written atomically after the library) records its size
@@ -13,7 +13,10 @@ it, and a build interrupted by ``SIGTERM`` removes its temporary folder.
 
 :func:`cached_library` goes one step further for code that is costly to generate (the
 compiled closed loop): it finds the library by the hash of what the C is generated *from*,
-so that a later process loads it without generating C or starting a compiler.
+so that a later process loads it without generating C or starting a compiler. Its key
+holds the compiler too, found without a subprocess (:func:`compiler_identity`: the command,
+and the path, size and modification time of each program it names): another ``CC``, or a
+compiler upgraded in place, builds its own library.
 """
 
 from __future__ import annotations
@@ -95,6 +98,42 @@ def find_compiler() -> str:
         f"no C compiler found (looked for {looked} on PATH{where}); install gcc "
         "(e.g. `apt-get install gcc`) or set CC to a C99 compiler"
     )
+
+
+def compiler_identity(compiler: str) -> str:
+    """The compiler command with the state of every program it names, without a subprocess.
+
+    Part of :func:`cached_library`'s key. Each word of ``compiler`` that is a file or a
+    program on ``PATH`` (the compiler, and behind a launcher such as ``ccache gcc`` the
+    compiler too) adds its resolved path (symbolic links followed), size [bytes] and
+    modification time [ns]: another compiler or one upgraded in place changes the key. A
+    script that starts another compiler is known by its own file only.
+
+    Parameters
+    ----------
+    compiler : str
+        A command as :func:`find_compiler` returns it.
+
+    Returns
+    -------
+    str
+        One line for the command, then one per program found.
+    """
+    import shutil
+
+    lines = [compiler]
+    for word in _compiler_words(compiler):
+        if word.startswith("-"):
+            continue
+        program = word if os.sep in word else shutil.which(word)
+        if program is None:
+            continue
+        try:
+            state = os.stat(program)
+        except OSError:
+            continue
+        lines.append(f"{os.path.realpath(program)} {state.st_size} {state.st_mtime_ns}")
+    return "\n".join(lines)
 
 
 def _compiler_words(compiler: str) -> list[str]:
@@ -194,11 +233,11 @@ def compile_function(
     # starting a compiler (not even for --version).
     try:
         serialized = function.serialize()
-    except RuntimeError:  # not serializable (CasADi says why if the C cannot be made)
-        library = build_library(generate_c(function, name), flags=flags)
+    except RuntimeError:  # not serializable: found by its C, as by build_library
+        library = build_library(_function_c(function, name), flags=flags)
     else:
         library = cached_library(
-            ["compile_function", name, serialized], lambda: generate_c(function, name), flags=flags
+            ["compile_function", name, serialized], lambda: _function_c(function, name), flags=flags
         )
     try:
         return ca.external(name, str(library))
@@ -206,6 +245,29 @@ def compile_function(
         raise CompilationError(
             f"cannot load the compiled library {library} ({error}); delete "
             f"{library.parent} to have it rebuilt"
+        ) from error
+
+
+def _function_c(function: ca.Function, name: str) -> CSource:
+    """:func:`generate_c` of ``function``, or a :class:`CompilationError` saying why not."""
+    callbacks = sorted(
+        called.name()
+        for called in function.find_functions()
+        if called.class_name() == "CallbackInternal"
+    )
+    if function.class_name() == "CallbackInternal":
+        callbacks.insert(0, function.name())
+    if callbacks:
+        raise CompilationError(
+            f"cannot compile the Function {function.name()!r}: it calls the casadi.Callback "
+            f"{', '.join(map(repr, callbacks))}, Python code that CasADi cannot generate C "
+            "for; write it as SX or MX expressions to compile it"
+        )
+    try:
+        return generate_c(function, name)
+    except RuntimeError as error:
+        raise CompilationError(
+            f"CasADi cannot generate C for the Function {function.name()!r}: {error}"
         ) from error
 
 
@@ -307,9 +369,11 @@ def build_library(code: CSource, *, flags: Sequence[str] = OPTIMISATION) -> Path
 
 @functools.lru_cache(maxsize=8)
 def _compiler_version(command: tuple[str, ...]) -> str:
-    """First line of ``<command> --version``, part of the cache key.
+    """First line of ``<command> --version``, part of :func:`build_library`'s key.
 
-    An upgraded or another compiler so never reuses a library it did not build.
+    A compiler that says another version never reuses a library it did not build there;
+    :func:`cached_library`, which must start no subprocess, keys by
+    :func:`compiler_identity` instead.
     """
     import subprocess
 
@@ -345,7 +409,8 @@ def cached_library(
 
     ``identity`` must determine the generated C completely (the serialized CasADi
     Functions and the C templates it is generated from, for instance). Its hash, with the
-    flags, the CasADi version and the generator's own source, indexes the library that
+    flags, the compiler (:func:`compiler_identity` of :func:`find_compiler`, no
+    subprocess), the CasADi version and the generator's own source, indexes the library that
     :func:`build_library` built from ``generate()``: a later call -- in another process
     too -- checks that library against its manifest (size and SHA-256) and returns it
     without calling ``generate`` or running any compiler. Otherwise (first use, a damaged
@@ -369,10 +434,11 @@ def cached_library(
     Raises
     ------
     CompilationError
-        As :func:`build_library`, when the library must be built.
+        If no C compiler is found; as :func:`build_library` when the library must be built.
     """
     digest = hashlib.sha256(_generator_identity())
-    for part in (*identity, "\0flags", *flags):
+    compiler = compiler_identity(find_compiler())
+    for part in (*identity, "\0flags", *flags, "\0compiler", compiler):
         digest.update(b"\0" + (part if isinstance(part, bytes) else part.encode()))
     entry = cache_folder() / _INDEX / f"{digest.hexdigest()[:32]}.json"
     recorded = read_manifest(entry)
