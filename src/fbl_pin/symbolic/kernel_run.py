@@ -4,9 +4,8 @@ The kernel reads a Pinocchio model written by ``pinocchio.Model.saveToBinary`` a
 the ``casadi.Function`` objects of :data:`FUNCTION_NAMES`; when it is run, the executable is
 checked (once per process) against the installed ``pin`` and ``casadi`` (the default one is
 found by :func:`.kernel_build.build_kernel`, which checks the size and SHA-256 recorded when
-it was built). The
-model and the output go through a temporary folder that is removed even if the process
-receives ``SIGTERM`` meanwhile.
+it was built). The model and the output go through a temporary folder that is removed even
+if the process receives ``SIGTERM`` meanwhile.
 
 **Function cache.** What the default kernel writes for a model is kept in its cache entry,
 ``<entry>/functions/<model key>.casadi``, so that a later process loads it (a millisecond

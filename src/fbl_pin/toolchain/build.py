@@ -16,7 +16,8 @@ compiled closed loop): it finds the library by the hash of what the C is generat
 so that a later process loads it without generating C or starting a compiler. Its key
 holds the compiler too, found without a subprocess (:func:`compiler_identity`: the command,
 and the path, size and modification time of each program it names): another ``CC``, or a
-compiler upgraded in place, builds its own library.
+compiler changed in place, misses it and goes through :func:`build_library`, which compiles
+again unless the command and ``--version`` are those a library was built with.
 """
 
 from __future__ import annotations
