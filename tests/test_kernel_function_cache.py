@@ -30,6 +30,7 @@ import fbl_pin
 from conftest import thesis_dynamics
 from fbl_pin import load_robot
 from fbl_pin.symbolic import build_kernel, symbolic_dynamics
+from fbl_pin.symbolic import dynamics as symbolic_dynamics_module
 from fbl_pin.symbolic import kernel_build as kb
 from fbl_pin.symbolic import kernel_run as kr
 
@@ -253,6 +254,8 @@ def test_the_kernel_output_does_not_depend_on_the_inertias() -> None:
 @pytest.mark.kernel
 def test_mass_variants_share_one_kernel_run(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(kr, "_generated", {})
+    # and no SymbolicDynamics an earlier test of this process made from the older memo
+    monkeypatch.setattr(symbolic_dynamics_module, "_cache", {})
     runs: list[str] = []
     original = kr._run
 
