@@ -8,6 +8,12 @@ slow spell of the shared machine hits all of them); min over the rounds:
 - MuJoCo Python loop: per sample ``mj_inverse`` for the CTC torque (qacc = u) and one
   ``mj_step`` with MuJoCo's RK4 under it, the state recorded; the peer of goal 1 of
   issue 14 (fbl_pin.simulate <= 0.5x this);
+- Drake Python loop, where Drake is installed (the ``bench`` extra: ``pip install -e
+  ".[bench]"``): the same URDF in a continuous ``MultibodyPlant`` (visuals and collisions
+  dropped, the root link welded to the world); per sample ``CalcInverseDynamics`` for the
+  CTC torque (with the force elements' contribution: gravity) and the same RK4 by four
+  ``EvalTimeDerivatives`` under it, applied as generalized forces. Drake's wheel carries
+  no C++ headers, so it has no C contender in ``bench_compiled_loop.py``;
 - bare Pinocchio loop: ``pin.rnea`` + 4 ``pin.aba`` per sample in plain Python, nothing
   else (the library's previous floor);
 - ``fbl_pin.simulate`` (defaults: compiled RK4 step, compiled CTC law), and today's
@@ -25,12 +31,20 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import time
 from collections.abc import Callable
 
 import mujoco
 import numpy as np
 import pinocchio as pin
+
+try:  # the optional third engine (the bench extra)
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.tree import MultibodyForces
+except ImportError:
+    MultibodyPlant = None
 
 from _timing import best_of, microseconds
 from fbl_pin import (
@@ -66,6 +80,58 @@ def mujoco_loop(model: mujoco.MjModel, data: mujoco.MjData, ref: tuple) -> np.nd
         data.qfrc_applied[:] = data.qfrc_inverse
         mujoco.mj_step(model, data)
     return history
+
+
+class DrakeLoop:
+    """CTC by ``CalcInverseDynamics`` and RK4 over ``EvalTimeDerivatives``: Drake in Python."""
+
+    def __init__(self, robot: Robot):
+        text = robot.urdf_path().read_text()
+        text = re.sub(r"<(visual|collision)\b.*?</\1>", "", text, flags=re.S)
+        self.plant = MultibodyPlant(0.0)  # continuous: the derivatives, no time stepping
+        Parser(self.plant).AddModelsFromString(text, "urdf")
+        children = set(re.findall(r'<child\s+link="([^"]+)"', text))
+        root = next(
+            link for link in re.findall(r'<link\s+name="([^"]+)"', text) if link not in children
+        )
+        if root != "world":  # fixed base: a URDF without a world link floats in Drake
+            self.plant.WeldFrames(self.plant.world_frame(), self.plant.GetFrameByName(root))
+        self.plant.Finalize()
+        if self.plant.num_velocities() != robot.nq:
+            raise SystemExit(f"{robot.name}: Drake's plant has another number of joints")
+        self.context = self.plant.CreateDefaultContext()
+        self.forces = MultibodyForces(self.plant)
+        self.torque = self.plant.get_applied_generalized_force_input_port()
+        self.n = robot.nq
+
+    def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        self.plant.SetPositionsAndVelocities(self.context, np.concatenate([q, v]))
+        self.torque.FixValue(self.context, tau)
+        return self.plant.EvalTimeDerivatives(self.context).CopyToVector()[self.n :]
+
+    def run(self, ref: tuple) -> np.ndarray:
+        qd, vd, ad = ref
+        plant, context, dt = self.plant, self.context, DT
+        q, v = np.zeros(self.n), np.zeros(self.n)
+        history = np.empty((SAMPLES + 1, self.n))
+        for k in range(SAMPLES + 1):
+            history[k] = q
+            if k == SAMPLES:
+                break
+            plant.SetPositionsAndVelocities(context, np.concatenate([q, v]))
+            plant.CalcForceElementsContribution(context, self.forces)  # gravity
+            u = ad[k] + KV * (vd[k] - v) + KP * (qd[k] - q)
+            tau = plant.CalcInverseDynamics(context, u, self.forces)
+            a1 = self.acceleration(q, v, tau)
+            q2, v2 = q + 0.5 * dt * v, v + 0.5 * dt * a1
+            a2 = self.acceleration(q2, v2, tau)
+            q3, v3 = q + 0.5 * dt * v2, v + 0.5 * dt * a2
+            a3 = self.acceleration(q3, v3, tau)
+            q4, v4 = q + dt * v3, v + dt * a3
+            a4 = self.acceleration(q4, v4, tau)
+            q = q + dt / 6 * (v + 2 * (v2 + v3) + v4)
+            v = v + dt / 6 * (a1 + 2 * (a2 + a3) + a4)
+        return history
 
 
 def bare_loop(model: pin.Model, data: pin.Data, ref: tuple) -> np.ndarray:
@@ -113,6 +179,9 @@ def compare(name: str, repeats: int) -> None:
         "simulate": lambda: simulate(robot, controller, quintic),
         "numeric": lambda: simulate(numeric, numeric_ctc, quintic),
     }
+    drake = DrakeLoop(robot) if MultibodyPlant is not None else None
+    if drake is not None:
+        runs["drake"] = lambda: drake.run(ref)
     best = dict.fromkeys(runs, float("inf"))
     cpu = dict.fromkeys(runs, float("inf"))
     for _ in range(repeats):
@@ -129,8 +198,13 @@ def compare(name: str, repeats: int) -> None:
         print(
             f"  {name:<9}{clock:<5}{ms}{times['simulate'] / times['mujoco']:12.2f}"
             f"{times['numeric'] / times['mujoco']:12.2f}{same:15.1e}"
+            + (f"{times['simulate'] / times['drake']:12.3f}" if drake is not None else "")
         )
     print(f"  {'':<9}max |q_simulate - q_numeric| = {exact:.1e} rad")
+    if drake is not None:
+        print(
+            f"  {'':<9}max |q_simulate - q_drake| = {np.abs(drake.run(ref) - fast).max():.1e} rad"
+        )
 
 
 def load() -> str:
@@ -143,7 +217,11 @@ def loops(repeats: int) -> None:
     print(f"load average (1 / 5 / 15 min) at the start: {load()}")
     header = f"  {'robot':<9}{'clock':<5}{'mujoco':>10}{'bare pin':>10}"
     header += f"{'simulate':>10}{'numeric':>10}"
-    print(header + f"{'sim/mujoco':>12}{'num/mujoco':>12}{'max|dq| vs mj':>15}")
+    header += f"{'drake':>10}" if MultibodyPlant is not None else ""
+    header += f"{'sim/mujoco':>12}{'num/mujoco':>12}{'max|dq| vs mj':>15}"
+    print(header + (f"{'sim/drake':>12}" if MultibodyPlant is not None else ""))
+    if MultibodyPlant is None:
+        print("  (Drake is not installed: pip install -e '.[bench]' adds it as a contender)")
     for name in ("two_link", "ur5"):
         compare(name, repeats)
     print(f"load average at the end: {load()}")
