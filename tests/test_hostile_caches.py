@@ -540,3 +540,19 @@ def test_kernel_build_records_a_fingerprint_and_clears_dead_builds(
     assert manifest["compiler"] == "fake-c++ 1.0"
     assert {k: manifest[k] for k in ("size", "sha256")} == file_fingerprint(executable)
     assert kb.entry_mismatch(root / key) is None
+
+
+def test_kernel_that_never_answers_is_reported(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # A kernel executable that hangs (a stale NFS mount, a wrong binary): the version check
+    # gives up after its timeout with the library's error, not subprocess's TimeoutExpired.
+    hanging = tmp_path / "fbl_pin_kernel"
+    hanging.write_text("#!/bin/sh\nexec sleep 30\n")
+    hanging.chmod(0o755)
+    monkeypatch.setattr(kb, "_VERSION_TIMEOUT_S", 0.5)
+    model = pin.buildModelFromUrdf(str(TWO_LINK_URDF))
+    start = time.monotonic()
+    with pytest.raises(KernelError, match=rf"{re.escape(str(hanging))} cannot be run .*timed out"):
+        run_kernel(model, executable=hanging)
+    assert time.monotonic() - start < 10.0  # the 0.5-s timeout, not the script's 30 s

@@ -92,7 +92,7 @@ def test_kernel_loads_the_libraries_of_the_environment_it_runs_in(tmp_path: Path
     result = subprocess.run(
         [str(executable), "--version"], capture_output=True, text=True, env=environment
     )
-    assert result.stdout.strip() == kb._version_line(toolchain)
+    assert result.stdout.strip() == kb.version_line(toolchain)
     loaded = [
         line.split("calling init: ")[1]
         for line in result.stderr.splitlines()

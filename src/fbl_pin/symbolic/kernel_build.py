@@ -509,9 +509,35 @@ def _cache_key(sources: dict[str, bytes], toolchain: Toolchain, compiler_id: str
     return digest.hexdigest()[:20]
 
 
-def _version_line(toolchain: Toolchain) -> str:
+#: Longest a kernel may take to answer ``--version`` [s] (it answers in milliseconds).
+_VERSION_TIMEOUT_S = 60.0
+
+
+def version_line(toolchain: Toolchain) -> str:
     """What a kernel built for the installed wheels prints for ``--version``."""
     return f"pinocchio {toolchain.pin_version} casadi {toolchain.casadi_version}"
+
+
+def ask_version(executable: Path, toolchain: Toolchain) -> subprocess.CompletedProcess[str]:
+    """Run ``executable --version`` with this environment's wheel libraries first.
+
+    Raises
+    ------
+    OSError
+        If it cannot be started.
+    subprocess.TimeoutExpired
+        If it has not answered within :data:`_VERSION_TIMEOUT_S`.
+    """
+    import subprocess
+
+    return subprocess.run(
+        [str(executable), "--version"],
+        capture_output=True,
+        text=True,
+        timeout=_VERSION_TIMEOUT_S,
+        check=False,
+        env=kernel_environment(toolchain),
+    )
 
 
 def _answers_version(executable: Path, toolchain: Toolchain) -> bool:
@@ -519,17 +545,10 @@ def _answers_version(executable: Path, toolchain: Toolchain) -> bool:
     import subprocess
 
     try:
-        result = subprocess.run(
-            [str(executable), "--version"],
-            capture_output=True,
-            text=True,
-            timeout=60,
-            check=False,
-            env=kernel_environment(toolchain),
-        )
+        result = ask_version(executable, toolchain)
     except (OSError, subprocess.TimeoutExpired):
         return False
-    return result.returncode == 0 and result.stdout.strip() == _version_line(toolchain)
+    return result.returncode == 0 and result.stdout.strip() == version_line(toolchain)
 
 
 def entry_mismatch(entry: Path, toolchain: Toolchain | None = None) -> str | None:

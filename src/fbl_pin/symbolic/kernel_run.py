@@ -39,9 +39,11 @@ from ..toolchain.cache import terminate_cleanly
 from .kernel_build import (
     FUNCTION_NAMES,
     Toolchain,
+    ask_version,
     build_kernel,
     find_toolchain,
     kernel_environment,
+    version_line,
 )
 
 #: Longest a kernel run may take [s] (a 9-joint arm takes well under a second).
@@ -96,15 +98,8 @@ def _check_executable(executable: Path, toolchain: Toolchain) -> None:
 
     advice = f"delete {executable.parent} or call fbl_pin.symbolic.build_kernel(force=True)"
     try:
-        result = subprocess.run(
-            [str(executable), "--version"],
-            capture_output=True,
-            text=True,
-            timeout=60,
-            check=False,
-            env=kernel_environment(toolchain),
-        )
-    except OSError as error:
+        result = ask_version(executable, toolchain)
+    except (OSError, subprocess.TimeoutExpired) as error:
         raise KernelError(
             f"the cached kernel {executable} cannot be run ({error}); {advice}"
         ) from error
@@ -113,7 +108,7 @@ def _check_executable(executable: Path, toolchain: Toolchain) -> None:
             f"the cached kernel {executable} does not start (was pin or casadi reinstalled "
             f"or the virtual environment moved?); {advice}.\n{result.stderr.strip()}"
         )
-    expected = f"pinocchio {toolchain.pin_version} casadi {toolchain.casadi_version}"
+    expected = version_line(toolchain)
     if result.stdout.strip() != expected:
         raise KernelError(
             f"the cached kernel {executable} was built for '{result.stdout.strip()}' but "
