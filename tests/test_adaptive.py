@@ -184,8 +184,7 @@ def test_compiled_loop_equals_python_loop(two_link, thesis_quintic, law):
 @pytest.mark.codegen
 @pytest.mark.parametrize("law", ["adaptive", "robust", "nn-adaptive"])
 def test_generated_c_equals_python_law_with_state_over_2000_steps(two_link, tmp_path, law):
-    import subprocess
-
+    from example_program import example_torques
     from fbl_pin.codegen import compile_c, export_law
 
     source, header = export_law(two_link, law, tmp_path, example=True)
@@ -201,15 +200,7 @@ def test_generated_c_equals_python_law_with_state_over_2000_steps(two_link, tmp_
     )
     rows = np.column_stack([run.q, run.v, run.y_desired, run.dy_desired, run.ddy_desired])
     assert rows.shape[0] == 2000
-    np.savetxt(tmp_path / "states.txt", rows, fmt="%.17g")
-    printed = subprocess.run(
-        [str(executable), str(tmp_path / "states.txt"), "0"],
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=120,
-    ).stdout.splitlines()
-    tau = np.loadtxt(printed, ndmin=2)
+    tau = example_torques(executable, rows, tmp_path, timeout=120.0)
     # The C example carries the state over the 2000 samples, as the Python law did.
     assert np.abs(tau - run.tau).max() <= 1e-12 * np.abs(run.tau).max()
 

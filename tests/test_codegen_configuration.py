@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 import fbl_pin as fp
+from example_program import example_torques
 from fbl_pin.cli import main
 from fbl_pin.codegen import (
     CONFIGURATIONS,
@@ -131,15 +132,7 @@ def test_the_example_reads_pinocchio_configurations(kinova, tmp_path: Path):
     )
     angles, *rest = random_states(50, seed=4)
     rows = np.column_stack([np.array([kinova.configuration(q) for q in angles]), *rest])
-    np.savetxt(tmp_path / "states.txt", rows, fmt="%.17g")
-    run = subprocess.run(
-        [str(executable), str(tmp_path / "states.txt"), "0"],
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=60,
-    )
-    printed = np.loadtxt(run.stdout.splitlines(), ndmin=2)
+    printed = example_torques(executable, rows, tmp_path)
     controller = generate_law(kinova, "fl").controller  # default gains, as the example's
     for tau, state in zip(printed, zip(angles, *rest, strict=True), strict=True):
         expected = controller.compute(*state)

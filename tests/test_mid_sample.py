@@ -10,13 +10,13 @@ form in the Python loop and in the compiled engine, the command line, and bad in
 
 from __future__ import annotations
 
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import fbl_pin as fp
+from example_program import example_torques
 from fbl_pin.cli import main
 from fbl_pin.codegen import compile_c, export_law, generate_law
 from fbl_pin.controllers import SAMPLINGS
@@ -235,15 +235,7 @@ def test_generated_c_of_the_option_carries_its_state_and_equals_python(
     )
     positions = run.q if configuration == "angles" else [robot.configuration(q) for q in run.q]
     rows = np.column_stack([positions, run.v, run.y_desired, run.dy_desired, run.ddy_desired])
-    np.savetxt(tmp_path / "states.txt", rows, fmt="%.17g")
-    printed = subprocess.run(
-        [str(executable), str(tmp_path / "states.txt"), "0"],
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=60,
-    ).stdout.splitlines()
-    tau = np.loadtxt(printed, ndmin=2)
+    tau = example_torques(executable, rows, tmp_path)
     assert tau.shape == run.tau.shape
     assert np.max(np.abs(tau - run.tau)) <= 1e-12 * (1.0 + np.max(np.abs(run.tau)))
     # and the CLI generates the same law
