@@ -371,3 +371,39 @@ def test_measured_data_controllers_beat_the_nominal_model_on_unmodelled_drives()
     floor = max(ideal.metrics.max_abs_error)
     assert worst("nfl-retrained") == pytest.approx(floor, rel=0.25)
     assert worst("fl-thesis") >= 2 * worst("nfl-retrained")
+
+
+def test_measured_data_controllers_learn_through_an_encoder_and_a_delay():
+    """drive-full: the drives of drive-friction read through encoders, one sample late.
+
+    The encoder's 1.53e-5 rad per count makes second differences of the recorded counts
+    noisy by ~r / dt² (15 rad/s²), more than the excitation's accelerations; unsmoothed,
+    NCTC trained on those data leaves the arm 12 rad off (measured; training RMS 29 / 14
+    N m). The study smooths the counts first (Savitzky-Golay, 201 samples:
+    :data:`fbl_pin.learning.smoothing.ENCODER_SMOOTHING_WINDOW`) and pairs each motion
+    with the command of the sample before (the drive's delay). The networks then win by
+    the 5x of drive-friction (measured 30x for NCTC, 19x for NFL with feed-forward, at
+    the settings of ``fbl-pin compare``, trained now).
+    """
+    comparison = fp.compare(
+        ["drive-full"],
+        ["ctc", "fl", "nctc-retrained", "nfl-ff-retrained"],
+        plants=["mujoco"],
+        cache=False,
+        progress=False,
+    )
+
+    def worst(name: str) -> float:
+        return comparison.row("drive-full", "mujoco", name).worst_error
+
+    assert worst("ctc") > 1e-2  # the URDF model misses the drives (1.7e-2 rad)
+    assert worst("ctc") >= 5 * worst("nctc-retrained")
+    assert worst("fl") >= 5 * worst("nfl-ff-retrained")
+    networks = comparison.settings["networks"].values()
+    assert {described["smoothing_window"] for described in networks} == {201}
+    # the quantisation is averaged out of the fit: training RMS measured NCTC 0.89 / 0.57
+    # and NFL 0.92 / 0.60 N m, against 29 / 14 unsmoothed. What remains over
+    # drive-friction's 0.27 / 0.17 is torque jitter the PD loop adds in answer to the
+    # counts, which no smoothing of the positions removes.
+    for described in networks:
+        assert max(described["train_rms"]) < 1.2

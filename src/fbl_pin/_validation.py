@@ -80,6 +80,22 @@ def check_positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
     return number
 
 
+def check_count(name: str, value: Any, minimum: int = 0, meaning: str = "") -> int:
+    """Return ``value`` as an ``int`` of at least ``minimum`` (epochs, samples, a delay).
+
+    ``meaning``: what the number counts, added to the message. A ``bool`` is refused.
+
+    Raises
+    ------
+    InvalidArgument
+        If the value is not an integer, or is below ``minimum``.
+    """
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        what = f" ({meaning})" if meaning else ""
+        raise InvalidArgument(f"{name} must be an integer >= {minimum}{what}; got {value!r}")
+    return int(value)
+
+
 def check_nonnegative_vector(name: str, value: Any, size: int | None = None) -> NDArray[np.float64]:
     """Return ``value`` as a finite, non-negative vector (of length ``size`` if given)."""
     array = check_vector(name, value, size)

@@ -51,7 +51,13 @@ network must learn to be exact at the instant the controller evaluates it.
 
 Measurement noise on ``q`` (``position_noise``) is amplified by about ``1 / dt²`` in
 ``q̈`` (1e6 at 1 ms): 1e-6 rad of encoder noise already gives ~1 rad/s² of acceleration
-noise.
+noise. ``smoothing_window`` passes the positions through a zero-phase Savitzky-Golay
+filter first (``fbl_pin.learning.smoothing``): on the small arm's encoder (1.53e-5 rad
+per count) it brings the accelerations' error from 4 rad/s² RMS to 0.07.
+
+A plant behind a :class:`~fbl_pin.ComputationDelay` applies each command ``d`` samples
+after it was computed; each motion is then paired with the command that drove it, that of
+``d`` samples earlier (``torque_delay``), not with the one recorded beside it.
 
 NFL data and the meaning of ``v`` (thesis §4.5)
 -----------------------------------------------
@@ -90,17 +96,18 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import check_positive, check_vector
+from .._validation import check_count, check_positive, check_vector
 from ..controllers import PD
 from ..differences import interval_motion
 from ..exceptions import InvalidArgument
 from ..gains import Gains
 from ..neural import joint_feature_names
 from ..robot import Robot
-from ..sim import Event, Plant, simulate
+from ..sim import Event, Plant, command_delay, simulate
 from ..sim.setup import MAX_SAMPLES
 from ..trajectory import Trajectory
 from .excitation import QuinticMoves, noisy_sine
+from .smoothing import check_smoothing_window, smooth_positions
 
 #: How a torque is paired with the motion estimated from positions (module docstring).
 Differences = Literal["interval", "backward"]
@@ -357,6 +364,8 @@ def collect_plant_data(
     discard: int = 0,
     stride: int = 1,
     differences: Differences = "interval",
+    smoothing_window: int = 1,
+    torque_delay: int | None = None,
 ) -> PlantData:
     """Run ``reference`` through a model-free PD loop on ``plant`` and record τ_k, q_k.
 
@@ -396,6 +405,19 @@ def collect_plant_data(
         the motion of its own hold interval, at ``t_k + dt/2``, from samples up to
         ``q_{k+2}``; ``"backward"`` the thesis's backward differences at ``t_k`` from
         ``q_{k−2} .. q_k`` (causal, no delay; ``PlantData.time`` is then ``t_k``).
+    smoothing_window : int
+        Samples of the zero-phase Savitzky-Golay filter (cubic) applied to the measured
+        positions before differencing (``fbl_pin.learning.smoothing``), odd; 1 (the
+        default) differences them as recorded. An encoder's counts need it: their
+        quantisation ``r`` makes second differences noisy by ``r / dt²``
+        (that module's ``ENCODER_SMOOTHING_WINDOW``, 201, suits the small arm's drives at
+        1 ms).
+    torque_delay : int, optional
+        Sample periods between a commanded torque and the arm. Each motion is paired
+        with the torque that drove it, the command of ``torque_delay`` samples earlier
+        (before the run: its first command). By default the plant's own computation
+        delay (``fbl_pin.sim.command_delay``: 0 unless it is wrapped in a
+        :class:`~fbl_pin.ComputationDelay`). ``PlantData.pd_output`` keeps the commands.
 
     Returns
     -------
@@ -417,6 +439,11 @@ def collect_plant_data(
             "position_noise needs an explicit seed so that data can be reproduced"
         )
     robot = plant if isinstance(plant, Robot) else plant.robot
+    delay = command_delay(plant) if isinstance(plant, Plant) else 0
+    if torque_delay is not None:
+        delay = check_count("torque_delay", torque_delay, 0, "sample periods")
+    # validated before the experiment runs (the window against its length too)
+    check_smoothing_window(smoothing_window, total + 1)
     if gains is None:
         gains = default_excitation_gains(robot, dt=dt)
     loop = PD(robot, gains)
@@ -424,6 +451,8 @@ def collect_plant_data(
     measured = results.q
     if noise > 0.0:
         measured = measured + np.random.default_rng(seed).normal(0.0, noise, measured.shape)
+    if smoothing_window > 1:
+        measured = smooth_positions(measured, smoothing_window)
     keep = slice(discard, discard + samples * stride, stride)
     if differences == "interval":
         q_mid, dq, ddq = differentiate(measured, dt)
@@ -433,7 +462,9 @@ def collect_plant_data(
         q_mid, dq, ddq = backward_differences(measured, dt)
         rows = slice(2 + discard, 2 + discard + samples * stride, stride)  # τ_k at t_k
         time = results.time[rows]
-    tau = results.tau[rows]
+    commanded = results.tau[rows]
+    # the torque that drove each interval: the command of `delay` samples earlier
+    tau = results.tau[np.maximum(np.arange(len(results.tau))[rows] - delay, 0)]
     info = {
         "reference": type(reference).__name__,
         "samples": samples,
@@ -443,6 +474,8 @@ def collect_plant_data(
         "kv": gains.kv.tolist(),
         "position_noise": noise,
         "differences": differences,
+        "smoothing_window": smoothing_window,
+        "torque_delay": delay,
         "seed": seed,
         "masses": robot.masses.tolist(),
         "plant": results.info["plant"],
@@ -454,7 +487,7 @@ def collect_plant_data(
         dq=np.ascontiguousarray(dq[keep]),
         ddq=np.ascontiguousarray(ddq[keep]),
         tau=np.ascontiguousarray(tau),
-        pd_output=np.ascontiguousarray(tau.copy()),
+        pd_output=np.ascontiguousarray(commanded),
         dt=dt,
         robot=robot.name,
         info=info,
@@ -482,6 +515,8 @@ def nctc_data(
     events: Sequence[Event] = (),
     stride: int = 10,
     differences: Differences = "interval",
+    smoothing_window: int = 1,
+    torque_delay: int | None = None,
 ) -> PlantData:
     """NCTC training data (thesis Fig. 3.5): seeded random moves through a PD loop.
 
@@ -489,7 +524,7 @@ def nctc_data(
     peaks ``max_velocity`` [rad/s] and ``max_acceleration`` [rad/s²]; the defaults cover
     and exceed the thesis's evaluation move (0 → 1 rad, ≤ 0.94 rad/s, ≤ 1.44 rad/s²) on
     every joint without containing it. See :func:`collect_plant_data` for the rest
-    (``differences`` among them).
+    (``differences``, ``smoothing_window`` and ``torque_delay`` among them).
     """
     seed = _check_seed(seed)
     check_experiment_size(samples, stride)  # before the excitation is drawn
@@ -513,6 +548,8 @@ def nctc_data(
         seed=None if position_noise == 0.0 else seed + 1,
         stride=stride,
         differences=differences,
+        smoothing_window=smoothing_window,
+        torque_delay=torque_delay,
     )
     data.info.update(role="nctc", excitation="random-moves", excitation_seed=seed)
     return data
@@ -534,6 +571,8 @@ def nfl_data(
     discard: int = 1000,
     events: Sequence[Event] = (),
     differences: Differences = "interval",
+    smoothing_window: int = 1,
+    torque_delay: int | None = None,
 ) -> PlantData:
     """NFL training data (thesis §4.5): a sine plus seeded noise through a PD loop.
 
@@ -544,7 +583,7 @@ def nfl_data(
     ``discard`` intervals (the transient from rest onto the moving sine) are dropped, and
     every ``stride``-th interval is kept (see :func:`collect_plant_data`). See
     ``noisy_sine`` for the reference and :func:`collect_plant_data` for
-    ``differences``.
+    ``differences``, ``smoothing_window`` and ``torque_delay``.
     """
     seed = _check_seed(seed)
     check_experiment_size(samples, stride, discard)  # before the excitation is drawn
@@ -571,6 +610,8 @@ def nfl_data(
         discard=discard,
         stride=stride,
         differences=differences,
+        smoothing_window=smoothing_window,
+        torque_delay=torque_delay,
     )
     data.info.update(role="nfl", excitation="noisy-sine", excitation_seed=seed)
     return data

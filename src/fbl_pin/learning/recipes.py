@@ -24,6 +24,7 @@ from typing import Any, Literal, overload
 import numpy as np
 from numpy.typing import NDArray
 
+from .._validation import check_count
 from ..controllers.literal_nfl import literal_nfl_feature_names
 from ..exceptions import InvalidArgument
 from ..gains import Gains
@@ -38,7 +39,6 @@ from ..neural import (
     train_levenberg_marquardt,
 )
 from ..neural.pattern_training import train_pattern_backprop
-from ..neural.training import check_count
 from ..robot import Robot
 from ..sim import Plant
 from .envelope import EnvelopeSpec, as_envelope, envelope_data

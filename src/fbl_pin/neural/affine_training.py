@@ -16,14 +16,13 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
-from .._validation import check_matrix
+from .._validation import check_count, check_matrix
 from ..exceptions import InvalidArgument
 from .affine import AffineNeuralModel
 from .levenberg_marquardt import DampingRules, levenberg_marquardt
 from .training import (
     PartResult,
     TrainingReport,
-    check_count,
     make_report,
     train_parts,
     training_info,

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
-from .._validation import check_matrix, check_positive
+from .._validation import check_count, check_matrix, check_positive
 from ..exceptions import InvalidArgument
 from .levenberg_marquardt import DampingRules, levenberg_marquardt
 from .model import NeuralModel
@@ -27,7 +27,6 @@ from .training import (
     EarlyStopping,
     PartResult,
     TrainingReport,
-    check_count,
     make_report,
     train_parts,
     training_info,

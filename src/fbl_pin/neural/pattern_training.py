@@ -46,13 +46,13 @@ from numpy.typing import NDArray
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
-from .._validation import check_positive
+from .._validation import check_count, check_positive
 from ..exceptions import CompilationError, InvalidArgument, TrainingDiverged
 from ..toolchain.build import compile_function
 from .model import NeuralModel
 from .model_training import _mse, _prepare, _rms
 from .network import MLP
-from .training import PartResult, TrainingReport, check_count, make_report, training_info
+from .training import PartResult, TrainingReport, make_report, training_info
 
 
 def train_pattern_backprop(

@@ -114,19 +114,6 @@ class Parameterised(Protocol):
         ...
 
 
-def check_count(name: str, value: Any, minimum: int) -> int:
-    """Return ``value`` as an int of at least ``minimum`` (epochs, iterations, patience).
-
-    Raises
-    ------
-    InvalidArgument
-        If ``value`` is not an integer (a bool is not) or is below ``minimum``.
-    """
-    if not isinstance(value, int | np.integer) or isinstance(value, bool) or value < minimum:
-        raise InvalidArgument(f"{name} must be an integer >= {minimum}; got {value!r}")
-    return int(value)
-
-
 def validation_split(
     n_samples: int, fraction: Any, rng: np.random.Generator
 ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:

@@ -44,6 +44,7 @@ _PUBLIC: dict[str, str] = {
     "GearedDrive": "plants",
     "PlantWrapper": "plants",
     "QuantisedEncoder": "plants",
+    "command_delay": "plants",
     "unmodelled_plant": "plants",
 }
 
@@ -62,6 +63,7 @@ if TYPE_CHECKING:
         PinocchioPlant,
         PlantWrapper,
         QuantisedEncoder,
+        command_delay,
         make_plant,
         unmodelled_plant,
     )
@@ -89,6 +91,7 @@ __all__ = [
     "TorqueDisturbance",
     "as_plant",
     "check_run_size",
+    "command_delay",
     "compiled_closed_loop",
     "make_plant",
     "simulate",

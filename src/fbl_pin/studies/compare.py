@@ -70,14 +70,20 @@ CTC and FL with the URDF model 1.69e-2 rad. Trained on that plant's measured dat
   ``nctc-online-retrained`` (the all-input network, corrected online) 4.4e-4 rad (38x).
 
 ``drive-full`` adds the encoder (1.53e-5 rad per count, velocity from the counts'
-differences) and the one-sample delay. Model-based laws hardly notice (CTC 1.68e-2 rad),
-but networks trained on *that* plant's measured data fail (NCTC diverges at t = 1 s,
-NFL 0.59 rad, ``nctc-online-retrained`` diverges; training RMS 26 / 15 N m): the
-training accelerations are second differences of quantised positions, noisy by
-``resolution / dt²`` ≈ 15 rad/s² at 1 ms, larger than the excitation's accelerations.
-Measured-data controllers need the positions filtered before differencing;
-:mod:`fbl_pin.learning`'s experiment has no such option yet. ``nctc-online`` from the
-nominal network gains 2.5x there (6.8e-3 rad).
+differences) and the one-sample delay. Model-based laws hardly notice (CTC 1.68e-2 rad).
+Networks trained on that plant's measured counts as recorded fail (NCTC 12 rad, training
+RMS 29 / 14 N m): second differences of quantised positions are noisy by
+``resolution / dt²`` ≈ 15 rad/s² at 1 ms, more than the excitation's accelerations. The
+study therefore smooths the encoder plants' positions before differencing
+(:mod:`fbl_pin.learning.smoothing`, a zero-phase cubic Savitzky-Golay filter of
+:data:`~fbl_pin.learning.smoothing.ENCODER_SMOOTHING_WINDOW` = 201 samples) and pairs
+each motion with the command of the sample before, the one the delayed drive applied
+(``torque_delay``, found from the plant). Then ``nctc-retrained`` reaches 5.5e-4 rad (30x
+better than CTC; drive-friction without the encoder: 5.3e-4) and ``nfl-ff-retrained``
+9.0e-4 rad (19x better than FL); ``nfl-retrained`` 1.33e-2 rad, its no-feed-forward
+floor. The online laws correct from differences taken in the loop, causally, where no
+zero-phase smoothing applies: ``nctc-online`` from the nominal network gains 2.5x
+(6.8e-3 rad), ``nctc-online-retrained`` 2.1e-2 rad (no gain).
 
 The laws that adapt online need no measured data and no drive model: on
 ``drive-friction`` ``adaptive`` reaches 3.1e-6 rad (its inertial parameters absorb the
@@ -131,10 +137,12 @@ from ..learning import (
     DEFAULT_NFL_ITERATIONS,
     DEFAULT_SAMPLES,
     nctc_data,
+    nfl_data,
     train_nctc,
     train_nfl,
 )
 from ..learning.network_cache import cached_network
+from ..learning.smoothing import ENCODER_SMOOTHING_WINDOW
 from ..neural import (
     AffineNeuralModel,
     NeuralModel,
@@ -612,7 +620,12 @@ def _plant_digest() -> str:
 
 
 def _train_nctc_all_inputs(
-    plant: Robot | Plant, *, seed: int, samples: int, iterations: int | None
+    plant: Robot | Plant,
+    *,
+    seed: int,
+    samples: int,
+    iterations: int | None,
+    smoothing_window: int = 1,
 ) -> tuple[NeuralModel, TrainingReport]:
     """The default NCTC recipe with every joint's network seeing all ``[q, q̇, q̈]``.
 
@@ -622,9 +635,10 @@ def _train_nctc_all_inputs(
     thesis's selection drops q̇_n from the last joint's network because rigid-body
     dynamics do not depend on it (:func:`~fbl_pin.neural.nctc_input_indices`); a drive's
     viscous and Coulomb friction do. (The recipe has no input option yet.)
+    ``smoothing_window``: of :func:`~fbl_pin.learning.nctc_data`.
     """
     n = plant.nq
-    data = nctc_data(plant, seed=seed, samples=samples)
+    data = nctc_data(plant, seed=seed, samples=samples, smoothing_window=smoothing_window)
     model = NeuralModel(
         3 * n,
         nctc_input_indices(n, "all"),
@@ -661,11 +675,19 @@ class _Networks:
         self.described: dict[str, Any] = {}
 
     def get(
-        self, role: str, robot: str, key: str, plant: Robot | Plant, friction: bool = False
+        self,
+        role: str,
+        robot: str,
+        key: str,
+        plant: Robot | Plant,
+        friction: bool = False,
+        smoothing_window: int = 1,
     ) -> Network:
         """The ``role`` network trained on ``plant`` (``key`` names the plant).
 
         ``friction``: the plant has joint friction, so NCTC's networks see every input.
+        ``smoothing_window``: the measured positions are smoothed before differencing
+        (:func:`~fbl_pin.learning.collect_plant_data`; the encoder plants').
         """
         if (role, key) in self._trained:
             return self._trained[(role, key)]
@@ -676,17 +698,35 @@ class _Networks:
         reports: list[TrainingReport] = []
 
         def train_nctc_network() -> NeuralModel:
-            trainer = _train_nctc_all_inputs if inputs == "all" else train_nctc
-            network, report = trainer(
-                plant, seed=self.seed, samples=self.samples, iterations=iterations
-            )
+            if inputs == "all":
+                network, report = _train_nctc_all_inputs(
+                    plant,
+                    seed=self.seed,
+                    samples=self.samples,
+                    iterations=iterations,
+                    smoothing_window=smoothing_window,
+                )
+            else:
+                data = nctc_data(
+                    plant,
+                    seed=self.seed,
+                    samples=self.samples,
+                    smoothing_window=smoothing_window,
+                )
+                network, report = train_nctc(
+                    plant, seed=self.seed, iterations=iterations, data=data
+                )
             reports.append(report)
             return network
 
         def train_nfl_network() -> AffineNeuralModel:
-            network, report = train_nfl(
-                plant, seed=self.seed + 2, samples=self.samples, iterations=iterations
+            data = nfl_data(
+                plant,
+                seed=self.seed + 2,
+                samples=self.samples,
+                smoothing_window=smoothing_window,
             )
+            network, report = train_nfl(plant, seed=self.seed + 2, iterations=iterations, data=data)
             reports.append(report)
             return network
 
@@ -700,6 +740,7 @@ class _Networks:
             "samples": self.samples,
             "iterations": iterations,
             **({"plant_code": _plant_digest()} if friction else {}),
+            **({"smoothing_window": smoothing_window} if smoothing_window > 1 else {}),
         }
         network: Network
         if not self.cache:
@@ -714,6 +755,7 @@ class _Networks:
             "samples": self.samples,
             "max_iterations": iterations,
             "inputs": inputs if role == "nctc" else "x = [q, q̇] (α and β)",
+            "smoothing_window": smoothing_window,
             "cached": hit,
         }
         if reports:
@@ -755,6 +797,7 @@ def _controller(
                 key,
                 _plant(scenario, "mujoco", robot, drive),
                 friction="friction" in scenario.drive,
+                smoothing_window=ENCODER_SMOOTHING_WINDOW if "encoder" in scenario.drive else 1,
             )
         else:
             key = f"{robot.name} ({scenario.change}, Pinocchio)"

@@ -19,7 +19,7 @@ from ..plant import Plant
 from .pinocchio import PinocchioPlant
 
 if TYPE_CHECKING:
-    from .delay import ComputationDelay
+    from .delay import ComputationDelay, command_delay
     from .drives import SMALL_ARM_DRIVE, GearedDrive, unmodelled_plant
     from .encoder import QuantisedEncoder
     from .mujoco import MuJoCoPlant
@@ -62,6 +62,7 @@ __all__ = [
     "PinocchioPlant",
     "PlantWrapper",
     "QuantisedEncoder",
+    "command_delay",
     "make_plant",
     "unmodelled_plant",
 ]
@@ -74,6 +75,7 @@ _PUBLIC: dict[str, str] = {
     "MuJoCoPlant": "mujoco",
     "PlantWrapper": "wrapper",
     "QuantisedEncoder": "encoder",
+    "command_delay": "delay",
     "unmodelled_plant": "drives",
 }
 

@@ -70,3 +70,17 @@ class ComputationDelay(PlantWrapper):
             queue.extend(command for _ in range(self.delay))
         queue.append(command)
         return queue.popleft()
+
+
+def command_delay(plant: Plant) -> int:
+    """Sample periods between a commanded torque and the arm, through ``plant``'s wrappers.
+
+    The sum of the :class:`ComputationDelay` wrappers' delays (0 for a bare plant): the
+    commanded torque of row ``k`` of a run drives the arm over ``[t_{k+d}, t_{k+d+1})``.
+    """
+    delay = 0
+    while isinstance(plant, PlantWrapper):
+        if isinstance(plant, ComputationDelay):
+            delay += plant.delay
+        plant = plant.inner
+    return delay
