@@ -44,6 +44,10 @@ extensions += sorted(path.stem for path in (DOCS / "_ext").glob("*.py") if path.
 
 templates_path = ["_templates"]
 
+# MathJax from the site itself (docs/_ext/fbl_offline_math.py copies it), not from a CDN:
+# formulas render offline. Relative paths are relative to _static/.
+mathjax_path = "mathjax/tex-chtml.js"
+
 # Every cross-reference must resolve: warnings are errors in CI (-W --keep-going).
 nitpicky = True
 # The build machine has no internet, so intersphinx cannot fetch the inventories of NumPy,

@@ -331,3 +331,31 @@ def test_page_renders_with_its_navigation(
         assert f'href="{link}' in dom, link
     # The theme's script ran (it sets the colour mode on the root element).
     assert re.search(r'<html[^>]*data-mode="', dom), dom[:500]
+
+
+@pytest.mark.browser
+@pytest.mark.slow
+def test_formulas_render_offline_from_the_sites_own_mathjax(site: Build) -> None:
+    # The browser of these tests reaches no network (browser.BASE_FLAGS map every host to
+    # nothing), as a reader offline: a MathJax linked from a CDN leaves every formula as
+    # raw TeX and no <mjx-container> at all.
+    pages = sorted(
+        path
+        for path in site.html.glob("guide/*.html")
+        if 'class="math' in path.read_text(encoding="utf-8")
+    )
+    assert len(pages) >= 3  # controllers, robots, training, trajectories
+    for page in pages:
+        html = page.read_text(encoding="utf-8")
+        assert re.search(r'<script[^>]*src="\.\./_static/mathjax/tex-chtml\.js"', html), page
+        assert "cdn.jsdelivr" not in html and "mathjax@" not in html, page
+        dom = dump_dom(page, width=VIEW[0], height=VIEW[1], budget_ms=5000)
+        formulas = html.count('class="math')
+        # every formula typeset (a display of aligned equations may add containers), none
+        # left as TeX, none in MathJax's error box (an unknown macro, a missing extension)
+        assert dom.count("<mjx-container") >= formulas, page
+        assert "<mjx-merror" not in dom, page
+        assert "\\(" not in dom and "\\[" not in dom, page
+    # the fonts the CHTML output asks for are on the site
+    fonts = site.html / "_static" / "mathjax" / "output" / "chtml" / "fonts" / "woff-v2"
+    assert (fonts / "MathJax_Main-Regular.woff").is_file()
