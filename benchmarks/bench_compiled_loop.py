@@ -24,7 +24,10 @@ each (the C driver times its own runs, without process start-up), reported per s
 fixed and generic fbl_pin histories are compared (goal <= 1e-12), and MuJoCo's joint angles
 with fbl_pin's (two engines, one model: they agree to the integration error).
 ``--build-time`` also times a first build of the fixed loop (CasADi C generation and the
-compiler) by forcing a fresh library.
+compiler) by forcing a fresh library. ``--extra-flags "..."`` adds a contender: the fixed
+loop built with these flags on top of ``FAST_LOOP_FLAGS`` (e.g. the reassociation of
+``-fassociative-math -fno-signed-zeros -fno-trapping-math``), its time and its distance
+from the generic loop.
 """
 
 from __future__ import annotations
@@ -155,18 +158,26 @@ def first_build_seconds(controller: ComputedTorque, robot: object) -> float:
     return elapsed
 
 
+def history_gap(a: object, b: object) -> float:
+    """Largest difference of two runs' q, v, tau and y histories."""
+    return max(float(np.abs(getattr(a, f) - getattr(b, f)).max()) for f in ("q", "v", "tau", "y"))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", nargs="+", default=["two_link", "ur5", "panda"])
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--build-time", action="store_true", help="time a fresh fixed build")
+    parser.add_argument("--extra-flags", help="also time the fixed loop with these flags added")
     options = parser.parse_args()
+    extra = shlex.split(options.extra_flags) if options.extra_flags else []
     print(f"2 s at 1 kHz ({SAMPLES} samples), CTC, RK4; minimum of {options.repeats} runs")
     print(
         f"{'robot':<9}{'fixed':>10}{'generic':>10}{'MuJoCo C':>10}{'step':>10}   [us/sample]"
         f"{'MuJoCo/fixed':>14}{'generic/fixed':>15}{'step/budget':>13}"
         f"{'|fixed-generic|':>17}{'|q_mj-q|':>10}"
         + (f"{'build [s]':>11}" if options.build_time else "")
+        + (f"{'+flags':>9}{'|+flags-generic|':>18}" if extra else "")
     )
     for name in options.robots:
         robot = load_robot(name)
@@ -178,16 +189,22 @@ def main() -> None:
         build = first_build_seconds(controller, robot) if options.build_time else None
         fixed = CompiledClosedLoop(controller, robot, fixed_params=True)
         generic = CompiledClosedLoop(controller, robot)
+        loops = [("fixed", fixed), ("generic", generic)]
+        if extra:
+            flags = (*FAST_LOOP_FLAGS, *extra)
+            loops.append(
+                ("flags", CompiledClosedLoop(controller, robot, fixed_params=True, flags=flags))
+            )
         runs = {
             label: (lambda loop=loop, x=zeros, r=reference: loop.run(x, x, *r, DT))
-            for label, loop in (("fixed", fixed), ("generic", generic))
+            for label, loop in loops
         }
         gains = controller.gains
         kp = np.broadcast_to(np.asarray(gains.kp, dtype=float), (n,)).copy()
         kv = np.broadcast_to(np.asarray(gains.kv, dtype=float), (n,)).copy()
         # Interleaved rounds (each contender 3 runs per round), so that a slow spell of the
         # shared machine hits all three; the minimum over all runs is kept.
-        best = dict.fromkeys(("fixed", "generic", "mujoco", "step"), np.inf)
+        best = dict.fromkeys((*runs, "mujoco", "step"), np.inf)
         for _ in range(max(1, options.repeats // 3)):
             for label, run in runs.items():
                 best[label] = min(best[label], best_of(run, repeats=3))
@@ -196,17 +213,15 @@ def main() -> None:
             step = plant_step_seconds(fixed.functions["plant"], n, 3) * SAMPLES
             best["step"] = min(best["step"], step)
         a, b = runs["fixed"](), runs["generic"]()
-        gap = max(
-            float(np.abs(getattr(a, f) - getattr(b, f)).max()) for f in ("q", "v", "tau", "y")
-        )
         per = {label: seconds / SAMPLES * 1e6 for label, seconds in best.items()}
         print(
             f"{name:<9}{per['fixed']:>10.3f}{per['generic']:>10.3f}{per['mujoco']:>10.3f}"
             f"{per['step']:>10.3f}{'':>14}{per['mujoco'] / per['fixed']:>14.1f}x"
             f"{per['generic'] / per['fixed']:>14.2f}x{per['step'] / (per['mujoco'] / 8):>13.2f}"
-            f"{gap:>17.1e}"
+            f"{history_gap(a, b):>17.1e}"
             f"{np.abs(q_mujoco - a.q).max():>10.1e}"
             + (f"{build:>11.1f}" if build is not None else "")
+            + (f"{per['flags']:>9.3f}{history_gap(runs['flags'](), b):>18.1e}" if extra else "")
         )
 
 

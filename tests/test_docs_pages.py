@@ -18,6 +18,7 @@ import importlib
 import re
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 from docutils import nodes
@@ -61,13 +62,12 @@ def _html(*children: nodes.Node) -> str:
 
 
 # -- the choosing page -------------------------------------------------------------------------
-@pytest.mark.slow
-def test_choosing_table_is_the_comparison_and_the_physics():
-    """The docs build's comparison: every row, every number, and what physics says of them."""
-    comparison = choosing.comparison_for(choosing.QUICK_ITERATIONS)
-    rows = choosing.choices(comparison)
+def _table_of(scenario: str) -> tuple[fp.Comparison, dict[str, Any]]:
+    """The docs build's comparison of ``scenario``, checked row for row against its table."""
+    comparison = choosing.comparison_for(choosing.QUICK_ITERATIONS, scenario)
+    rows = choosing.choices(comparison, scenario)
     # one row per controller of the study, in its order: every joint-space law the study
-    # trains for, then the network laws retrained on the changed arm
+    # trains for, then the network laws retrained on the scenario's true arm
     assert [row.controller for row in rows] == choosing.entries()
     assert {row.law for row in rows} == {
         name for name, law in LAWS.items() if not law.task_space and law.network != "nfl-literal"
@@ -85,7 +85,18 @@ def test_choosing_table_is_the_comparison_and_the_physics():
         ]
         assert cell[6] == ("yes" if LAWS[choice.law].casadi_form else "no")
         assert choosing.value(rows, f"{choice.controller}/max") == cell[3]
-    by_name = {row.controller: row for row in rows}
+        role = f"{scenario}:{choice.controller}/final"
+        assert choosing.value(rows, choosing.role_target(role)[1]) == cell[4]
+    # the networks were trained as the page states
+    assert comparison.settings["training_samples"] == choosing.SAMPLES
+    assert comparison.settings["training_iterations"] == choosing.QUICK_ITERATIONS
+    return comparison, {row.controller: row for row in rows}
+
+
+@pytest.mark.slow
+def test_choosing_table_is_the_comparison_and_the_physics():
+    """The docs build's comparison: every row, every number, and what physics says of them."""
+    _, by_name = _table_of("mass-change-0")
     # CTC with the nominal model after the thesis's mass change: 0.0277 / 0.1048 rad
     # (tests/test_compare.py; thesis Fig. 5.5-5.6 read 0.027 / 0.09), worst joint 0.1048
     assert by_name["ctc"].max_error == pytest.approx(0.1048, rel=0.01)
@@ -107,9 +118,23 @@ def test_choosing_table_is_the_comparison_and_the_physics():
     assert by_name["nfl-retrained"].max_error == pytest.approx(
         max(ideal.metrics.max_abs_error), rel=0.25
     )
-    # the networks were trained as the page states
-    assert comparison.settings["training_samples"] == choosing.SAMPLES
-    assert comparison.settings["training_iterations"] == choosing.QUICK_ITERATIONS
+
+
+@pytest.mark.slow
+def test_choosing_drive_table_is_the_comparison_and_the_physics():
+    """The page's second table: the arm with the geared drives its URDF does not state."""
+    _, by_name = _table_of("drive-full")
+    # CTC with the URDF model misses ~1 N m of friction and 1 kg m² of rotor inertia per
+    # joint: 1.68e-2 rad, deterministic (tests/test_compare.py runs the same scenario)
+    assert by_name["ctc"].max_error == pytest.approx(0.0168, rel=0.02)
+    assert by_name["fl"].max_error == pytest.approx(by_name["ctc"].max_error, rel=1e-6)
+    # networks trained on this arm's measured (smoothed encoder) data learn the drives:
+    # >= 5x below the model-based law with the same outer loop, as tests/test_compare.py
+    # asserts at the recipes' iterations (measured here, at 200: 14x and 18x)
+    assert by_name["ctc"].max_error >= 5 * by_name["nctc-retrained"].max_error
+    assert by_name["fl"].max_error >= 5 * by_name["nfl-ff-retrained"].max_error
+    assert by_name["nctc-retrained"].data == "10,000 samples, arm with its drives"
+    assert by_name["nctc"].data == "10,000 samples, nominal arm"
 
 
 def _row(controller: str, error: float | None = 0.01) -> ComparisonRow:
@@ -148,6 +173,11 @@ def test_choosing_rows_say_what_each_law_needs():
         choosing.value(list(rows.values()), "lqr/max")
     with pytest.raises(ValueError, match="field must be one of"):
         choosing.value(list(rows.values()), "ctc/median")
+    # a role names its scenario, or reads the thesis's mass change
+    assert choosing.role_target("ctc/max") == ("mass-change-0", "ctc/max")
+    assert choosing.role_target("drive-full:ctc/max") == ("drive-full", "ctc/max")
+    with pytest.raises(ValueError, match="scenario must be one of"):
+        choosing.role_target("payload-ur5:ctc/max")
     # the command on the page is the CLI's spelling of the same comparison
     command = choosing.command(choosing.QUICK_ITERATIONS)
     assert "--scenarios mass-change-0 --plants pinocchio --quick --samples 10000" in command

@@ -4,30 +4,43 @@ The page ``choosing.md`` holds no number typed by hand. At build time this exten
 the comparison study (:func:`fbl_pin.compare`) once, on a reduced, stated subset, and the
 page's directive and role read its rows:
 
-- ``{fbl-choosing-table}``: one row per controller: the model and the data it needs, its
-  error under the thesis's mass change, its compute time per sample and whether it
-  generates C (the registry's ``casadi_form``);
-- ``{fbl-choosing-figure}``: the comparison's figure of that run (worst-joint error);
-- ``{fbl-choosing-command}``: the command that produced the numbers (a literal block);
-- the role ``fbl-compare``, written ``{fbl-compare}`ctc/max``` in MyST: one number of the
-  table in the prose (``max``: max error over the run [rad], ``final``: over the last
-  0.5 s [rad], ``compute``: compute time per sample [µs], ``torque``: peak torque [N m]).
+- ``{fbl-choosing-table} [scenario]``: one row per controller: the model and the data it
+  needs, its error in the scenario, its compute time per sample and whether it generates C
+  (the registry's ``casadi_form``);
+- ``{fbl-choosing-figure} [scenario]``: the comparison's figure of that run (worst-joint
+  error);
+- ``{fbl-choosing-command} [scenario]``: the command that produced the numbers;
+- the role ``fbl-compare``, written ``{fbl-compare}`ctc/max``` or
+  ``{fbl-compare}`drive-full:ctc/max``` in MyST: one number of a table in the prose
+  (``max``: max error over the run [rad], ``final``: over the last 0.5 s [rad],
+  ``compute``: compute time per sample [µs], ``torque``: peak torque [N m]).
+
+The scenario is one of :data:`CASES` (``mass-change-0`` when none is named).
 
 What runs (and why this subset)
 -------------------------------
-The scenario ``mass-change-0`` (the thesis's two-link arm and quintic, masses 2/3 → 2.5/1 kg
-from t = 0, controllers keeping the nominal model) on the Pinocchio plant, with every
-joint-space law of the registry and each network law's ``-retrained`` twin: 16 runs of
-2 s. That is the scenario the issue asks for ("error under a mass change"); the other
-scenarios (payload, drives, MuJoCo) are in ``benchmarks/README.md`` and ``fbl-pin compare``.
+Two scenarios, each with every joint-space law of the registry and each network law's
+``-retrained`` twin (16 runs of 2 s):
+
+- ``mass-change-0`` (the thesis's two-link arm and quintic, masses 2/3 → 2.5/1 kg from
+  t = 0, controllers keeping the nominal model) on the Pinocchio plant: the thesis's
+  question, the error under a mass change;
+- ``drive-full`` (the same arm and move on MuJoCo with the geared drives a URDF does not
+  state: friction, rotor inertia, encoder quantisation, a one-sample delay): the arm as
+  it is built, where the ``-retrained`` networks learn from its measured data.
+
+The other scenarios (the change at 1 s, the UR5 payload, back-and-forth, drive-friction)
+are in ``benchmarks/README.md`` and ``fbl-pin compare``.
 The networks are trained with 10,000 measured samples and 200 Levenberg-Marquardt
 iterations (``fbl-pin compare --quick``), not the recipes' 500 / 300, to bound the cost on
-a cold network cache: the four networks (NCTC and NFL, nominal and changed plant) train in
-about 50 CPU-s (measured 2026-12-15: 51 CPU-s, 173 s wall on the shared 2-core machine at
-load 8; the recipes' defaults: 88 CPU-s). They are kept in the network cache
-(``~/.cache/fbl_pin/networks``), and ``tests/test_docs_pages.py`` runs this very
-comparison (and checks the table against it), so in CI, where the docs are built after the
-tests, the build reads them back: the comparison then takes about 4 s (measured: 3.7 s).
+a cold network cache: six networks (NCTC and NFL, on the nominal arm, the changed arm and
+the arm with drives; the nominal two serve both tables) train in about 80 CPU-s
+(measured 2026-12-15: the mass change's four 51 CPU-s, the drives' two and the drive
+table's 16 runs 81 s wall beside a CI run; the recipes' defaults: 88 CPU-s for the first
+four). They are kept in the network cache (``~/.cache/fbl_pin/networks``), and
+``tests/test_docs_pages.py`` runs these very comparisons (and checks the tables against
+them), so in CI, where the docs are built after the tests, the build reads them back: the
+comparisons then take a few seconds each (measured: 3.7 s for the mass change).
 ``-D fbl_pin_compare_iterations=0`` uses the recipes' defaults.
 
 Nothing is computed when ``fbl_pin_studies`` is ``"skip"`` (``-D fbl_pin_studies=skip``):
@@ -56,10 +69,31 @@ from fbl_pin.studies.compare import FINAL_WINDOW, RETRAINED, SCENARIOS
 
 logger = logging.getLogger(__name__)
 
-#: The scenario of the table.
+
+@dataclass(frozen=True)
+class Case:
+    """One table of the page: a scenario of the comparison on one plant.
+
+    Attributes
+    ----------
+    plant : str
+        The plant it runs on.
+    trained_on : str
+        What the ``-retrained`` networks are trained on (the "data needed" column).
+    """
+
+    plant: str
+    trained_on: str
+
+
+#: The page's tables, by scenario: the thesis's mass change on Pinocchio, and the geared
+#: drives a URDF does not state (friction, rotor inertia, encoder, delay) on MuJoCo.
+CASES: dict[str, Case] = {
+    "mass-change-0": Case("pinocchio", "changed arm"),
+    "drive-full": Case("mujoco", "arm with its drives"),
+}
+#: The scenario of a directive or role that names none.
 SCENARIO = "mass-change-0"
-#: The plant of the table.
-PLANT = "pinocchio"
 #: Training samples per network (the study's default, the thesis's 10,000).
 SAMPLES = 10_000
 #: Levenberg-Marquardt iterations per network (``fbl-pin compare --quick``).
@@ -129,21 +163,22 @@ def entries() -> list[str]:
     return names + [name + RETRAINED for name in names if LAWS[name].network is not None]
 
 
-def _data_needed(law_name: str, retrained: bool, samples: int) -> str:
+def _data_needed(law_name: str, retrained: bool, samples: int, trained_on: str) -> str:
     law = LAWS[law_name]
-    where = "changed" if retrained else "nominal"
-    offline = f"{samples:,} samples, {where} arm" if law.network else "none"
+    where = trained_on if retrained else "nominal arm"
+    offline = f"{samples:,} samples, {where}" if law.network else "none"
     if law.needs_sample_time:
         return f"{offline}; online" if law.network else "none (online)"
     return offline
 
 
-def choices(comparison: fp.Comparison) -> list[Choice]:
-    """The table's rows: one per controller of ``comparison``'s scenario and plant."""
+def choices(comparison: fp.Comparison, scenario: str = SCENARIO) -> list[Choice]:
+    """The table's rows: one per controller of ``comparison`` in ``scenario`` (a case)."""
     samples = int(comparison.settings.get("training_samples") or SAMPLES)
+    case = CASES[scenario]
     rows = []
     for row in comparison.rows:
-        if (row.scenario, row.plant) != (SCENARIO, PLANT):
+        if (row.scenario, row.plant) != (scenario, case.plant):
             continue
         retrained = row.controller.endswith(RETRAINED) and row.controller not in LAWS
         law = row.controller[: -len(RETRAINED)] if retrained else row.controller
@@ -152,7 +187,7 @@ def choices(comparison: fp.Comparison) -> list[Choice]:
                 controller=row.controller,
                 law=law,
                 model=MODEL_NEEDED.get(law, "see the law's page"),
-                data=_data_needed(law, retrained, samples),
+                data=_data_needed(law, retrained, samples, case.trained_on),
                 max_error=None if row.diverged else row.worst_error,
                 final_error=None if row.diverged else row.worst_final_error,
                 compute_us=None if row.compute_time is None else row.compute_time * 1e6,
@@ -197,49 +232,68 @@ def iterations_of(config: Any) -> int | None:
     return None if value == 0 else value
 
 
-def command(iterations: int | None) -> str:
+def command(iterations: int | None, scenario: str = SCENARIO) -> str:
     """The command line that makes the same numbers."""
     quick = " --quick" if iterations == QUICK_ITERATIONS else ""
     return (
-        f"fbl-pin compare --scenarios {SCENARIO} --plants {PLANT}{quick} "
+        f"fbl-pin compare --scenarios {scenario} --plants {CASES[scenario].plant}{quick} "
         f"--samples {SAMPLES} --controllers {','.join(entries())} --out out/choosing"
     )
 
 
-def python_call(iterations: int | None) -> str:
+def python_call(iterations: int | None, scenario: str = SCENARIO) -> str:
     """The Python call the extension makes."""
     return (
-        f'fp.compare(["{SCENARIO}"], {entries()!r}, plants=["{PLANT}"], '
+        f'fp.compare(["{scenario}"], {entries()!r}, plants=["{CASES[scenario].plant}"], '
         f"samples={SAMPLES}, iterations={iterations})"
     )
 
 
-#: One comparison per build process, by iterations.
-_COMPARISONS: dict[int | None, fp.Comparison] = {}
+#: One comparison per build process, by iterations and scenario.
+_COMPARISONS: dict[tuple[int | None, str], fp.Comparison] = {}
 #: Wall time of each comparison [s].
-_SECONDS: dict[int | None, float] = {}
+_SECONDS: dict[tuple[int | None, str], float] = {}
 
 
-def comparison_for(iterations: int | None) -> fp.Comparison:
-    """The build's comparison (run once per process and setting)."""
-    if iterations not in _COMPARISONS:
+def comparison_for(iterations: int | None, scenario: str = SCENARIO) -> fp.Comparison:
+    """The build's comparison of ``scenario`` (run once per process and setting)."""
+    key = (iterations, scenario)
+    if key not in _COMPARISONS:
         logger.info(
             "fbl_pin docs: running %s (networks missing from the network cache are trained "
-            "first: about 50 CPU-s cold)",
-            python_call(iterations),
+            "first: about 50 CPU-s cold per scenario)",
+            python_call(iterations, scenario),
         )
         start = time.perf_counter()
-        _COMPARISONS[iterations] = fp.compare(
-            [SCENARIO],
+        _COMPARISONS[key] = fp.compare(
+            [scenario],
             entries(),
-            plants=[PLANT],
+            plants=[CASES[scenario].plant],
             samples=SAMPLES,
             iterations=iterations,
             progress=True,
         )
-        _SECONDS[iterations] = time.perf_counter() - start
-        logger.info("fbl_pin docs: the comparison took %.1f s", _SECONDS[iterations])
-    return _COMPARISONS[iterations]
+        _SECONDS[key] = time.perf_counter() - start
+        logger.info("fbl_pin docs: the comparison took %.1f s", _SECONDS[key])
+    return _COMPARISONS[key]
+
+
+def case_of(directive: SphinxDirective) -> str:
+    """The scenario a directive names (its optional argument), checked against CASES.
+
+    Raises
+    ------
+    sphinx.util.docutils.SphinxDirective.error
+        (a directive error, reported at the directive's line) for a scenario the page
+        has no case for.
+    """
+    scenario = directive.arguments[0] if directive.arguments else SCENARIO
+    if scenario not in CASES:
+        raise directive.error(
+            f"unknown scenario {scenario!r} for this page; choose one of {list(CASES)} "
+            "(docs/_ext/fbl_choosing.py CASES)"
+        )
+    return scenario
 
 
 def _skipped() -> list[nodes.Node]:
@@ -260,63 +314,69 @@ def _studies_skipped(config: Any) -> bool:
 
 
 class ChoosingTable(SphinxDirective):
-    """``{fbl-choosing-table}``: the table of the comparison's controllers."""
+    """``{fbl-choosing-table} [scenario]``: the table of the comparison's controllers."""
 
     has_content = False
+    optional_arguments = 1
 
     def run(self) -> list[nodes.Node]:
         """The table, captioned with the scenario and the training settings."""
         if _studies_skipped(self.config):
             return _skipped()
+        scenario = case_of(self)
         iterations = iterations_of(self.config)
-        comparison = comparison_for(iterations)
-        scenario = SCENARIOS[SCENARIO]
+        comparison = comparison_for(iterations, scenario)
         caption = (
-            f"{scenario.name} on the {PLANT} plant; networks: {SAMPLES:,} samples, "
-            f"{iterations or 'the recipes default'} LM iterations, seed "
+            f"{SCENARIOS[scenario].name} on the {CASES[scenario].plant} plant; networks: "
+            f"{SAMPLES:,} samples, {iterations or 'the recipes default'} LM iterations, seed "
             f"{comparison.settings.get('seed')}"
         )
-        return [table_node(choices(comparison), caption)]
+        return [table_node(choices(comparison, scenario), caption)]
 
 
 class ChoosingFigure(SphinxDirective):
-    """``{fbl-choosing-figure}``: the comparison's error figure of the scenario."""
+    """``{fbl-choosing-figure} [scenario]``: the comparison's error figure of the scenario."""
 
     has_content = False
+    optional_arguments = 1
 
     def run(self) -> list[nodes.Node]:
         """An image node of the figure, written next to the doctrees."""
         if _studies_skipped(self.config):
             return _skipped()
-        comparison = comparison_for(iterations_of(self.config))
+        scenario = case_of(self)
+        comparison = comparison_for(iterations_of(self.config), scenario)
         folder = Path(self.env.doctreedir) / "fbl_pin_studies" / "choosing"
         folder.mkdir(parents=True, exist_ok=True)
-        path = folder / f"{SCENARIO}.png"
-        comparison.figure(SCENARIO).savefig(path, dpi=100)
+        path = folder / f"{scenario}.png"
+        comparison.figure(scenario).savefig(path, dpi=100)
         figure = nodes.figure()
-        figure += nodes.image(uri=image_uri(path, self.env), alt=f"errors of {SCENARIO}")
+        figure += nodes.image(uri=image_uri(path, self.env), alt=f"errors of {scenario}")
         figure += nodes.caption(
-            text=f"Worst-joint tracking error of every controller in {SCENARIO} (log scale)."
+            text=f"Worst-joint tracking error of every controller in {scenario} (log scale)."
         )
         return [figure]
 
 
 class ChoosingCommand(SphinxDirective):
-    """``{fbl-choosing-command}``: the command and the Python call behind the numbers."""
+    """``{fbl-choosing-command} [scenario]``: the command and Python call behind the numbers."""
 
     has_content = False
+    optional_arguments = 1
 
     def run(self) -> list[nodes.Node]:
         """Two literal blocks and the build's run time."""
+        scenario = case_of(self)
         iterations = iterations_of(self.config)
-        shell = nodes.literal_block(text=command(iterations), language="console")
-        python = nodes.literal_block(text=python_call(iterations), language="python")
+        shell = nodes.literal_block(text=command(iterations, scenario), language="console")
+        python = nodes.literal_block(text=python_call(iterations, scenario), language="python")
         out: list[nodes.Node] = [shell, python]
-        if iterations in _SECONDS:
+        seconds = _SECONDS.get((iterations, scenario))
+        if seconds is not None:
             out.append(
                 nodes.paragraph(
-                    text=f"This build ran it in {_SECONDS[iterations]:.1f} s (wall, including "
-                    "any training of networks missing from the cache)."
+                    text=f"This build ran it in {seconds:.1f} s (wall, including any training "
+                    "of networks missing from the cache)."
                 )
             )
         return out
@@ -329,6 +389,21 @@ FIELDS = {
     "compute": "compute_us",
     "torque": "peak_torque",
 }
+
+
+def role_target(text: str) -> tuple[str, str]:
+    """``"drive-full:ctc/max"`` → ``("drive-full", "ctc/max")``; no scenario: the default.
+
+    Raises
+    ------
+    ValueError
+        For a scenario the page has no case for.
+    """
+    scenario, _, rest = text.rpartition(":")
+    scenario = scenario or SCENARIO
+    if scenario not in CASES:
+        raise ValueError(f"{text!r}: the scenario must be one of {list(CASES)}")
+    return scenario, rest
 
 
 def value(rows: list[Choice], text: str) -> str:
@@ -349,15 +424,16 @@ def value(rows: list[Choice], text: str) -> str:
 
 
 class CompareValue(SphinxRole):
-    """``{fbl-compare}`ctc/max```: one number of the table, in the prose."""
+    """``{fbl-compare}`[scenario:]ctc/max```: one number of a table, in the prose."""
 
     def run(self) -> tuple[list[nodes.Node], list[nodes.system_message]]:
         """A text node with the number (``…`` when the studies are skipped)."""
         if _studies_skipped(self.config):
             return [nodes.Text("…")], []
-        rows = choices(comparison_for(iterations_of(self.config)))
         try:
-            return [nodes.Text(value(rows, self.text))], []
+            scenario, target = role_target(self.text)
+            rows = choices(comparison_for(iterations_of(self.config), scenario), scenario)
+            return [nodes.Text(value(rows, target))], []
         except ValueError as error:
             message = self.inliner.reporter.error(str(error), line=self.lineno)
             return [nodes.problematic(self.rawtext, self.rawtext)], [message]
