@@ -373,6 +373,7 @@ def test_measured_data_controllers_beat_the_nominal_model_on_unmodelled_drives()
     assert worst("fl-thesis") >= 2 * worst("nfl-retrained")
 
 
+@pytest.mark.slow
 def test_measured_data_controllers_learn_through_an_encoder_and_a_delay():
     """drive-full: the drives of drive-friction read through encoders, one sample late.
 
@@ -382,7 +383,7 @@ def test_measured_data_controllers_learn_through_an_encoder_and_a_delay():
     N m). The study smooths the counts first (Savitzky-Golay, 201 samples:
     :data:`fbl_pin.learning.smoothing.ENCODER_SMOOTHING_WINDOW`) and pairs each motion
     with the command of the sample before (the drive's delay). The networks then win by
-    the 5x of drive-friction (measured 30x for NCTC, 19x for NFL with feed-forward, at
+    the 5x of drive-friction (measured 16x for NCTC, 17x for NFL with feed-forward, at
     the settings of ``fbl-pin compare``, trained now).
     """
     comparison = fp.compare(
@@ -401,9 +402,10 @@ def test_measured_data_controllers_learn_through_an_encoder_and_a_delay():
     assert worst("fl") >= 5 * worst("nfl-ff-retrained")
     networks = comparison.settings["networks"].values()
     assert {described["smoothing_window"] for described in networks} == {201}
-    # the quantisation is averaged out of the fit: training RMS measured NCTC 0.89 / 0.57
-    # and NFL 0.92 / 0.60 N m, against 29 / 14 unsmoothed. What remains over
-    # drive-friction's 0.27 / 0.17 is torque jitter the PD loop adds in answer to the
-    # counts, which no smoothing of the positions removes.
+    # the quantisation is averaged out of the fit: training RMS measured NCTC 0.86 / 0.57
+    # and NFL 0.87 / 0.59 N m, against 29 / 14 unsmoothed. What remains over
+    # drive-friction's 0.27 / 0.17 is the label error the smoothed counts still carry:
+    # quantising an ideal run's positions afterwards and smoothing them at 201 leaves
+    # 0.70 / 0.40 N m RMS (the quantisation left over and the filter's bias).
     for described in networks:
         assert max(described["train_rms"]) < 1.2

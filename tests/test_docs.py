@@ -344,7 +344,7 @@ def test_formulas_render_offline_from_the_sites_own_mathjax(site: Build) -> None
         for path in site.html.glob("guide/*.html")
         if 'class="math' in path.read_text(encoding="utf-8")
     )
-    assert len(pages) >= 3  # controllers, robots, training, trajectories
+    assert len(pages) >= 4  # controllers, robots, training, trajectories
     for page in pages:
         html = page.read_text(encoding="utf-8")
         assert re.search(r'<script[^>]*src="\.\./_static/mathjax/tex-chtml\.js"', html), page
@@ -359,3 +359,5 @@ def test_formulas_render_offline_from_the_sites_own_mathjax(site: Build) -> None
     # the fonts the CHTML output asks for are on the site
     fonts = site.html / "_static" / "mathjax" / "output" / "chtml" / "fonts" / "woff-v2"
     assert (fonts / "MathJax_Main-Regular.woff").is_file()
+    # and MathJax's licence with the files it covers (Apache-2.0)
+    assert "Apache License" in (site.html / "_static" / "mathjax" / "LICENSE").read_text()

@@ -85,8 +85,8 @@ def _table_of(scenario: str) -> tuple[fp.Comparison, dict[str, Any]]:
         ]
         assert cell[6] == ("yes" if LAWS[choice.law].casadi_form else "no")
         assert choosing.value(rows, f"{choice.controller}/max") == cell[3]
-        role = f"{scenario}:{choice.controller}/final"
-        assert choosing.value(rows, choosing.role_target(role)[1]) == cell[4]
+        named, target = choosing.role_target(f"{scenario}:{choice.controller}/final")
+        assert named == scenario and choosing.value(rows, target) == cell[4]
     # the networks were trained as the page states
     assert comparison.settings["training_samples"] == choosing.SAMPLES
     assert comparison.settings["training_iterations"] == choosing.QUICK_ITERATIONS
@@ -129,10 +129,13 @@ def test_choosing_drive_table_is_the_comparison_and_the_physics():
     assert by_name["ctc"].max_error == pytest.approx(0.0168, rel=0.02)
     assert by_name["fl"].max_error == pytest.approx(by_name["ctc"].max_error, rel=1e-6)
     # networks trained on this arm's measured (smoothed encoder) data learn the drives:
-    # >= 5x below the model-based law with the same outer loop, as tests/test_compare.py
-    # asserts at the recipes' iterations (measured here, at 200: 14x and 18x)
-    assert by_name["ctc"].max_error >= 5 * by_name["nctc-retrained"].max_error
-    assert by_name["fl"].max_error >= 5 * by_name["nfl-ff-retrained"].max_error
+    # an order of magnitude below the model-based law with the same outer loop, as the
+    # page says (measured here, at 200 iterations: 15x and 16x)
+    assert by_name["ctc"].max_error >= 10 * by_name["nctc-retrained"].max_error
+    assert by_name["fl"].max_error >= 10 * by_name["nfl-ff-retrained"].max_error
+    # the online correction, from causal differences of the counts, gains little or
+    # nothing, as the page says (measured 0.016 against CTC's 0.0168 rad)
+    assert by_name["nctc-online-retrained"].max_error > 0.5 * by_name["ctc"].max_error
     assert by_name["nctc-retrained"].data == "10,000 samples, arm with its drives"
     assert by_name["nctc"].data == "10,000 samples, nominal arm"
 

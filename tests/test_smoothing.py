@@ -71,13 +71,44 @@ def test_bad_positions_are_refused():
         smooth_positions(np.zeros(20), 11)
 
 
-def test_the_experiment_checks_its_window_before_it_runs(two_link):
+def test_the_experiment_checks_its_options_before_it_runs(two_link, monkeypatch):
+    def no_run(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the experiment ran before its options were checked")
+
+    monkeypatch.setattr(fp.learning.experiment, "simulate", no_run)
+    monkeypatch.setattr(fp.learning.experiment.QuinticMoves, "random", no_run)
     with pytest.raises(fp.InvalidArgument, match="smoothing_window must be an odd number"):
         nctc_data(two_link, samples=100, smoothing_window=20)
-    with pytest.raises(fp.InvalidArgument, match="must not exceed"):
-        nctc_data(two_link, samples=10, stride=1, smoothing_window=201)
+    with pytest.raises(fp.InvalidArgument, match="torque_delay must be an integer >= 0"):
+        nctc_data(two_link, samples=100, torque_delay=-1)
     with pytest.raises(fp.InvalidArgument, match="torque_delay must be an integer >= 0"):
         collect_plant_data(two_link, fp.Quintic([0, 0], [1, 1], 1.0), 100, torque_delay=-1)
+    with pytest.raises(fp.InvalidArgument, match="20,000,000 for the smoothing"):
+        collect_plant_data(
+            two_link, fp.Quintic([0, 0], [1, 1], 1.0), 100, smoothing_window=20_000_001
+        )
+
+
+def test_smoothed_data_are_exact_to_their_ends(two_link):
+    # On the exact plant with no encoder, smoothing must not spoil any row: each kept
+    # position has its centred window (the experiment runs window // 2 samples more at
+    # each end). An end fit instead cannot follow the start from rest: it put 18 N m of
+    # label error into the first rows at 201 samples before the margin existed.
+    data = nctc_data(two_link, seed=5, samples=1000, stride=1, smoothing_window=41)
+    assert data.info["smoothing_window"] == 41 and type(data.info["smoothing_window"]) is int
+    model = np.array(
+        [
+            two_link.inverse_dynamics(q, v, a)
+            for q, v, a in zip(data.q, data.dq, data.ddq, strict=True)
+        ]
+    )
+    # what is left is the cubic's bias over 41 ms, largest in the first rows, where the
+    # PD loop is still catching the reference after its start from rest: measured
+    # 0.047 N m at worst (1e-4 N m in the last rows), against torques of ~100 N m
+    assert np.abs(model - data.tau).max() < 0.1
+    # an integer of numpy's is taken and stored as an int (the network file is JSON)
+    data = nctc_data(two_link, samples=50, stride=1, smoothing_window=np.int64(5))
+    assert type(data.info["smoothing_window"]) is int
 
 
 def test_each_motion_is_paired_with_the_torque_that_drove_it_through_a_delay(two_link):

@@ -34,10 +34,10 @@ are in ``benchmarks/README.md`` and ``fbl-pin compare``.
 The networks are trained with 10,000 measured samples and 200 Levenberg-Marquardt
 iterations (``fbl-pin compare --quick``), not the recipes' 500 / 300, to bound the cost on
 a cold network cache: six networks (NCTC and NFL, on the nominal arm, the changed arm and
-the arm with drives; the nominal two serve both tables) train in about 80 CPU-s
-(measured 2026-12-15: the mass change's four 51 CPU-s, the drives' two and the drive
-table's 16 runs 81 s wall beside a CI run; the recipes' defaults: 88 CPU-s for the first
-four). They are kept in the network cache (``~/.cache/fbl_pin/networks``), and
+the arm with drives; the nominal two serve both tables) train in about 100 CPU-s
+(measured 2026-12-15: the mass change's four 51 CPU-s; the drives' two with the drive
+table's 16 runs 45 s wall; the recipes' defaults: 88 CPU-s for the first four). They are
+kept in the network cache (``~/.cache/fbl_pin/networks``), and
 ``tests/test_docs_pages.py`` runs these very comparisons (and checks the tables against
 them), so in CI, where the docs are built after the tests, the build reads them back: the
 comparisons then take a few seconds each (measured: 3.7 s for the mass change).
@@ -261,7 +261,7 @@ def comparison_for(iterations: int | None, scenario: str = SCENARIO) -> fp.Compa
     if key not in _COMPARISONS:
         logger.info(
             "fbl_pin docs: running %s (networks missing from the network cache are trained "
-            "first: about 50 CPU-s cold per scenario)",
+            "first: 40-80 s cold per scenario)",
             python_call(iterations, scenario),
         )
         start = time.perf_counter()
@@ -283,9 +283,8 @@ def case_of(directive: SphinxDirective) -> str:
 
     Raises
     ------
-    sphinx.util.docutils.SphinxDirective.error
-        (a directive error, reported at the directive's line) for a scenario the page
-        has no case for.
+    docutils.parsers.rst.DirectiveError
+        For a scenario the page has no case for (reported at the directive's line).
     """
     scenario = directive.arguments[0] if directive.arguments else SCENARIO
     if scenario not in CASES:

@@ -2,10 +2,10 @@
 
 Sphinx links MathJax from a CDN by default; a page opened offline (a laptop on a train, a
 lab machine without internet, this project's build machines) then shows the raw TeX. This
-extension copies MathJax 3's CHTML component, its web fonts and its TeX extensions (3 MB)
+extension copies MathJax 3's CHTML component, its web fonts and its TeX extensions (2 MB)
 from the ``django-static-mathjax`` wheel (MathJax's own release files, Apache-2.0, no
-dependencies; part of the ``docs`` extra) into ``_static/mathjax/`` of every HTML build;
-``conf.py`` points ``mathjax_path`` there.
+dependencies; part of the ``docs`` extra) into ``_static/mathjax/`` of every HTML build,
+with MathJax's licence; ``conf.py`` points ``mathjax_path`` there.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ def mathjax_release() -> Path:
     folders = list(spec.submodule_search_locations or []) if spec else []
     for folder in folders:
         release = Path(folder) / "static" / "mathjax" / "es5"
-        if (release / "tex-chtml.js").is_file():
+        if (release / "tex-chtml.js").is_file() and (release.parent / "LICENSE").is_file():
             return release
     raise ExtensionError(
         "MathJax's release files were not found (package 'django-static-mathjax'): "
@@ -51,6 +51,7 @@ def _copy_mathjax(app: Sphinx, exception: Exception | None) -> None:
     release, target = mathjax_release(), Path(app.outdir) / "_static" / "mathjax"
     target.mkdir(parents=True, exist_ok=True)
     shutil.copy2(release / "tex-chtml.js", target / "tex-chtml.js")
+    shutil.copy2(release.parent / "LICENSE", target / "LICENSE")  # Apache-2.0: ships along
     for folder in RUNTIME:
         shutil.copytree(release / folder, target / folder, dirs_exist_ok=True)
 

@@ -107,7 +107,7 @@ from ..sim import Event, Plant, command_delay, simulate
 from ..sim.setup import MAX_SAMPLES
 from ..trajectory import Trajectory
 from .excitation import QuinticMoves, noisy_sine
-from .smoothing import check_smoothing_window, smooth_positions
+from .smoothing import check_smoothing_window, smooth_positions, smoothing_margin
 
 #: How a torque is paired with the motion estimated from positions (module docstring).
 Differences = Literal["interval", "backward"]
@@ -123,7 +123,7 @@ DEFAULT_EXCITATION_FREQUENCY = 30.0
 MAX_TRAINING_SAMPLES = 500_000
 
 
-def check_experiment_size(samples: int, stride: int = 1, discard: int = 0) -> int:
+def check_experiment_size(samples: int, stride: int = 1, discard: int = 0, margin: int = 0) -> int:
     """The sample periods an experiment runs, refused before any work if too many.
 
     Parameters
@@ -134,11 +134,15 @@ def check_experiment_size(samples: int, stride: int = 1, discard: int = 0) -> in
         Every ``stride``-th interval is kept (positive).
     discard : int
         Intervals dropped at the start (non-negative).
+    margin : int
+        Extra samples run before and after the experiment, for the smoothing
+        (``fbl_pin.learning.smoothing.smoothing_margin``).
 
     Returns
     -------
     int
-        ``discard + samples · stride + 2``, the sample periods the PD loop simulates.
+        ``discard + samples · stride + 2``, the sample periods the kept experiment spans
+        (the PD loop simulates ``2 · margin`` more).
 
     Raises
     ------
@@ -159,10 +163,11 @@ def check_experiment_size(samples: int, stride: int = 1, discard: int = 0) -> in
             "concatenate the data of several experiments (PlantData.concatenate)"
         )
     periods = discard + samples * stride + 2
-    if periods > MAX_SAMPLES:
+    if periods + 2 * margin > MAX_SAMPLES:
         raise InvalidArgument(
             f"an experiment of {samples:,} samples at stride {stride} (plus {discard:,} "
-            f"discarded) runs {periods:,} sample periods; one run holds at most "
+            f"discarded and {2 * margin:,} for the smoothing) runs {periods + 2 * margin:,} "
+            "sample periods; one run holds at most "
             f"{MAX_SAMPLES:,}: lower samples or stride"
         )
     return periods
@@ -212,10 +217,11 @@ class PlantData:
         Acceleration estimates q̈_k [rad/s²]: the acceleration τ_k produced; also the NFL
         linear-loop input v_k.
     tau : numpy.ndarray, shape (N, n)
-        Applied torques τ_k [N m].
+        Applied torques τ_k [N m]: the torque that drove each interval (behind a
+        computation delay, the command of ``torque_delay`` samples earlier).
     pd_output : numpy.ndarray, shape (N, n)
-        Output of the PD loop that ran the experiment [N m] (equal to ``tau`` without
-        saturation); the thesis's literal "v".
+        Output of the PD loop that ran the experiment [N m] (equal to ``tau`` without a
+        delay and without saturation); the thesis's literal "v".
     dt : float
         Sampling period [s].
     robot : str
@@ -409,9 +415,11 @@ def collect_plant_data(
         Samples of the zero-phase Savitzky-Golay filter (cubic) applied to the measured
         positions before differencing (``fbl_pin.learning.smoothing``), odd; 1 (the
         default) differences them as recorded. An encoder's counts need it: their
-        quantisation ``r`` makes second differences noisy by ``r / dt²``
+        quantisation ``r`` makes second differences wrong by up to ``r / dt²``
         (that module's ``ENCODER_SMOOTHING_WINDOW``, 201, suits the small arm's drives at
-        1 ms).
+        1 ms). The experiment then runs ``smoothing_window // 2`` samples more at each
+        end, so that every kept position has its centred window. The filter is
+        non-causal: with ``differences="backward"`` the estimates are no longer causal.
     torque_delay : int, optional
         Sample periods between a commanded torque and the arm. Each motion is paired
         with the torque that drove it, the command of ``torque_delay`` samples earlier
@@ -430,7 +438,9 @@ def collect_plant_data(
     SimulationDiverged
         If the PD loop cannot hold the arm (lower the excitation or raise the gains).
     """
-    total = check_experiment_size(samples, stride, discard)  # q_0 .. q_total: total - 2 intervals
+    margin = _margin_checked(smoothing_window, torque_delay)  # before the experiment runs
+    window = 2 * margin + 1  # smoothing_window, an int
+    total = check_experiment_size(samples, stride, discard, margin)  # q_0 .. q_total
     if differences not in _DIFFERENCES:
         raise InvalidArgument(f"differences must be one of {_DIFFERENCES}; got {differences!r}")
     noise = check_positive("position_noise", position_noise, allow_zero=True)
@@ -441,30 +451,30 @@ def collect_plant_data(
     robot = plant if isinstance(plant, Robot) else plant.robot
     delay = command_delay(plant) if isinstance(plant, Plant) else 0
     if torque_delay is not None:
-        delay = check_count("torque_delay", torque_delay, 0, "sample periods")
-    # validated before the experiment runs (the window against its length too)
-    check_smoothing_window(smoothing_window, total + 1)
+        delay = int(torque_delay)
     if gains is None:
         gains = default_excitation_gains(robot, dt=dt)
     loop = PD(robot, gains)
-    results = simulate(plant, loop, reference, total * dt, dt=dt, events=events)
+    # With smoothing the loop runs `margin` samples more at each end: every kept position
+    # is then smoothed by a centred window (smoothing_margin), and the experiment's
+    # q_0 .. q_total are the run's samples margin .. margin + total.
+    results = simulate(plant, loop, reference, (total + 2 * margin) * dt, dt=dt, events=events)
     measured = results.q
     if noise > 0.0:
         measured = measured + np.random.default_rng(seed).normal(0.0, noise, measured.shape)
-    if smoothing_window > 1:
-        measured = smooth_positions(measured, smoothing_window)
+    measured = smooth_positions(measured, window)[margin : margin + total + 1]
     keep = slice(discard, discard + samples * stride, stride)
     if differences == "interval":
         q_mid, dq, ddq = differentiate(measured, dt)
-        rows = slice(1 + discard, 1 + discard + samples * stride, stride)  # their torques τ_k
-        time = results.time[rows] + 0.5 * dt
+        first, offset = 1 + discard, 0.5 * dt  # interval k's torque τ_k, at t_k + dt/2
     else:
         q_mid, dq, ddq = backward_differences(measured, dt)
-        rows = slice(2 + discard, 2 + discard + samples * stride, stride)  # τ_k at t_k
-        time = results.time[rows]
+        first, offset = 2 + discard, 0.0  # τ_k at t_k
+    rows = margin + np.arange(first, first + samples * stride, stride)  # rows of the run
+    time = results.time[rows] + offset
     commanded = results.tau[rows]
     # the torque that drove each interval: the command of `delay` samples earlier
-    tau = results.tau[np.maximum(np.arange(len(results.tau))[rows] - delay, 0)]
+    tau = results.tau[np.maximum(rows - delay, 0)]
     info = {
         "reference": type(reference).__name__,
         "samples": samples,
@@ -474,7 +484,7 @@ def collect_plant_data(
         "kv": gains.kv.tolist(),
         "position_noise": noise,
         "differences": differences,
-        "smoothing_window": smoothing_window,
+        "smoothing_window": window,
         "torque_delay": delay,
         "seed": seed,
         "masses": robot.masses.tolist(),
@@ -492,6 +502,13 @@ def collect_plant_data(
         robot=robot.name,
         info=info,
     )
+
+
+def _margin_checked(smoothing_window: Any, torque_delay: Any) -> int:
+    """The smoothing margin of an experiment, its two options checked (before any work)."""
+    if torque_delay is not None:
+        check_count("torque_delay", torque_delay, 0, "sample periods")
+    return smoothing_margin(check_smoothing_window(smoothing_window))
 
 
 def _check_seed(seed: Any) -> int:
@@ -527,11 +544,12 @@ def nctc_data(
     (``differences``, ``smoothing_window`` and ``torque_delay`` among them).
     """
     seed = _check_seed(seed)
-    check_experiment_size(samples, stride)  # before the excitation is drawn
+    margin = _margin_checked(smoothing_window, torque_delay)  # before the excitation is drawn
+    check_experiment_size(samples, stride, 0, margin)
     reference = QuinticMoves.random(
         plant.nq,
         seed=seed,
-        duration=(samples * stride + 3) * dt,
+        duration=(samples * stride + 3 + 2 * margin) * dt,
         low=low,
         high=high,
         max_velocity=max_velocity,
@@ -586,13 +604,14 @@ def nfl_data(
     ``differences``, ``smoothing_window`` and ``torque_delay``.
     """
     seed = _check_seed(seed)
-    check_experiment_size(samples, stride, discard)  # before the excitation is drawn
+    margin = _margin_checked(smoothing_window, torque_delay)  # before the excitation is drawn
+    check_experiment_size(samples, stride, discard, margin)
     n = plant.nq
     frequencies = 0.2 + 0.07 * np.arange(n) if frequency is None else frequency
     reference = noisy_sine(
         n,
         seed=seed,
-        duration=(discard + samples * stride + 3) * dt,
+        duration=(discard + samples * stride + 3 + 2 * margin) * dt,
         center=center,
         amplitude=amplitude,
         frequency=frequencies,

@@ -43,6 +43,9 @@ _SOURCES = (
     "learning/experiment.py",
     "learning/excitation.py",
     "learning/recipes.py",
+    "learning/smoothing.py",
+    "sim/plants/delay.py",  # command_delay pairs the data of a delayed plant
+    "sim/plants/encoder.py",
     "differences.py",
     "neural/network.py",
     "neural/model.py",

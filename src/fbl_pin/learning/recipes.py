@@ -608,7 +608,9 @@ def train_literal_nfl(
 
     The data are :func:`~fbl_pin.nfl_data` (the thesis's noisy-sine PD
     experiment, §4.5) and ``v`` is the PD loop's output, which equals the applied torque
-    ("the output of the PD controller v is taken to be equal to the torque value"). One
+    ("the output of the PD controller v is taken to be equal to the torque value"; behind
+    a :class:`~fbl_pin.ComputationDelay` the torque applied is the command of ``d``
+    samples earlier, so the network then learns that shift as well). One
     10-5-1 sub-network per joint sees all ``3 n`` inputs. ``recipe="default"``:
     Levenberg–Marquardt (``iterations``, ``DEFAULT_NCTC_ITERATIONS`` by default), a
     linear output layer and biases, so that what the controller does is the reading's

@@ -2,17 +2,19 @@
 
 A measured-data experiment estimates accelerations as second differences of the recorded
 positions (:mod:`fbl_pin.learning.experiment`), which amplifies any error in them by
-``1 / dt²``: an encoder's quantisation of ``r`` rad per count gives accelerations noisy by
-about ``r / dt²`` (15 rad/s² for the small arm's 1.53e-5 rad at 1 ms), more than the
-excitation's own accelerations. The data are processed after the experiment, so the
-positions may be smoothed with a non-causal, zero-phase filter first.
+``1 / dt²``: an encoder's quantisation of ``r`` rad per count gives accelerations wrong by
+up to ``r / dt²`` (15 rad/s² for the small arm's 1.53e-5 rad at 1 ms; 4.4 rad/s² RMS),
+more than the excitation's own accelerations (1.1 rad/s² RMS). The data are processed
+after the experiment, so the positions may be smoothed with a non-causal, zero-phase
+filter first.
 
 The filter is Savitzky-Golay's: each position is replaced by the value at its own instant
 of the least-squares cubic through the ``window`` samples centred on it. A cubic motion
 passes unchanged (no lag, and the acceleration and its slope keep no bias), and the noise
 that reaches the second differences falls steeply with the window. At the ends, where no
 centred window fits, the positions come from the cubic through the first (last)
-``window`` samples.
+``window`` samples; an experiment records :func:`smoothing_margin` samples more at each
+end instead, so that it never keeps those.
 """
 
 from __future__ import annotations
@@ -29,10 +31,23 @@ from ..exceptions import InvalidArgument
 ORDER = 3
 
 #: Window for the small arm's encoders (:data:`~fbl_pin.sim.SMALL_ARM_DRIVE`: 1.53e-5 rad
-#: per count) at 1 ms under the default NCTC excitation, in samples: 0.2 s. Measured on
-#: ``drive-full`` (NCTC trained on its data, worst tracking error over windows 41-401):
-#: 3.5e-3 rad at 41, 1.3e-3 at 121, 5.5e-4 at 201, 1.0e-3 at 301; 12 rad unsmoothed.
+#: per count) at 1 ms, in samples: 0.2 s. Measured on ``drive-full`` (worst tracking
+#: error of NCTC / NFL with feed-forward trained on its data, the study's defaults; CTC
+#: with the URDF model 1.68e-2 rad): 2.1e-3 / 1.5e-3 rad at 41, 2.0e-3 / 1.3e-3 at 121,
+#: 1.2e-3 / 1.1e-3 at 161, 1.0e-3 / 9.9e-4 at 201, 8.1e-4 / 1.3e-3 at 241, 1.1e-3 / 1.5e-3
+#: at 301; NCTC unsmoothed 12 rad. 201 is the best for both excitations together.
 ENCODER_SMOOTHING_WINDOW = 201
+
+
+def smoothing_margin(window: int) -> int:
+    """Samples at each end of a record whose smoothed value no centred window gives.
+
+    An experiment smoothed with ``window`` records this many extra samples before and
+    after the ones it keeps, so that every kept position is smoothed by a centred cubic:
+    the end fits cannot follow a start from rest or the end of a run (their rows' labels
+    would be off by newtons).
+    """
+    return int(window) // 2
 
 
 def check_smoothing_window(window: Any, samples: int | None = None) -> int:

@@ -78,12 +78,12 @@ study therefore smooths the encoder plants' positions before differencing
 (:mod:`fbl_pin.learning.smoothing`, a zero-phase cubic Savitzky-Golay filter of
 :data:`~fbl_pin.learning.smoothing.ENCODER_SMOOTHING_WINDOW` = 201 samples) and pairs
 each motion with the command of the sample before, the one the delayed drive applied
-(``torque_delay``, found from the plant). Then ``nctc-retrained`` reaches 5.5e-4 rad (30x
-better than CTC; drive-friction without the encoder: 5.3e-4) and ``nfl-ff-retrained``
-9.0e-4 rad (19x better than FL); ``nfl-retrained`` 1.33e-2 rad, its no-feed-forward
-floor. The online laws correct from differences taken in the loop, causally, where no
-zero-phase smoothing applies: ``nctc-online`` from the nominal network gains 2.5x
-(6.8e-3 rad), ``nctc-online-retrained`` 2.1e-2 rad (no gain).
+(``torque_delay``, found from the plant). Then ``nctc-retrained`` reaches 1.03e-3 rad
+(16x better than CTC; drive-friction without the encoder: 5.3e-4) and
+``nfl-ff-retrained`` 9.9e-4 rad (17x better than FL); ``nfl-retrained`` 1.38e-2 rad, its
+no-feed-forward floor. The online laws correct from differences taken in the loop,
+causally, where no zero-phase smoothing applies: ``nctc-online`` from the nominal network
+gains 2.5x (6.8e-3 rad), ``nctc-online-retrained`` loses (8.1e-2 rad).
 
 The laws that adapt online need no measured data and no drive model: on
 ``drive-friction`` ``adaptive`` reaches 3.1e-6 rad (its inertial parameters absorb the
@@ -136,6 +136,7 @@ from ..learning import (
     DEFAULT_NCTC_ITERATIONS,
     DEFAULT_NFL_ITERATIONS,
     DEFAULT_SAMPLES,
+    PlantData,
     nctc_data,
     nfl_data,
     train_nctc,
@@ -620,25 +621,18 @@ def _plant_digest() -> str:
 
 
 def _train_nctc_all_inputs(
-    plant: Robot | Plant,
-    *,
-    seed: int,
-    samples: int,
-    iterations: int | None,
-    smoothing_window: int = 1,
+    data: PlantData, *, seed: int, iterations: int | None
 ) -> tuple[NeuralModel, TrainingReport]:
     """The default NCTC recipe with every joint's network seeing all ``[q, q̇, q̈]``.
 
-    :func:`~fbl_pin.learning.train_nctc` on its default recipe (seeded excitation of
-    :func:`~fbl_pin.learning.nctc_data`, (10, 5) tanh networks, Levenberg-Marquardt with
-    a seeded 15 % validation split and early stopping), except for the inputs: the
-    thesis's selection drops q̇_n from the last joint's network because rigid-body
-    dynamics do not depend on it (:func:`~fbl_pin.neural.nctc_input_indices`); a drive's
-    viscous and Coulomb friction do. (The recipe has no input option yet.)
-    ``smoothing_window``: of :func:`~fbl_pin.learning.nctc_data`.
+    :func:`~fbl_pin.learning.train_nctc` on its default recipe ((10, 5) tanh networks,
+    Levenberg-Marquardt with a seeded 15 % validation split and early stopping, on
+    ``data``, the seeded excitation of :func:`~fbl_pin.learning.nctc_data`), except for
+    the inputs: the thesis's selection drops q̇_n from the last joint's network because
+    rigid-body dynamics do not depend on it (:func:`~fbl_pin.neural.nctc_input_indices`);
+    a drive's viscous and Coulomb friction do. (The recipe has no input option yet.)
     """
-    n = plant.nq
-    data = nctc_data(plant, seed=seed, samples=samples, smoothing_window=smoothing_window)
+    n = data.n_joints
     model = NeuralModel(
         3 * n,
         nctc_input_indices(n, "all"),
@@ -698,21 +692,14 @@ class _Networks:
         reports: list[TrainingReport] = []
 
         def train_nctc_network() -> NeuralModel:
+            data = nctc_data(
+                plant, seed=self.seed, samples=self.samples, smoothing_window=smoothing_window
+            )
             if inputs == "all":
                 network, report = _train_nctc_all_inputs(
-                    plant,
-                    seed=self.seed,
-                    samples=self.samples,
-                    iterations=iterations,
-                    smoothing_window=smoothing_window,
+                    data, seed=self.seed, iterations=iterations
                 )
             else:
-                data = nctc_data(
-                    plant,
-                    seed=self.seed,
-                    samples=self.samples,
-                    smoothing_window=smoothing_window,
-                )
                 network, report = train_nctc(
                     plant, seed=self.seed, iterations=iterations, data=data
                 )
