@@ -38,6 +38,7 @@ from fbl_pin.neural import (
     AffineNeuralModel,
     NeuralModel,
     load_affine_model,
+    load_model,
     nctc_input_indices,
     save_affine_model,
     save_model,
@@ -80,6 +81,22 @@ def test_differences_pair_each_torque_with_the_acceleration_it_produced(two_link
     # ~100 N m. Pairing the centred second difference at t_k with τ_k instead carries the
     # bias (τ_k − τ_{k−1})/2, 0.1-0.2 N m RMS on this excitation: 2e-3 separates the two.
     assert np.all(residual < 2e-3), residual
+
+
+def test_train_nctc_chooses_what_each_joint_network_sees(two_link):
+    data = nctc_data(two_link, seed=0, samples=300)
+    thesis, _ = train_nctc(two_link, seed=0, iterations=2, data=data)
+    every, _ = train_nctc(two_link, seed=0, iterations=2, data=data, inputs="all")
+    # the thesis's selection (eq. 3.21-3.22): joint 2's network does not see q̇_2 (index 3)
+    assert thesis.input_indices == ((0, 1, 2, 3, 4, 5), (0, 1, 2, 4, 5))
+    # "all": for friction in q̇_2 (fbl_pin.studies.compare trains its drive networks so)
+    assert every.input_indices == nctc_input_indices(2, "all") == ((0, 1, 2, 3, 4, 5),) * 2
+    with pytest.raises(InvalidArgument, match=r"inputs must be one of \['thesis', 'all'\]"):
+        train_nctc(two_link, data=data, inputs="some")  # type: ignore[arg-type]
+    with pytest.raises(InvalidArgument, match="recipe='thesis' fixes the inputs"):
+        train_nctc(two_link, data=data, inputs="all", recipe="thesis")
+    with pytest.raises(InvalidArgument, match="start_from keeps its own inputs"):
+        train_nctc(two_link, data=data, inputs="all", start_from=thesis)
 
 
 def test_differentiate_recovers_a_known_motion():
@@ -340,3 +357,9 @@ def test_train_command_writes_a_network_the_simulator_can_use(two_link, tmp_path
         controller = make_controller(role, two_link, None, network=Path(out))
         assert controller.nq == 2
     assert run_train is args.run
+    # --inputs all reaches the recipe: joint 2's network then sees q̇_2 too
+    args = parser.parse_args(
+        ["train", "--inputs", "all", "--samples", "400", "--iterations", "2", "--out", str(out)]
+    )
+    assert args.run(args) == 0
+    assert load_model(out, expected_robot="two_link").input_indices == nctc_input_indices(2, "all")

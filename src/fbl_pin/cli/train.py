@@ -64,6 +64,14 @@ def add_command(commands: argparse._SubParsersAction) -> None:
         choices=["lm", "backprop"],
         help="training of the NCTC network: lm (default) or backprop",
     )
+    parser.add_argument(
+        "--inputs",
+        default="thesis",
+        choices=["thesis", "all"],
+        help="NCTC: the features each joint's network sees: thesis (default; the last "
+        "joint's network does not see its own velocity) or all (for friction in that "
+        "joint; see fbl_pin.train_nctc)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of data, weights and split")
     parser.add_argument(
         "--samples",
@@ -121,6 +129,14 @@ def run(args: argparse.Namespace) -> int:
         refuse_together(
             f"--method {args.method}", "--recipe thesis", "the thesis recipe fixes the training"
         )
+    if args.inputs != "thesis" and args.role != "nctc":
+        refuse_together(
+            f"--inputs {args.inputs}", f"--role {args.role}", "only NCTC selects its inputs"
+        )
+    if args.inputs != "thesis" and args.recipe == "thesis":
+        refuse_together(
+            f"--inputs {args.inputs}", "--recipe thesis", "the thesis recipe fixes the inputs"
+        )
     envelope_options = given(args, *ENVELOPE_OPTIONS)
     if envelope_options and args.recipe == "thesis":
         refuse_together(
@@ -169,6 +185,7 @@ def run(args: argparse.Namespace) -> int:
             progress=args.progress,
             envelope=envelope_from_arguments(args, robot.nq) if envelope_options else None,
             recipe=args.recipe,
+            inputs=args.inputs,
         )
         args.out.parent.mkdir(parents=True, exist_ok=True)
         written = save_model(model, args.out, robot=robot.name, n_joints=robot.nq, role="nctc")

@@ -24,7 +24,7 @@ from typing import Any, Literal, overload
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validation import check_count
+from .._validation import check_choice, check_count
 from ..controllers.literal_nfl import literal_nfl_feature_names
 from ..exceptions import InvalidArgument
 from ..gains import Gains
@@ -38,6 +38,7 @@ from ..neural import (
     train_backprop,
     train_levenberg_marquardt,
 )
+from ..neural.inputs import InputSelection
 from ..neural.pattern_training import train_pattern_backprop
 from ..robot import Robot
 from ..sim import Plant
@@ -321,6 +322,7 @@ def train_nctc(
     envelope: EnvelopeSpec | None = None,
     recipe: Recipe = "default",
     start_from: NeuralModel | None = None,
+    inputs: InputSelection = "thesis",
 ) -> tuple[NeuralModel, TrainingReport]:
     """Measure NCTC data on ``plant`` and train the network (thesis §3.5).
 
@@ -372,6 +374,13 @@ def train_nctc(
         the thesis's pattern back-propagation). This is the thesis's reading of
         retraining, "after training on new mass change data" (§5.1); ``start_from`` is
         not modified. Its architecture must be the recipe's.
+    inputs : {"thesis", "all"}
+        The features each joint's network sees (:func:`~fbl_pin.neural.nctc_input_indices`):
+        the thesis's selection, which hides the last joint's own velocity from its network
+        (rigid-body dynamics do not depend on it), or all ``[q, q̇, q̈]``, for an arm whose
+        last joint has friction (it depends on that velocity) or another structure the
+        selection assumes away. Default recipe only, and not with ``start_from`` (whose
+        inputs are its own).
 
     Returns
     -------
@@ -382,12 +391,21 @@ def train_nctc(
         raise InvalidArgument(f"method must be 'lm' or 'backprop'; got {method!r}")
     iterations = _checked_iterations(iterations)
     n = plant.nq
+    check_choice("inputs", inputs, ("thesis", "all"), "the features of each joint's network")
+    indices = nctc_input_indices(n, inputs)
+    if inputs != "thesis" and start_from is not None:
+        raise InvalidArgument(
+            "inputs applies to a network trained from scratch; start_from keeps its own "
+            "inputs: leave inputs='thesis'"
+        )
     if check_recipe(recipe) == "thesis":
         if method != "lm" or tuple(hidden) != (10, 5) or envelope is not None:
             raise InvalidArgument(
                 "recipe='thesis' fixes the method, the hidden layers and the excitation: "
                 "leave method, hidden and envelope at their defaults"
             )
+        if inputs != "thesis":
+            raise InvalidArgument("recipe='thesis' fixes the inputs: leave inputs='thesis'")
         if data is None:
             data = nctc_data(
                 plant,
@@ -412,7 +430,7 @@ def train_nctc(
     model = (
         NeuralModel(
             3 * n,
-            nctc_input_indices(n),
+            indices,
             hidden=hidden,
             seed=seed,
             feature_names=joint_feature_names(n),

@@ -49,7 +49,7 @@ CTC and FL with the URDF model 1.69e-2 rad. Trained on that plant's measured dat
   (10,000 samples, 300 iterations);
 - NCTC (``nctc-retrained``): 5.3e-4 rad (32x) with the recipe's defaults, 1.65e-3 rad
   (10x) with 5000 samples and 200 iterations. On the drive plants its networks see
-  every input (``nctc_input_indices(n, "all")``): the thesis's input selection hides
+  every input (``train_nctc(..., inputs="all")``): the thesis's input selection hides
   q̇_2 from joint 2's network, which is right for rigid-body dynamics (q̇_n drops out of
   τ_n) but not for the drive's b q̇_2 + τ_c sign(q̇_2). With the thesis's inputs joint
   2's fit stalls at 0.81 N m RMS on training and validation data alike (no overfitting:
@@ -136,7 +136,6 @@ from ..learning import (
     DEFAULT_NCTC_ITERATIONS,
     DEFAULT_NFL_ITERATIONS,
     DEFAULT_SAMPLES,
-    PlantData,
     nctc_data,
     nfl_data,
     train_nctc,
@@ -148,10 +147,8 @@ from ..neural import (
     AffineNeuralModel,
     NeuralModel,
     TrainingReport,
-    joint_feature_names,
-    nctc_input_indices,
-    train_levenberg_marquardt,
 )
+from ..neural.inputs import InputSelection
 from ..results import Results
 from ..robot import Robot, load_robot
 from ..sim import (
@@ -620,39 +617,6 @@ def _plant_digest() -> str:
     return digest.hexdigest()[:16]
 
 
-def _train_nctc_all_inputs(
-    data: PlantData, *, seed: int, iterations: int | None
-) -> tuple[NeuralModel, TrainingReport]:
-    """The default NCTC recipe with every joint's network seeing all ``[q, q̇, q̈]``.
-
-    :func:`~fbl_pin.learning.train_nctc` on its default recipe ((10, 5) tanh networks,
-    Levenberg-Marquardt with a seeded 15 % validation split and early stopping, on
-    ``data``, the seeded excitation of :func:`~fbl_pin.learning.nctc_data`), except for
-    the inputs: the thesis's selection drops q̇_n from the last joint's network because
-    rigid-body dynamics do not depend on it (:func:`~fbl_pin.neural.nctc_input_indices`);
-    a drive's viscous and Coulomb friction do. (The recipe has no input option yet.)
-    """
-    n = data.n_joints
-    model = NeuralModel(
-        3 * n,
-        nctc_input_indices(n, "all"),
-        hidden=(10, 5),
-        seed=seed,
-        feature_names=joint_feature_names(n),
-        output_names=[f"tau{i + 1}" for i in range(n)],
-    )
-    report = train_levenberg_marquardt(
-        model,
-        data.nctc_features(),
-        data.tau,
-        max_iterations=iterations or DEFAULT_NCTC_ITERATIONS,
-        seed=seed,
-        progress=False,
-    )
-    model.training_info["data"] = dict(data.info)
-    return model, report
-
-
 class _Networks:
     """The networks of a comparison, trained once per role and training plant.
 
@@ -685,7 +649,7 @@ class _Networks:
         """
         if (role, key) in self._trained:
             return self._trained[(role, key)]
-        inputs = "all" if role == "nctc" and friction else "thesis"
+        inputs: InputSelection = "all" if role == "nctc" and friction else "thesis"
         iterations = self.iterations or (
             DEFAULT_NCTC_ITERATIONS if role == "nctc" else DEFAULT_NFL_ITERATIONS
         )
@@ -695,14 +659,9 @@ class _Networks:
             data = nctc_data(
                 plant, seed=self.seed, samples=self.samples, smoothing_window=smoothing_window
             )
-            if inputs == "all":
-                network, report = _train_nctc_all_inputs(
-                    data, seed=self.seed, iterations=iterations
-                )
-            else:
-                network, report = train_nctc(
-                    plant, seed=self.seed, iterations=iterations, data=data
-                )
+            network, report = train_nctc(
+                plant, seed=self.seed, iterations=iterations, data=data, inputs=inputs
+            )
             reports.append(report)
             return network
 
