@@ -375,7 +375,7 @@ def train_nctc(
         retraining, "after training on new mass change data" (§5.1); ``start_from`` is
         not modified. Its architecture must be the recipe's.
     inputs : {"thesis", "all"}
-        The features each joint's network sees (:func:`~fbl_pin.neural.nctc_input_indices`):
+        The features each joint's network sees (``fbl_pin.neural.nctc_input_indices``):
         the thesis's selection, which hides the last joint's own velocity from its network
         (rigid-body dynamics do not depend on it), or all ``[q, q̇, q̈]``, for an arm whose
         last joint has friction (it depends on that velocity) or another structure the
