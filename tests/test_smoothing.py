@@ -116,6 +116,8 @@ def test_each_motion_is_paired_with_the_torque_that_drove_it_through_a_delay(two
     assert fp.sim.command_delay(delayed) == 1
     assert fp.sim.command_delay(fp.QuantisedEncoder(delayed, RESOLUTION)) == 1
     assert fp.sim.command_delay(fp.PinocchioPlant(two_link)) == 0
+    with pytest.raises(fp.InvalidArgument, match=r"plant must be a fbl_pin\.Plant"):
+        fp.sim.command_delay(two_link)  # type: ignore[arg-type]
 
     def residual(data: fp.learning.PlantData) -> np.ndarray:
         # Row 0 is left out: its estimate reaches back to q_0, across the start, where the

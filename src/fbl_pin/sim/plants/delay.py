@@ -77,7 +77,17 @@ def command_delay(plant: Plant) -> int:
 
     The sum of the :class:`ComputationDelay` wrappers' delays (0 for a bare plant): the
     commanded torque of row ``k`` of a run drives the arm over ``[t_{k+d}, t_{k+d+1})``.
+
+    Raises
+    ------
+    InvalidArgument
+        If ``plant`` is not a :class:`~fbl_pin.Plant` (a Robot has no delay to ask for).
     """
+    if not isinstance(plant, Plant):
+        raise InvalidArgument(
+            f"plant must be a fbl_pin.Plant (e.g. fbl_pin.ComputationDelay(...)); got "
+            f"{type(plant).__name__}"
+        )
     delay = 0
     while isinstance(plant, PlantWrapper):
         if isinstance(plant, ComputationDelay):
