@@ -69,6 +69,8 @@ def test_bad_positions_are_refused():
         smooth_positions(np.full((20, 2), np.nan), 11)
     with pytest.raises(fp.InvalidArgument, match=r"shape \(L, n\)"):
         smooth_positions(np.zeros(20), 11)
+    with pytest.raises(fp.InvalidArgument, match=r"q must be an \(L, n\) array"):
+        smooth_positions([["a", "b"]] * 20, 11)
 
 
 def test_the_experiment_checks_its_options_before_it_runs(two_link, monkeypatch):

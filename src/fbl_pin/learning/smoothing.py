@@ -113,7 +113,10 @@ def smooth_positions(q: ArrayLike, window: int) -> NDArray[np.float64]:
         For a bad window, or positions that are not a finite (L, n) array with
         L >= ``window``.
     """
-    positions = np.asarray(q, dtype=float)
+    try:
+        positions = np.asarray(q, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise InvalidArgument(f"q must be an (L, n) array of positions; got {q!r:.80}") from error
     if positions.ndim != 2:
         raise InvalidArgument(f"q must have shape (L, n); got {positions.shape}")
     window = check_smoothing_window(window, positions.shape[0])
