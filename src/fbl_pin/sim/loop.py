@@ -338,21 +338,6 @@ def _plain_loop(
     state it was computed from, the plant left at that state and time, as the general loop
     does. At the end (or the divergence) the plant's state becomes copies of those rows.
     """
-    try:
-        _plain_samples(plant, controller, setup, reference, record, identity_output)
-    finally:  # the plant's state, rows of the histories, becomes its own
-        plant._set_state(plant.q.copy(), plant.v.copy())
-
-
-def _plain_samples(
-    plant: PinocchioPlant,
-    controller: Controller,
-    setup: RunSetup,
-    reference: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]],
-    record: dict[str, NDArray[np.float64]],
-    identity_output: bool,
-) -> None:
-    """The samples of :func:`_plain_loop` (the plant's state: rows of ``record``)."""
     time, samples, changes = setup.time, setup.samples, setup.plants
     ref_q, ref_v, ref_a = reference
     out_q, out_v, out_tau, out_y = record["q"], record["v"], record["tau"], record["y"]
@@ -361,25 +346,33 @@ def _plain_samples(
     q, v = out_q[0], out_v[0]
     q[...] = plant.q
     v[...] = plant.v
-    for k in range(samples):
-        if k in changes:
-            plant.set_inertias(changes[k])
-        tau = out_tau[k] = compute(q, v, ref_q[k], ref_v[k], ref_a[k])
+    try:
+        for k in range(samples):
+            if k in changes:
+                plant.set_inertias(changes[k])
+            tau = out_tau[k] = compute(q, v, ref_q[k], ref_v[k], ref_a[k])
+            if not identity_output:
+                out_y[k] = output(q)
+            q, v = out_q[k + 1], out_v[k + 1]
+            state, torque = advance_into(tau, q, v)
+            if not torque < infinity:  # the plant back where the torque was computed
+                plant._rewind(out_q[k], out_v[k], k)
+                raise diverged(
+                    float(time[k]),
+                    out_q[k],
+                    out_v[k],
+                    "the controller returned a non-finite torque",
+                )
+            if not state < bound:
+                raise diverged(float(time[k + 1]), q, v, "the state is non-finite or out of range")
+        if samples in changes:
+            plant.set_inertias(changes[samples])
+        tau = out_tau[samples] = compute(q, v, ref_q[samples], ref_v[samples], ref_a[samples])
         if not identity_output:
-            out_y[k] = output(q)
-        q, v = out_q[k + 1], out_v[k + 1]
-        state, torque = advance_into(tau, q, v)
-        if not torque < infinity:  # the plant back where the torque was computed
-            plant._rewind(out_q[k], out_v[k], k)
+            out_y[samples] = output(q)
+        if not tau.dot(tau) < infinity:
             raise diverged(
-                float(time[k]), out_q[k], out_v[k], "the controller returned a non-finite torque"
+                float(time[samples]), q, v, "the controller returned a non-finite torque"
             )
-        if not state < bound:
-            raise diverged(float(time[k + 1]), q, v, "the state is non-finite or out of range")
-    if samples in changes:
-        plant.set_inertias(changes[samples])
-    tau = out_tau[samples] = compute(q, v, ref_q[samples], ref_v[samples], ref_a[samples])
-    if not identity_output:
-        out_y[samples] = output(q)
-    if not tau.dot(tau) < infinity:
-        raise diverged(float(time[samples]), q, v, "the controller returned a non-finite torque")
+    finally:  # the plant's state, rows of the histories, becomes its own
+        plant._set_state(plant.q.copy(), plant.v.copy())
