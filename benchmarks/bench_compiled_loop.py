@@ -6,8 +6,9 @@ Per robot, computed torque tracking a quintic (0 -> 0.5 rad on every joint in 2 
 one RK4 step per sample, 2000 samples):
 
 - ``fbl_pin fixed``: :class:`fbl_pin.sim.CompiledClosedLoop` with ``fixed_params=True``
-  (the plant's and the controller's inertias folded into the C, CSE, ``-Os -march=native``;
-  what :func:`fbl_pin.simulate_compiled` runs when no event changes the inertias);
+  (the plant's and the controller's inertias folded into the C, CSE, ``-Os -march=native``,
+  the cheaper forward dynamics for the arm, printed in the ``dynamics`` column; what
+  :func:`fbl_pin.simulate_compiled` runs when no event changes the inertias);
 - ``fbl_pin generic``: the same loop with the inertias as inputs (``-O2``; the Monte Carlo's);
 - ``MuJoCo C``: ``benchmarks/mujoco_loop_driver.c`` compiled against the mujoco wheel's
   ``libmujoco`` and headers: ``mj_inverse`` for the same computed torque and ``mj_step`` with
@@ -173,7 +174,8 @@ def main() -> None:
     extra = shlex.split(options.extra_flags) if options.extra_flags else []
     print(f"2 s at 1 kHz ({SAMPLES} samples), CTC, RK4; minimum of {options.repeats} runs")
     print(
-        f"{'robot':<9}{'fixed':>10}{'generic':>10}{'MuJoCo C':>10}{'step':>10}   [us/sample]"
+        f"{'robot':<9}{'dynamics':>10}{'fixed':>10}{'generic':>10}{'MuJoCo C':>10}{'step':>10}"
+        "   [us/sample]"
         f"{'MuJoCo/fixed':>14}{'generic/fixed':>15}{'step/budget':>13}"
         f"{'|fixed-generic|':>17}{'|q_mj-q|':>10}"
         + (f"{'build [s]':>11}" if options.build_time else "")
@@ -215,7 +217,7 @@ def main() -> None:
         a, b = runs["fixed"](), runs["generic"]()
         per = {label: seconds / SAMPLES * 1e6 for label, seconds in best.items()}
         print(
-            f"{name:<9}{per['fixed']:>10.3f}{per['generic']:>10.3f}{per['mujoco']:>10.3f}"
+            f"{name:<9}{fixed.forward_dynamics:>10}{per['fixed']:>10.3f}{per['generic']:>10.3f}{per['mujoco']:>10.3f}"
             f"{per['step']:>10.3f}{'':>14}{per['mujoco'] / per['fixed']:>14.1f}x"
             f"{per['generic'] / per['fixed']:>14.2f}x{per['step'] / (per['mujoco'] / 8):>13.2f}"
             f"{history_gap(a, b):>17.1e}"

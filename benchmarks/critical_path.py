@@ -3,9 +3,11 @@
 Run: python benchmarks/critical_path.py [--robots ur5 panda] [--ghz 2.6]
 
 No timing: a count on the expression graphs the loop compiles. Per robot, the forward
-dynamics (Pinocchio's ABA on CasADi SX, inertias folded, quarter turns exact: what
-``CompiledClosedLoop(fixed_params=True)`` generates) and the RK4 step of four of them with
-every ABA inlined into one graph. Each operation is given a latency in cycles (multiply,
+dynamics of ``CompiledClosedLoop(fixed_params=True)`` (inertias folded, quarter turns
+exact; Pinocchio's ABA or its CRBA and nonlinear effects solved by the tree's LTDL
+factorisation, whichever has fewer instructions: ``compiled_loop._forward_dynamics``) and
+the RK4 step of four of them with every one inlined into one graph. ``--both`` also counts
+the algorithm not chosen. Each operation is given a latency in cycles (multiply,
 add, subtract 4, as on the x86 cores of these machines; divide 14; sin with its cos 40),
 and the longest chain of dependent operations from an input to an output is the least
 time any schedule on any number of units needs -- up to fused multiply-adds: a multiply
@@ -13,10 +15,10 @@ feeding an add counts 8 cycles here and 4 when the compiler fuses them, so the f
 be up to a third lower where the chain is all such pairs.
 
 What it shows: how much of the step is one chain. If the inlined step's path is close to
-four times one ABA's, the four stages cannot overlap (each stage's positions need the
-previous stage's accelerations), and a faster step needs a shorter chain inside the ABA,
-not more parallel hardware. The path in nanoseconds at ``--ghz`` compares with the
-measured step of ``bench_compiled_loop.py`` (its ``step`` column).
+four times one forward dynamics', the four stages cannot overlap (each stage's positions
+need the previous stage's accelerations), and a faster step needs a shorter chain inside
+the forward dynamics, not more parallel hardware. The path in nanoseconds at ``--ghz``
+compares with the measured step of ``bench_compiled_loop.py`` (its ``step`` column).
 """
 
 from __future__ import annotations
@@ -27,9 +29,13 @@ from collections.abc import Callable
 import casadi as ca
 
 from fbl_pin import load_robot
-from fbl_pin.sim.compiled_loop import _exact_placements
+from fbl_pin.sim.compiled_loop import (
+    _exact_placements,
+    _forward_dynamics,
+    _specialised_candidates,
+)
 from fbl_pin.sim.integrators import rk4_step
-from fbl_pin.symbolic import dynamic_parameters, symbolic_dynamics
+from fbl_pin.symbolic import dynamic_parameters
 
 #: Latency of an SX operation [cycles]; unlisted arithmetic counts as an add.
 LATENCY = {ca.OP_MUL: 4, ca.OP_ADD: 4, ca.OP_SUB: 4, ca.OP_DIV: 14, ca.OP_SIN: 40, ca.OP_COS: 40}
@@ -56,38 +62,52 @@ def critical_path(function: ca.Function) -> int:
     return longest
 
 
-def graphs(name: str) -> tuple[ca.Function, ca.Function]:
-    """The specialised loop's ABA, and its RK4 step with the four ABAs inlined."""
+def graphs(name: str, *, algorithm: str | None = None) -> tuple[ca.Function, ca.Function]:
+    """The specialised loop's forward dynamics, and its RK4 step with all four inlined.
+
+    ``algorithm`` (``"aba"`` or ``"crba_ltdl"``) forces one; by default the loop's choice.
+    """
     robot = load_robot(name)
     model = _exact_placements(robot.model)
-    dynamics = symbolic_dynamics(model)
+    params = dynamic_parameters(robot.model)
+    if algorithm is None:
+        dynamics = _forward_dynamics(model, params)
+    else:
+        candidates = {f.name(): f for f in _specialised_candidates(model, params)}
+        dynamics = candidates[algorithm]
     n = model.nv
     q, v, tau, h = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("tau", n), ca.SX.sym("h")
-    params = ca.SX(ca.DM(dynamic_parameters(robot.model)))
-    aba = ca.Function("aba", [q, v, tau], [dynamics.aba(q, v, tau, params)], {"cse": True})
-    acceleration: Callable[..., ca.SX] = lambda qs, vs, _: aba(qs, vs, tau)  # noqa: E731
+    unused = ca.SX.zeros(dynamics.size1_in("params"))  # the inertias are folded
+    acceleration: Callable[..., ca.SX] = lambda qs, vs, _: dynamics(qs, vs, tau, unused)  # noqa: E731
     q_next, v_next = rk4_step(acceleration, q, v, h)
     step = ca.Function("step", [q, v, tau, h], [q_next, v_next], {"cse": True})
-    return aba, step
+    return dynamics, step
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", nargs="+", default=["ur5", "panda"])
     parser.add_argument("--ghz", type=float, default=2.6, help="core clock for the ns column")
+    parser.add_argument("--both", action="store_true", help="count both algorithms")
     options = parser.parse_args()
     print(
-        f"{'robot':<8}{'ABA instr':>10}{'ABA path':>10}{'4 x ABA':>9}{'step instr':>11}"
+        f"{'robot':<9}{'dynamics':<11}{'instr':>7}{'path':>7}{'4 x path':>10}{'step instr':>11}"
         f"{'step path':>10}{'overlap':>9}{'step path [ns]':>16}"
     )
+    algorithms: list[str | None] = ["aba", "crba_ltdl"] if options.both else [None]
     for name in options.robots:
-        aba, step = graphs(name)
-        one, whole = critical_path(aba), critical_path(step)
-        print(
-            f"{name:<8}{aba.n_instructions():>10}{one:>10}{4 * one:>9}{step.n_instructions():>11}"
-            f"{whole:>10}{1 - whole / (4 * one):>8.0%}{whole / options.ghz:>16.0f}"
-        )
-    print("path in cycles; overlap: how much shorter the inlined step's path is than 4 ABAs'")
+        for algorithm in algorithms:
+            dynamics, step = graphs(name, algorithm=algorithm)
+            one, whole = critical_path(dynamics), critical_path(step)
+            print(
+                f"{name:<9}{dynamics.name():<11}{dynamics.n_instructions():>7}{one:>7}"
+                f"{4 * one:>10}{step.n_instructions():>11}{whole:>10}"
+                f"{1 - whole / (4 * one):>8.0%}{whole / options.ghz:>16.0f}"
+            )
+    print(
+        "path in cycles; overlap: how much shorter the inlined step's path is than four "
+        "forward dynamics'"
+    )
 
 
 if __name__ == "__main__":

@@ -19,7 +19,14 @@ import pytest
 import fbl_pin as fp
 from fbl_pin.exceptions import InvalidArgument
 from fbl_pin.sim import CompiledClosedLoop
-from fbl_pin.sim.compiled_loop import FAST_LOOP_FLAGS, LOOP_FLAGS, _exact_placements, _loops
+from fbl_pin.sim.compiled_loop import (
+    FAST_LOOP_FLAGS,
+    LOOP_FLAGS,
+    _exact_placements,
+    _forward_dynamics,
+    _loops,
+    _rk4_step,
+)
 from fbl_pin.symbolic import dynamic_parameters, symbolic_dynamics
 
 pytestmark = pytest.mark.codegen
@@ -50,6 +57,9 @@ def test_specialised_loop_equals_generic_loop(robot_name, request):
     fixed = CompiledClosedLoop(controller, robot, fixed_params=True)
     generic = CompiledClosedLoop(controller, robot)
     assert fixed.flags == FAST_LOOP_FLAGS and generic.flags == LOOP_FLAGS
+    # UR5's specialised plant is CRBA + LTDL: two algorithms, one history to rounding
+    assert generic.forward_dynamics == "aba"
+    assert fixed.forward_dynamics == ("crba_ltdl" if robot_name == "ur5" else "aba")
     assert fixed.library != generic.library
     n = robot.nq
     q0, v0 = np.full(n, 0.05), np.zeros(n)  # off the reference: the feedback acts
@@ -137,6 +147,28 @@ def test_specialise_must_be_a_bool(two_link, thesis_quintic):
         fp.simulate_compiled(
             two_link, fp.ComputedTorque(two_link), thesis_quintic, specialise="yes"
         )
+
+
+def test_specialised_step_takes_the_cheaper_forward_dynamics(two_link, ur5, panda):
+    # The specialised loop's forward dynamics are whichever of ABA and CRBA + LTDL has
+    # fewer instructions with the inertias folded: UR5's diagonal link inertias make the
+    # factorisation a quarter cheaper (measured 984 against 1344); two_link's and Panda's
+    # (full inertia tensors) stay ABA. The parameterised loop, the reference, is ABA.
+    chosen = {}
+    for robot in (two_link, ur5, panda):
+        model = _exact_placements(robot.model)
+        chosen[robot.name] = _forward_dynamics(model, dynamic_parameters(model))
+        assert _forward_dynamics(model, None).name() == "aba"
+        assert chosen[robot.name].n_instructions() <= _aba_instructions(model)
+    assert {name: f.name() for name, f in chosen.items()} == {
+        "two_link": "aba",
+        "ur5": "crba_ltdl",
+        "panda": "aba",
+    }
+    assert chosen["ur5"].n_instructions() <= 0.75 * _aba_instructions(ur5.model)
+    # UR5's step inlines it at the four RK4 stages (one SX graph); Panda's calls it
+    assert _rk4_step(chosen["ur5"], True).is_a("SXFunction")
+    assert not _rk4_step(chosen["panda"], True).is_a("SXFunction")
 
 
 def _aba_instructions(model) -> int:

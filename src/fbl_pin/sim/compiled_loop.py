@@ -2,8 +2,8 @@
 
 The fast path of :func:`fbl_pin.simulate` for the laws with a CasADi form, on the Pinocchio
 plant. The controller's CasADi law, the controlled output and one RK4 step of the plant
-(Pinocchio's ABA on CasADi symbols) are generated as C (:mod:`fbl_pin.toolchain`), next to
-the small C loop of ``compiled_loop.c`` over the samples; the library is compiled once
+(Pinocchio's dynamics on CasADi symbols) are generated as C (:mod:`fbl_pin.toolchain`),
+next to the small C loop of ``compiled_loop.c`` over the samples; the library is compiled once
 (cached per content) and called once per run, through ``ctypes`` (which releases the GIL:
 runs can go to threads).
 
@@ -12,9 +12,11 @@ sample time and the number of RK4 substeps: a Monte Carlo over mass errors, a sw
 gains or of sample times reuses one compiled library (:class:`CompiledClosedLoop`).
 A run with one set of inertias throughout (no mass change) takes a second library
 specialised to them (``fixed_params=True``): the inertias are constants CasADi folds into
-the expressions (UR5's RK4 step: 8694 -> 5349 SX instructions, its CTC law 1233 -> 684),
+the expressions (UR5's ABA: 2204 -> 1344 SX instructions, its CTC law 1233 -> 684),
 common subexpressions are merged, the plant's quarter-turn joint rotations lose their
-rounding residues (Panda's ABA: 3174 -> 2485 instructions), and the C is compiled at ``-Os
+rounding residues (Panda's ABA: 3174 -> 2485 instructions), the forward dynamics are
+ABA or CRBA with the tree's LTDL factorisation, whichever is cheaper for the arm (UR5's:
+984 instructions, its whole RK4 step one graph of 3822), and the C is compiled at ``-Os
 -march=native`` with fused multiply-adds (this machine only; exported C,
 :mod:`fbl_pin.codegen`, stays portable). Its cache key holds the inertias and the CPU. It
 equals the parameterised loop to rounding (<= 1e-12).
@@ -168,13 +170,16 @@ def _symbolic_law(controller: Controller) -> SymbolicLaw:
         ) from None
 
 
-#: Largest ABA (SX instructions) the RK4 step inlines four times; a larger one is generated
-#: once and called at the four stages: the same operations (bit-identical results), a
-#: quarter of the code. Measured: UR5's and Panda's steps inlined exceed a core's 64 KB L1i
-#: cache (Panda's specialised loop 5.1 -> 2.1-3.3 us/sample when called, the parameterised
-#: one 11 -> 7.9; UR5's parameterised 4.9 -> 2.6-3.8); two_link's (62 instructions with the
-#: inertias folded, 142 as inputs) stays inlined, a call costing more than it saves.
-_INLINED_ABA = 600
+#: Largest forward dynamics (SX instructions) the RK4 step inlines four times; a larger one
+#: is generated once and called at the four stages: the same operations (bit-identical
+#: results), a quarter of the code. Measured: UR5's and Panda's ABAs inlined exceed a core's
+#: 64 KB L1i cache (Panda's specialised loop 5.1 -> 2.1-3.3 us/sample when called, the
+#: parameterised one 11 -> 7.9; UR5's parameterised, 2204 instructions, 4.9 -> 2.6-3.8);
+#: two_link's ABA (62 instructions with the inertias folded, 142 as inputs) and UR5's
+#: specialised forward dynamics stay inlined (its CRBA + LTDL, 984 instructions,
+#: :func:`_forward_dynamics`: 0.74 called against 0.69 us/sample inlined, 20 interleaved
+#: rounds; its folded ABA, 1344: 0.89 against 0.82).
+_INLINED_DYNAMICS = 1500
 
 
 #: A joint placement's rotation this close to a quarter-turn one (a signed permutation
@@ -215,30 +220,74 @@ def _exact_placements(model: pin.Model) -> pin.Model:
     return model if exact is None else exact
 
 
-def _rk4_step(model: pin.Model, fixed_params: NDArray[np.float64] | None = None) -> ca.Function:
-    """One RK4 step of the plant under a held torque: the step of the Python plant.
+def _forward_dynamics(model: pin.Model, fixed_params: NDArray[np.float64] | None) -> ca.Function:
+    """The plant's forward dynamics as the loop's step evaluates them.
 
-    With ``fixed_params`` the inertial parameters are constants of the expression graph
-    (CasADi folds them: UR5's step shrinks from 8694 to 5349 instructions); the
-    ``params`` port stays, unused, so that the C loop calls every step alike.
+    With the inertias as inputs (the parameterised loop, the reference), Pinocchio's ABA.
+    With them folded (``fixed_params``), the one of :func:`_specialised_candidates` with
+    fewer SX instructions: two exact algorithms for the same accelerations, which agree to
+    rounding. Which is cheaper depends on the arm: folded constants make the
+    factorisation's inputs sparse where an arm's inertias are (UR5: 984 instructions
+    against ABA's 1344, and a dependent chain of 282 cycles against 426), while a
+    full-tensor arm keeps ABA (Panda: 2485 against 2658).
     """
-    dynamics = symbolic_dynamics(model)
+    if fixed_params is None:
+        dynamics = symbolic_dynamics(model)
+        q, v, tau, params = _dynamics_symbols(model)
+        acceleration = dynamics.aba(q, v, tau, params)
+        return ca.Function("aba", [q, v, tau, params], [acceleration], *_DYNAMICS_PORTS)
+    candidates = _specialised_candidates(model, fixed_params)
+    return min(candidates, key=lambda function: function.n_instructions())
+
+
+#: Ports of the forward dynamics Functions.
+_DYNAMICS_PORTS = (["q", "v", "tau", "params"], ["a"])
+
+
+def _dynamics_symbols(model: pin.Model) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """Symbols ``q``, ``v``, ``tau`` (one per joint) and ``params`` of a model's dynamics."""
     n = model.nv  # the angles: a continuous joint's is one
     q, v, tau = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("tau", n)
-    params, h = ca.SX.sym("params", dynamics.params.shape[0]), ca.SX.sym("h")
-    specialised = fixed_params is not None
-    used = params if fixed_params is None else ca.SX(ca.DM(fixed_params))
-    aba = ca.Function(
-        "aba",
-        [q, v, tau, params],
-        [dynamics.aba(q, v, tau, used)],
-        ["q", "v", "tau", "params"],
-        ["a"],
-        _function_options(specialised),
+    return q, v, tau, ca.SX.sym("params", dynamic_parameters(model).shape[0])
+
+
+def _specialised_candidates(
+    model: pin.Model, fixed_params: NDArray[np.float64]
+) -> tuple[ca.Function, ca.Function]:
+    """The forward dynamics with the inertias folded, by two exact algorithms.
+
+    Pinocchio's ABA (``aba``), and Pinocchio's CRBA and nonlinear effects solved by the
+    tree's LTDL factorisation (``crba_ltdl``,
+    :meth:`~fbl_pin.symbolic.SymbolicDynamics.factorised_forward_dynamics`), common
+    subexpressions merged. Their ``params`` port is unused.
+    """
+    dynamics = symbolic_dynamics(model)
+    q, v, tau, params = _dynamics_symbols(model)
+    used = ca.SX(ca.DM(fixed_params))
+    aba = dynamics.aba(q, v, tau, used)
+    factorised = dynamics.factorised_forward_dynamics(q, v, tau, used)
+    options = _function_options(True)
+    return (
+        ca.Function("aba", [q, v, tau, params], [aba], *_DYNAMICS_PORTS, options),
+        ca.Function("crba_ltdl", [q, v, tau, params], [factorised], *_DYNAMICS_PORTS, options),
     )
+
+
+def _rk4_step(dynamics: ca.Function, specialised: bool) -> ca.Function:
+    """One RK4 step of the plant under a held torque: the step of the Python plant.
+
+    ``dynamics`` is the plant's forward dynamics (:func:`_forward_dynamics`). Specialised
+    (the inertial parameters constants of the expression graph, CasADi folding them:
+    UR5's ABA shrinks from 2204 SX instructions to 1344, and its cheaper algorithm has
+    984) the step merges common subexpressions; its ``params`` port stays, unused, so
+    that the C loop calls every step alike.
+    """
+    n, n_params = dynamics.size1_in("q"), dynamics.size1_in("params")
     ports = (["q", "v", "tau", "params", "h"], ["q_next", "v_next"])
-    if aba.n_instructions() <= _INLINED_ABA:  # SX: the call is inlined
-        q_next, v_next = rk4_step(lambda qs, vs, _: aba(qs, vs, tau, params), q, v, h)
+    if dynamics.n_instructions() <= _INLINED_DYNAMICS:  # SX: the call is inlined
+        q, v, tau = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("tau", n)
+        params, h = ca.SX.sym("params", n_params), ca.SX.sym("h")
+        q_next, v_next = rk4_step(lambda qs, vs, _: dynamics(qs, vs, tau, params), q, v, h)
         return ca.Function(
             "plant",
             [q, v, tau, params, h],
@@ -247,8 +296,8 @@ def _rk4_step(model: pin.Model, fixed_params: NDArray[np.float64] | None = None)
             _function_options(specialised),
         )
     qm, vm, taum = ca.MX.sym("q", n), ca.MX.sym("v", n), ca.MX.sym("tau", n)
-    pm, hm = ca.MX.sym("params", dynamics.params.shape[0]), ca.MX.sym("h")
-    q_next, v_next = rk4_step(lambda qs, vs, _: aba(qs, vs, taum, pm), qm, vm, hm)
+    pm, hm = ca.MX.sym("params", n_params), ca.MX.sym("h")
+    q_next, v_next = rk4_step(lambda qs, vs, _: dynamics(qs, vs, taum, pm), qm, vm, hm)
     return ca.Function("plant", [qm, vm, taum, pm, hm], [q_next, v_next], *ports)
 
 
@@ -418,17 +467,19 @@ class CompiledClosedLoop:
         self.controller, self.plant = symbolic, plant
         self.nq, self.ny = plant.nq, symbolic.output_dimension
         self.signature = plant.kinematic_signature()
+        dynamics = (
+            _forward_dynamics(_exact_placements(plant.model), self.plant_params)
+            if fixed_params
+            else _forward_dynamics(plant.model, None)
+        )
+        #: The plant's forward dynamics in the step: ``"aba"`` or ``"crba_ltdl"``.
+        self.forward_dynamics: str = dynamics.name()
         suffix = "_fixed" if self.fixed_params else ""
         name = f"fbl_loop_{c_identifier(f'{plant.name}_{symbolic.name}')}{suffix}"
         functions = [
             (f"{name}_law", law_c),
             (f"{name}_output", symbolic.output_function),
-            (
-                f"{name}_plant",
-                _rk4_step(_exact_placements(plant.model), self.plant_params)
-                if fixed_params
-                else _rk4_step(plant.model),
-            ),
+            (f"{name}_plant", _rk4_step(dynamics, self.fixed_params)),
         ]
         if flags is None:
             flags = FAST_LOOP_FLAGS if self.fixed_params else LOOP_FLAGS
@@ -757,8 +808,8 @@ def simulate_compiled(
     Returns
     -------
     Results
-        The same histories as :func:`~fbl_pin.simulate` (to rounding: the generated ABA
-        and the numeric one differ by ~1e-15 per step).
+        The same histories as :func:`~fbl_pin.simulate` (to rounding: the generated
+        forward dynamics and the numeric ABA differ by ~1e-15 per step).
 
     Raises
     ------

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from ..exceptions import InvalidArgument, InvalidRobot
 from ..toolchain.identifiers import c_identifier
 from .kernel_run import model_binary, run_kernel
+from .tree_solve import coordinate_parents, solve_tree_inertia
 
 #: Number of dynamic parameters of one body (Pinocchio's ``Inertia.toDynamicParameters``).
 PARAMETERS_PER_BODY = 10
@@ -160,6 +161,9 @@ class SymbolicDynamics:
         ``nv``: one angle or length per joint (see the module's notes).
     continuous : tuple of bool
         Which joint coordinates belong to continuous joints.
+    parents : tuple of int
+        Parent coordinate of each joint coordinate, ``-1`` for a joint on the root
+        (``fbl_pin.symbolic.tree_solve.coordinate_parents``).
 
     Notes
     -----
@@ -184,6 +188,7 @@ class SymbolicDynamics:
     #: ``integrate``); differentiating by ``dq`` at 0 gives Jacobians by the velocities.
     frame_placements: casadi.Function | None = None
     continuous: tuple[bool, ...] = ()
+    parents: tuple[int, ...] = ()
     _per_frame: dict[str, casadi.Function] = field(default_factory=dict, repr=False, compare=False)
 
     def frame_position(self, frame: str) -> casadi.Function:
@@ -222,6 +227,36 @@ class SymbolicDynamics:
         )
         self._per_frame[frame] = function
         return function
+
+    def factorised_forward_dynamics(
+        self, q: casadi.SX, v: casadi.SX, tau: casadi.SX, params: casadi.SX
+    ) -> casadi.SX:
+        """Forward dynamics as ``M(q)⁻¹ (τ − h(q, v))``: the same accelerations as :attr:`aba`.
+
+        M from Pinocchio's CRBA and h from its nonlinear effects, the system solved by the
+        tree's LTDL factorisation (``fbl_pin.symbolic.tree_solve.solve_tree_inertia``).
+        Another algorithm than ABA for the same quantity, equal to rounding; on symbols
+        with the inertias as constants it can take fewer operations (UR5: 984 SX
+        instructions against ABA's 1344) and a shorter chain of dependent ones.
+
+        Parameters
+        ----------
+        q : casadi.SX
+            Joint coordinates [rad or m], ``nv`` of them.
+        v : casadi.SX
+            Joint velocities [rad/s or m/s].
+        tau : casadi.SX
+            Joint efforts [N m or N].
+        params : casadi.SX
+            Dynamic parameters, laid out as :func:`dynamic_parameters`.
+
+        Returns
+        -------
+        casadi.SX
+            Joint accelerations [rad/s² or m/s²].
+        """
+        effort = tau - self.nle(q, v, params)
+        return solve_tree_inertia(self.crba(q, params), effort, self.parents)
 
     def configuration(self, q: casadi.SX) -> casadi.SX:
         """Pinocchio's configuration (``nq`` entries) of joint coordinates ``q`` (``nv``)."""
@@ -333,6 +368,7 @@ def symbolic_dynamics(model: pinocchio.Model) -> SymbolicDynamics:
             nv=model.nv,
             frame_placements=functions["frame_placement"],
             continuous=continuous,
+            parents=coordinate_parents(model),
         )
         dynamics.params.setflags(write=False)
         _cache[digest] = dynamics
