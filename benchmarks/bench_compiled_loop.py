@@ -217,7 +217,8 @@ def main() -> None:
         a, b = runs["fixed"](), runs["generic"]()
         per = {label: seconds / SAMPLES * 1e6 for label, seconds in best.items()}
         print(
-            f"{name:<9}{fixed.forward_dynamics:>10}{per['fixed']:>10.3f}{per['generic']:>10.3f}{per['mujoco']:>10.3f}"
+            f"{name:<9}{fixed.forward_dynamics_algorithm:>10}{per['fixed']:>10.3f}"
+            f"{per['generic']:>10.3f}{per['mujoco']:>10.3f}"
             f"{per['step']:>10.3f}{'':>14}{per['mujoco'] / per['fixed']:>14.1f}x"
             f"{per['generic'] / per['fixed']:>14.2f}x{per['step'] / (per['mujoco'] / 8):>13.2f}"
             f"{history_gap(a, b):>17.1e}"

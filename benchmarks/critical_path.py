@@ -24,7 +24,6 @@ compares with the measured step of ``bench_compiled_loop.py`` (its ``step`` colu
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
 
 import casadi as ca
 
@@ -78,7 +77,10 @@ def graphs(name: str, *, algorithm: str | None = None) -> tuple[ca.Function, ca.
     n = model.nv
     q, v, tau, h = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("tau", n), ca.SX.sym("h")
     unused = ca.SX.zeros(dynamics.size1_in("params"))  # the inertias are folded
-    acceleration: Callable[..., ca.SX] = lambda qs, vs, _: dynamics(qs, vs, tau, unused)  # noqa: E731
+
+    def acceleration(qs: ca.SX, vs: ca.SX, _: int) -> ca.SX:
+        return dynamics(qs, vs, tau, unused)
+
     q_next, v_next = rk4_step(acceleration, q, v, h)
     step = ca.Function("step", [q, v, tau, h], [q_next, v_next], {"cse": True})
     return dynamics, step

@@ -16,7 +16,7 @@ import pytest
 import fbl_pin as fp
 from fbl_pin.exceptions import InvalidArgument
 from fbl_pin.symbolic import symbolic_dynamics
-from fbl_pin.symbolic.tree_solve import coordinate_parents, solve_tree_inertia
+from fbl_pin.symbolic.tree_solve import solve_tree_inertia
 
 #: Panda as example-robot-data gives it: seven joints in a chain, then the hand's two
 #: fingers, both children of joint 7 (coordinate 6).
@@ -76,9 +76,22 @@ def test_tree_solve_reads_only_the_trees_pattern():
     assert not ca.depends_on(solution, m[8, 7]) and not ca.depends_on(solution, m[7, 8])
 
 
-def test_coordinate_parents_follow_pinocchios_tree(panda, ur5):
-    assert coordinate_parents(panda.model) == PANDA_PARENTS
-    assert coordinate_parents(ur5.model) == (-1, 0, 1, 2, 3, 4)
+@pytest.mark.kernel
+def test_symbolic_dynamics_carry_the_kinematic_tree(panda, ur5):
+    assert symbolic_dynamics(panda.model).parents == PANDA_PARENTS
+    assert symbolic_dynamics(ur5.model).parents == (-1, 0, 1, 2, 3, 4)
+    # two chains on the root, the second forking: joint order is Pinocchio's
+    model = pin.Model()
+    axis = pin.JointModelRZ()
+    placement = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.3]))
+    first = model.addJoint(0, axis, placement, "a1")
+    model.addJoint(first, axis, placement, "a2")
+    second = model.addJoint(0, axis, placement, "b1")
+    model.addJoint(second, axis, placement, "b2")
+    model.addJoint(second, axis, placement, "b3")
+    for joint in range(1, model.njoints):
+        model.appendBodyToJoint(joint, pin.Inertia.FromBox(1.0, 0.1, 0.1, 0.3), pin.SE3.Identity())
+    assert symbolic_dynamics(model).parents == (-1, 0, -1, 2, 2)
 
 
 @pytest.mark.kernel
@@ -103,7 +116,7 @@ def test_factorised_forward_dynamics_equals_pinocchios_aba(robot_name, request):
         expected = pin.aba(model, data, robot.configuration(angles), velocities, efforts)
         got = np.array(function(angles, velocities, efforts, dynamics.params)).ravel()
         # two algorithms for one quantity in double precision: rounding, amplified by at
-        # most cond(M) (<= 430 on these arms: 1e-13); measured <= 4.1e-15 relative
+        # most cond(M) (<= 1611 on these states, kinova's: 4e-13); measured <= 4.1e-15
         assert np.abs(got - expected).max() <= 1e-12 * max(1.0, np.abs(expected).max())
 
 

@@ -178,7 +178,8 @@ def _symbolic_law(controller: Controller) -> SymbolicLaw:
 #: two_link's ABA (62 instructions with the inertias folded, 142 as inputs) and UR5's
 #: specialised forward dynamics stay inlined (its CRBA + LTDL, 984 instructions,
 #: :func:`_forward_dynamics`: 0.74 called against 0.69 us/sample inlined, 20 interleaved
-#: rounds; its folded ABA, 1344: 0.89 against 0.82).
+#: rounds; its folded ABA, 1344: 0.89 against 0.82). The limit lies between the sizes
+#: measured: nothing between 1344 and 2204 instructions was timed.
 _INLINED_DYNAMICS = 1500
 
 
@@ -228,8 +229,11 @@ def _forward_dynamics(model: pin.Model, fixed_params: NDArray[np.float64] | None
     fewer SX instructions: two exact algorithms for the same accelerations, which agree to
     rounding. Which is cheaper depends on the arm: folded constants make the
     factorisation's inputs sparse where an arm's inertias are (UR5: 984 instructions
-    against ABA's 1344, and a dependent chain of 282 cycles against 426), while a
-    full-tensor arm keeps ABA (Panda: 2485 against 2658).
+    against ABA's 1344, and a dependent chain of 282 cycles against 426; most six- and
+    seven-joint arms of the catalogue likewise), while two_link, Panda (its two finger
+    branches: 2485 against 2658) and the large trees keep ABA. Timed on Panda, the
+    instruction count is the right criterion: 1.72 µs/sample with CRBA + LTDL against
+    1.46 with ABA, though its dependent chain is the shorter (benchmarks/README.md).
     """
     if fixed_params is None:
         dynamics = symbolic_dynamics(model)
@@ -274,7 +278,10 @@ def _specialised_candidates(
 
 
 def _rk4_step(dynamics: ca.Function, specialised: bool) -> ca.Function:
-    """One RK4 step of the plant under a held torque: the step of the Python plant.
+    """One RK4 step of the plant under a held torque: the Python plant's formula.
+
+    The Python plant's own compiled step keeps ABA
+    (``fbl_pin.sim.plants.pinocchio.compiled_rk4_step``): the two agree to rounding.
 
     ``dynamics`` is the plant's forward dynamics (:func:`_forward_dynamics`). Specialised
     (the inertial parameters constants of the expression graph, CasADi folding them:
@@ -367,13 +374,26 @@ class CompiledClosedLoop:
     fixed_params : bool
         Specialise the loop to the plant's and the controller's inertial parameters of
         today (the plant model's, ``controller.params``): they become constants that CasADi
-        folds into the generated code (about 1.6x fewer instructions on UR5), common
-        subexpressions are merged, the plant's quarter-turn joint rotations are made
-        exact (their rounding residues dropped: ``_exact_placements``) and the library is
-        built with :data:`FAST_LOOP_FLAGS`.
+        folds into the generated code, common subexpressions are merged, the plant's
+        quarter-turn joint rotations are made exact (their rounding residues dropped:
+        ``_exact_placements``), the forward dynamics are the cheaper of two exact
+        algorithms for the arm (``_forward_dynamics``; UR5's: 984 SX instructions against
+        ABA's 2204 with the inertias as inputs) and the library is built with
+        :data:`FAST_LOOP_FLAGS`.
         :meth:`run` then refuses other ``plant_params`` or ``controller_params`` (a Monte
         Carlo over masses or a mass-change event needs the parameterised loop). The cache
         key of the library includes the parameters (they are in the generated code).
+
+    Attributes
+    ----------
+    forward_dynamics_algorithm : str
+        The plant's forward dynamics in the step: ``"aba"`` (Pinocchio's ABA; always in
+        the parameterised loop) or ``"crba_ltdl"`` (Pinocchio's CRBA and nonlinear effects,
+        the tree's LTDL factorisation).
+    functions : dict of str to casadi.Function
+        The generated Functions: ``"law"``, ``"output"`` and ``"plant"`` (its RK4 step).
+    library : pathlib.Path
+        The compiled library (cached by content).
 
     Raises
     ------
@@ -472,8 +492,7 @@ class CompiledClosedLoop:
             if fixed_params
             else _forward_dynamics(plant.model, None)
         )
-        #: The plant's forward dynamics in the step: ``"aba"`` or ``"crba_ltdl"``.
-        self.forward_dynamics: str = dynamics.name()
+        self.forward_dynamics_algorithm: str = dynamics.name()
         suffix = "_fixed" if self.fixed_params else ""
         name = f"fbl_loop_{c_identifier(f'{plant.name}_{symbolic.name}')}{suffix}"
         functions = [

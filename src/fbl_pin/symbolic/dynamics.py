@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 from ..exceptions import InvalidArgument, InvalidRobot
 from ..toolchain.identifiers import c_identifier
 from .kernel_run import model_binary, run_kernel
-from .tree_solve import coordinate_parents, solve_tree_inertia
+from .tree_solve import solve_tree_inertia
 
 #: Number of dynamic parameters of one body (Pinocchio's ``Inertia.toDynamicParameters``).
 PARAMETERS_PER_BODY = 10
@@ -63,6 +63,19 @@ def _continuous_mask(model: pinocchio.Model) -> tuple[bool, ...]:
     return tuple(
         model.joints[index].shortname() in CONTINUOUS_JOINTS for index in range(1, model.njoints)
     )
+
+
+def _coordinate_parents(model: pinocchio.Model) -> tuple[int, ...]:
+    """Parent coordinate of each joint coordinate of ``model``, ``-1`` on the root.
+
+    Coordinate ``model.idx_vs[j]`` is joint ``j``'s (one per joint: :func:`_check_model`);
+    Pinocchio numbers a parent joint, and so its coordinate, before its children.
+    """
+    parents = [-1] * model.nv
+    for joint in range(1, model.njoints):
+        parent = model.parents[joint]
+        parents[model.idx_vs[joint]] = model.idx_vs[parent] if parent > 0 else -1
+    return tuple(parents)
 
 
 def _configuration_sx(q: casadi.SX, continuous: tuple[bool, ...]) -> casadi.SX:
@@ -162,8 +175,8 @@ class SymbolicDynamics:
     continuous : tuple of bool
         Which joint coordinates belong to continuous joints.
     parents : tuple of int
-        Parent coordinate of each joint coordinate, ``-1`` for a joint on the root
-        (``fbl_pin.symbolic.tree_solve.coordinate_parents``).
+        Parent coordinate of each joint coordinate, ``-1`` for a joint on the root: the
+        kinematic tree, in Pinocchio's numbering (a parent before its children).
 
     Notes
     -----
@@ -231,7 +244,7 @@ class SymbolicDynamics:
     def factorised_forward_dynamics(
         self, q: casadi.SX, v: casadi.SX, tau: casadi.SX, params: casadi.SX
     ) -> casadi.SX:
-        """Forward dynamics as ``M(q)⁻¹ (τ − h(q, v))``: the same accelerations as :attr:`aba`.
+        """Forward dynamics as ``M(q)⁻¹ (τ − h(q, v))``, the accelerations :attr:`aba` gives.
 
         M from Pinocchio's CRBA and h from its nonlinear effects, the system solved by the
         tree's LTDL factorisation (``fbl_pin.symbolic.tree_solve.solve_tree_inertia``).
@@ -368,7 +381,7 @@ def symbolic_dynamics(model: pinocchio.Model) -> SymbolicDynamics:
             nv=model.nv,
             frame_placements=functions["frame_placement"],
             continuous=continuous,
-            parents=coordinate_parents(model),
+            parents=_coordinate_parents(model),
         )
         dynamics.params.setflags(write=False)
         _cache[digest] = dynamics

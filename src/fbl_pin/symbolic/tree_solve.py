@@ -19,30 +19,11 @@ from collections.abc import Sequence
 from typing import TypeVar
 
 import casadi
-import pinocchio
 
 from ..exceptions import InvalidArgument
 
 #: CasADi symbols or numbers: the solution is of the inputs' kind.
 Matrix = TypeVar("Matrix", casadi.SX, casadi.DM)
-
-
-def coordinate_parents(model: pinocchio.Model) -> tuple[int, ...]:
-    """Parent coordinate of each joint coordinate of a one-coordinate-per-joint model.
-
-    Parameters
-    ----------
-    model : pinocchio.Model
-        A model whose joints have one velocity coordinate each (the symbolic dynamics'
-        scope), numbered by Pinocchio so that a parent precedes its children.
-
-    Returns
-    -------
-    tuple of int
-        ``parents[i]`` is the coordinate of joint ``i + 1``'s parent joint, ``-1`` for a
-        joint on the root (Featherstone's λ, counted from 0).
-    """
-    return tuple(int(model.parents[joint]) - 1 for joint in range(1, model.njoints))
 
 
 def solve_tree_inertia(inertia: Matrix, rhs: Matrix, parents: Sequence[int]) -> Matrix:
@@ -57,8 +38,9 @@ def solve_tree_inertia(inertia: Matrix, rhs: Matrix, parents: Sequence[int]) -> 
     rhs : casadi.SX or casadi.DM, shape (n,)
         Right-hand side, an effort [N m or N] (for forward dynamics, τ − h(q, v)).
     parents : sequence of int
-        Parent coordinate of each coordinate, ``-1`` at the root, each parent before its
-        child (:func:`coordinate_parents`).
+        Parent coordinate of each coordinate (Featherstone's λ, counted from 0), ``-1`` for
+        one on the root, each parent before its child
+        (:attr:`fbl_pin.symbolic.SymbolicDynamics.parents`).
 
     Returns
     -------
