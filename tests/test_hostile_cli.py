@@ -215,21 +215,6 @@ def test_train_refuses_backprop_for_nfl(capsys: pytest.CaptureFixture[str], tmp_
     assert "--method backprop" in error and "--role nfl" in error
 
 
-@pytest.mark.parametrize(
-    ("argv", "options"),
-    [
-        (["--role", "nfl", "--inputs", "all"], ["--inputs all", "--role nfl"]),
-        (["--recipe", "thesis", "--inputs", "all"], ["--inputs all", "--recipe thesis"]),
-    ],
-)
-def test_train_refuses_inputs_where_they_do_not_apply(
-    argv: list[str], options: list[str], capsys: pytest.CaptureFixture[str], tmp_path: Path
-) -> None:
-    error = cli_error(["train", *argv, "--out", str(tmp_path / "n.npz")], capsys)
-    for option in options:
-        assert option in error, (option, error)
-
-
 def test_robustness_refuses_quick_without_a_neural_controller(
     capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
@@ -391,11 +376,15 @@ def test_train_covers_an_operating_envelope(
 @pytest.mark.parametrize(
     ("argv", "options"),
     [
+        # an incomplete envelope, or one for a role that has none
         (["--envelope-q", "-0.5,1.5"], ["--envelope-q", "--envelope-dq and --envelope-ddq"]),
         (["--role", "nfl", "--envelope-dq", "-2,2"], ["--envelope-dq", "--role nfl"]),
+        # an input selection where none applies
+        (["--role", "nfl", "--inputs", "all"], ["--inputs all", "--role nfl"]),
+        (["--recipe", "thesis", "--inputs", "all"], ["--inputs all", "--recipe thesis"]),
     ],
 )
-def test_train_refuses_an_incomplete_envelope(
+def test_train_refuses_options_where_they_do_not_apply(
     argv: list[str], options: list[str], capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
     error = cli_error(["train", *argv, "--out", str(tmp_path / "net.npz")], capsys)
