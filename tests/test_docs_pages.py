@@ -129,10 +129,13 @@ def test_choosing_drive_table_is_the_comparison_and_the_physics():
     assert by_name["ctc"].max_error == pytest.approx(0.0168, rel=0.02)
     assert by_name["fl"].max_error == pytest.approx(by_name["ctc"].max_error, rel=1e-6)
     # networks trained on this arm's measured (smoothed encoder) data learn the drives:
-    # an order of magnitude below the model-based law with the same outer loop, as the
-    # page says (measured here, at 200 iterations: 15x and 16x)
-    assert by_name["ctc"].max_error >= 10 * by_name["nctc-retrained"].max_error
-    assert by_name["fl"].max_error >= 10 * by_name["nfl-ff-retrained"].max_error
+    # the page's seed-0 networks lie in the range it states for training seeds 0-19,
+    # 8-20x below the model-based law with the same outer loop (recorded in the
+    # fbl_pin.studies.compare docstring: 8.1-19.9x and 8.7-19.5x; seed 0 at 200
+    # iterations 15.4x and 16.4x). Outside it, the page's range is out of date.
+    for network, model_based in (("nctc-retrained", "ctc"), ("nfl-ff-retrained", "fl")):
+        ratio = by_name[model_based].max_error / by_name[network].max_error
+        assert 8 <= ratio <= 20, (network, ratio)
     # the online correction, from causal differences of the counts, gains little or
     # nothing, as the page says (measured 0.016 against CTC's 0.0168 rad)
     assert by_name["nctc-online-retrained"].max_error > 0.5 * by_name["ctc"].max_error

@@ -81,9 +81,19 @@ each motion with the command of the sample before, the one the delayed drive app
 (``torque_delay``, found from the plant). Then ``nctc-retrained`` reaches 1.03e-3 rad
 (16x better than CTC; drive-friction without the encoder: 5.3e-4) and
 ``nfl-ff-retrained`` 9.9e-4 rad (17x better than FL); ``nfl-retrained`` 1.38e-2 rad, its
-no-feed-forward floor. The online laws correct from differences taken in the loop,
-causally, where no zero-phase smoothing applies: ``nctc-online`` from the nominal network
-gains 2.5x (6.8e-3 rad), ``nctc-online-retrained`` loses (8.1e-2 rad).
+no-feed-forward floor. These are seed 0's. Over seeds 0-19 at 200 iterations (``--quick``;
+each seed draws the measured excitation, the initial weights and the validation split;
+mujoco 4.0.1, 2026-12-25): ``nctc-retrained`` 8.4e-4 to 2.1e-3 rad, median 1.3e-3, that is
+8.1x to 19.9x below CTC (median 13x, 17 of 20 seeds at 10x or more); ``nfl-ff-retrained``
+8.6e-4 to 1.9e-3 rad, 8.7x to 19.5x below FL (median 12.9x, 16 of 20). Command: ``for s in
+$(seq 0 19); do fbl-pin compare --scenarios drive-full --plants mujoco --controllers
+ctc,fl,nctc-retrained,nfl-ff-retrained --quick --seed $s --out out/seeds/$s; done``. A
+rounding-level change of the data moves a seed's network as far as that spread, and
+further: with mujoco 4.2.0, whose runs of this plant differ from 4.0.1's by 1e-16 rad, seed
+0 gives 2.7e-3 rad (6.3x), below the 20 seeds' range. The online laws correct from
+differences taken in the loop, causally, where no zero-phase smoothing applies:
+``nctc-online`` from the nominal network gains 2.5x (6.8e-3 rad), ``nctc-online-retrained``
+loses (8.1e-2 rad).
 
 The laws that adapt online need no measured data and no drive model: on
 ``drive-friction`` ``adaptive`` reaches 3.1e-6 rad (its inertial parameters absorb the
