@@ -1,6 +1,6 @@
 """The latency floor of the specialised compiled loop's plant step: its critical path.
 
-Run: python benchmarks/critical_path.py [--robots ur5 panda] [--ghz 2.6]
+Run: python benchmarks/critical_path.py [--robots ur5 panda] [--ghz 2.6] [--both] [--law]
 
 No timing: a count on the expression graphs the loop compiles. Per robot, the forward
 dynamics of ``CompiledClosedLoop(fixed_params=True)`` (inertias folded, quarter turns
@@ -19,6 +19,12 @@ four times one forward dynamics', the four stages cannot overlap (each stage's p
 need the previous stage's accelerations), and a faster step needs a shorter chain inside
 the forward dynamics, not more parallel hardware. The path in nanoseconds at ``--ghz``
 compares with the measured step of ``bench_compiled_loop.py`` (its ``step`` column).
+
+``--law`` also counts the CTC law the loop compiles (its parameters folded, as the
+specialised loop does) and the law with the first RK4 stage's forward dynamics in one
+graph with common subexpressions merged: how much of a sample the two share (the same
+state, the same joint sines and cosines and transforms where the algorithms build them
+alike).
 """
 
 from __future__ import annotations
@@ -27,11 +33,13 @@ import argparse
 
 import casadi as ca
 
-from fbl_pin import load_robot
+from fbl_pin import ComputedTorque, load_robot
+from fbl_pin.controllers.symbolic_law import LAW_INPUTS, symbolic_form
 from fbl_pin.sim.compiled_loop import (
     _exact_placements,
     _forward_dynamics,
     _specialised_candidates,
+    _with_fixed_params,
 )
 from fbl_pin.sim.integrators import rk4_step
 from fbl_pin.symbolic import dynamic_parameters
@@ -86,11 +94,32 @@ def graphs(name: str, *, algorithm: str | None = None) -> tuple[ca.Function, ca.
     return dynamics, step
 
 
+def law_and_first_stage(name: str) -> tuple[int, int, int]:
+    """SX instructions of the folded CTC law, its forward dynamics, and the two merged.
+
+    The merged graph is the law's torque and the forward dynamics at the same state under
+    that torque (the first RK4 stage), with common subexpressions merged.
+    """
+    robot = load_robot(name)
+    law = symbolic_form(ComputedTorque(robot))
+    symbols = law.law.sx_in()
+    tau = _with_fixed_params(law.law, symbols, law.params)[0]
+    dynamics = _forward_dynamics(_exact_placements(robot.model), dynamic_parameters(robot.model))
+    q, v = symbols[LAW_INPUTS.index("q")], symbols[LAW_INPUTS.index("v")]
+    acceleration = dynamics(q, v, tau, ca.SX.zeros(dynamics.size1_in("params")))
+    alone = ca.Function("law", symbols, [tau], {"cse": True})
+    merged = ca.Function("merged", symbols, [tau, acceleration], {"cse": True})
+    return alone.n_instructions(), dynamics.n_instructions(), merged.n_instructions()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", nargs="+", default=["ur5", "panda"])
     parser.add_argument("--ghz", type=float, default=2.6, help="core clock for the ns column")
     parser.add_argument("--both", action="store_true", help="count both algorithms")
+    parser.add_argument(
+        "--law", action="store_true", help="count the CTC law and its share with the first stage"
+    )
     options = parser.parse_args()
     print(
         f"{'robot':<9}{'dynamics':<11}{'instr':>7}{'path':>7}{'4 x path':>10}{'step instr':>11}"
@@ -110,6 +139,13 @@ def main() -> None:
         "path in cycles; overlap: how much shorter the inlined step's path is than four "
         "forward dynamics'"
     )
+    if options.law:
+        print(f"\n{'robot':<9}{'CTC law':>8}{'dynamics':>9}{'sum':>7}{'merged':>8}{'shared':>8}")
+        for name in options.robots:
+            law, dynamics, merged = law_and_first_stage(name)
+            shared = law + dynamics - merged
+            print(f"{name:<9}{law:>8}{dynamics:>9}{law + dynamics:>7}{merged:>8}{shared:>8}")
+        print("SX instructions; shared: what the law and the first stage's dynamics have in common")
 
 
 if __name__ == "__main__":
