@@ -358,9 +358,12 @@ def test_measured_data_controllers_beat_the_nominal_model_on_unmodelled_drives()
     np.testing.assert_allclose(described["validation_rms"], described["train_rms"], rtol=0.1)
     # Who falls short, and why: the thesis's NFL law (outer loop K_D ė + K_p e, no
     # feed-forward, eq. 4.42) lags the reference by itself: with the exact model on the
-    # ideal plant, fl-thesis has 1.3e-2 rad. Trained on the drives' data, NFL removes the
-    # model error and is left with that floor (within 25 %), half of fl-thesis's 3e-2 rad
-    # with the URDF model. (NCTC trained on the *nominal* plant, not run here to keep the
+    # ideal plant, fl-thesis has 1.34e-2 rad. Trained on the drives' data, NFL removes the
+    # model error and is left near that floor (within 25 %; over training seeds 0-9
+    # 1.03-1.12 times it, seed 0 1.11: benchmarks/README.md), while fl-thesis with the URDF
+    # model has 3.0e-2 rad, 2.24 times the floor (no network: the same on every seed).
+    # Their ratio, 2.00-2.17 over those seeds, is not asserted: it sits on the 2x that
+    # "halves" would say. (NCTC trained on the *nominal* plant, not run here to keep the
     # test short, carries CTC's model error: `fbl-pin compare --scenarios drive-friction`
     # gives 1.8e-2 rad.)
     ideal = fp.simulate(
@@ -370,7 +373,7 @@ def test_measured_data_controllers_beat_the_nominal_model_on_unmodelled_drives()
     )
     floor = max(ideal.metrics.max_abs_error)
     assert worst("nfl-retrained") == pytest.approx(floor, rel=0.25)
-    assert worst("fl-thesis") >= 2 * worst("nfl-retrained")
+    assert worst("fl-thesis") >= 2 * floor
 
 
 @pytest.mark.slow

@@ -64,7 +64,11 @@ CTC and FL with the URDF model 1.69e-2 rad. Trained on that plant's measured dat
   joint 2);
 - ``nfl-retrained`` (the thesis's outer loop without feed-forward, eq. 4.42) 1.5e-2 rad:
   that law lags the reference by itself (fl-thesis with the exact model on the ideal
-  plant: 1.3e-2 rad), so it cannot gain 5x on anything; it halves fl-thesis's 3.0e-2 rad;
+  plant: 1.34e-2 rad), so it cannot gain 5x on anything; it halves fl-thesis's 3.0e-2
+  rad (over training seeds 0-9, 1.38e-2 to 1.50e-2 rad: 2.00-2.17x below fl-thesis,
+  1.03-1.12 times the floor; ``for s in $(seq 0 9); do fbl-pin compare --scenarios
+  drive-friction --plants mujoco --controllers fl-thesis,nfl-retrained --seed $s --out
+  out/seeds/$s; done``);
 - networks trained on the *nominal* plant (``nctc``, ``nfl-ff``) carry CTC's model error
   (1.7e-2 rad); ``nctc-online`` (nominal network, online correction) 1.7e-2 rad, and
   ``nctc-online-retrained`` (the all-input network, corrected online) 4.4e-4 rad (38x).
