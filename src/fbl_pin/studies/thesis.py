@@ -871,7 +871,8 @@ def _why(key: str, rest: Any) -> str:
         "(halving dt halves it; evaluated continuously it is ~1e-12 rad): the thesis's "
         "'on the order of 1e-5' / 'range of 1e-6' are orders of magnitude read off a figure.",
         "nctc": "Library default: Levenberg–Marquardt, a linear output layer and biases fit "
-        "the torques to ~1e-2 N m and beat the thesis by an order of magnitude. Thesis recipe: "
+        "the torques to ~1e-2 N m and beat the thesis by an order of magnitude (seed 0; over "
+        "seeds 0-7 by 2.8 times at least, 8-13 at the median: README). Thesis recipe: "
         "without biases (eq. 3.6-3.7 have none) every layer is odd, z(−x) = −z(x), so the "
         "network must give the middle of the torque range at the middle of the input box; "
         "the fit stalls at 13.5 / 8.8 N m RMS after 100 epochs, and the inertia it learns "
