@@ -404,11 +404,15 @@ def test_nfl_thesis_recipe_bound():
       0.039 / 0.075 rad, 3.0x / 5.6x the floor. Every layer is odd, so the fit stalls at
       18 / 10 N m RMS (torques span ±350 / ±200 N m on the noisy sine). Bound: 2x to 8x
       the floor on both links, a regime of "several times the floor", with at least 30 %
-      margin on each recorded value;
+      margin on each recorded value. It is seed 0's regime, not every seed's: over seeds
+      0-7 of the full reproduction (README, "Over training seeds") 4 of 8 fall in the
+      band; seeds 6 and 7 reach 1.9x and 1.7x on one link, seeds 4 and 5 11x and more;
     - with biases and 300 epochs: 0.016 / 0.029 rad, 1.20x / 2.15x the floor (fit
       2.4 / 1.4 N m RMS): link 1 near the floor, link 2 on the thesis's 0.027. Bounds:
       link 1 below 1.5x the floor, link 2 between 1.5x and 3x (recorded 2.15x), both with
-      25 % margin, and better than bias-free on both links;
+      25 % margin, and better than bias-free on both links. Over seeds 0-7 (README) 7 of
+      8 fall in these bounds (link 1 1.06-1.26x, link 2 1.58-2.97x); seed 2 has them the
+      other way round (1.69x / 1.05x);
     - the literal reading (v the PD output, no biases, 100 epochs): the identity τ = v,
       so the PD loop without gravity compensation: plain PD's 1.467 / 0.747 rad to 5 %
       (recorded 1.461 / 0.757 rad, 0.4 % / 1.3 %: the bias-free fit's residual of a few
