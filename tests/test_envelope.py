@@ -112,7 +112,8 @@ def test_default_nctc_is_silent_on_the_quintic_and_flags_the_sinusoid(
     controller = NeuralComputedTorque(default_nctc)
     assert controller.envelope.margin == ENVELOPE_MARGIN == 0.05
     quintic = simulate(two_link, controller, THESIS_QUINTIC)
-    # measured 3.2e-4 / 4.3e-4 rad, every sample inside the training ranges
+    # measured 3.2e-4 / 4.3e-4 rad (seed 0; over seeds 0-7, 1.5e-4 to 1.6e-3: README),
+    # every sample inside the training ranges
     assert float(np.max(quintic.metrics.max_abs_error)) <= 1e-3
     assert quintic.info["out_of_envelope_fraction"] == 0.0
     assert quintic.info["out_of_envelope_samples"] == 0

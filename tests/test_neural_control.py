@@ -145,7 +145,9 @@ def test_nfl_data_v_is_the_realised_acceleration(two_link):
 
 # -- NCTC ---------------------------------------------------------------------------------------
 def test_nctc_nominal_tracks_within_a_milliradian(two_link, nctc, thesis_quintic):
-    # issue bound 1e-3 rad (thesis 4.5e-3); measured ~3e-4 / 4e-4 rad with seed 0
+    # issue bound 1e-3 rad (thesis 4.5e-3); measured ~3e-4 / 4e-4 rad with seed 0. A
+    # property of seed 0's network more than of the recipe: over seeds 0-7 of the full
+    # reproduction 7 of 8 are within, seed 1 reaching 9.4e-4 / 1.6e-3 (README)
     error = max_error(two_link, NeuralComputedTorque(nctc), thesis_quintic)
     assert np.all(error <= 1e-3), error
 
