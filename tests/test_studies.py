@@ -159,34 +159,37 @@ def test_our_numbers_are_the_physics(reproduction):
 def test_thesis_recipe_column(reproduction):
     """The quick run's thesis recipe: 30 epochs of pattern back-propagation, no biases.
 
-    The bias-free network is odd (z(−x) = −z(x)): it stays an order of magnitude above the
-    thesis's 4.5e-3 rad (recorded 0.028 / 0.040 rad after 30 epochs); test_neural_thesis
-    checks the full recipe and its smallest change against the bound.
+    The bias-free network is odd (z(−x) = −z(x)) and cannot fit the torque map: its worse
+    link stays several times the thesis's 4.5e-3 rad and an order of magnitude above LM
+    with biases (recorded seed 0: 0.028 / 0.040 rad). Over seeds 0-7 of the quick run
+    (``fbl-pin reproduce --quick --seed S``, 2026-12-25) the worse link is 7.5x to 25,000x
+    the thesis's bound and 23x to 85,000x LM's worse link; one link alone can come close
+    (seed 2's link 1: 1.4x the bound, 7x LM's), so the bounds are on the worse link.
+    test_neural_thesis checks the full recipe and its smallest change against the bound.
     """
     rows = _rows(reproduction)
-    for link in (1, 2):
-        row = _row(rows, f"NCTC nominal, max error link {link}")
-        assert row["thesis_recipe"] > 3 * 4.5e-3
-        assert row["thesis_recipe"] > 10 * row["ours"]  # LM with biases fits far better
+    thesis_recipe, ours = (
+        max(_row(rows, f"NCTC nominal, max error link {link}")[column] for link in (1, 2))
+        for column in ("thesis_recipe", "ours")
+    )
+    assert thesis_recipe > 3 * 4.5e-3
+    assert thesis_recipe > 10 * ours  # LM with biases fits far better
     # NFL, the thesis's black box on v = q̈, bias-free, 30 epochs: an odd network misses
-    # the FL floor (FL thesis law, ~0.0133 rad) by a factor of several (recorded 2.2x /
-    # 5.6x); with biases (90 epochs) link 1 is on the floor (recorded 0.99x) and both links
-    # are better. Bounds: 1.5x the floor, with 30 % margin on the recorded bias-free link 1.
+    # the FL floor (FL thesis law, ~0.0133 rad) by a factor of several on its worse link
+    # (recorded seed 0: 2.2x / 5.6x; seeds 0-7: worse link 1.83x to 30x). Bound 1.5x.
+    # With biases, the quick run's 90 epochs do not rank the recipes: over seeds 0-7 the
+    # biased network is better on both links for 6 seeds, and on the floor on link 1 (below
+    # 1.5x) for 4 (seed 0: 0.99x / 2.14x); the full recipe's ranking, better on both links
+    # on all 8 seeds (README), is test_neural_thesis's.
+    floors = [_row(rows, f"FL thesis law, max error link {link}")["ours"] for link in (1, 2)]
+    stated = [_row(rows, f"NFL, peak error link {link}")["thesis_recipe"] for link in (1, 2)]
+    assert max(error / floor for error, floor in zip(stated, floors, strict=True)) > 1.5
     for link in (1, 2):
-        floor = _row(rows, f"FL thesis law, max error link {link}")["ours"]
-        stated = _row(rows, f"NFL, peak error link {link}")["thesis_recipe"]
         biased = _row(rows, f"NFL, thesis recipe + biases, 300 epochs, peak error link {link}")
         assert biased["ours"] is None  # a thesis-recipe-only row
-        assert stated > 1.5 * floor
-        assert biased["thesis_recipe"] < stated
-    assert biased_link1(rows) < 1.5 * _row(rows, "FL thesis law, max error link 1")["ours"]
     # Model-based rows have no network: the same run in both columns.
     ctc = _row(rows, "CTC nominal, max error link 1")
     assert ctc["thesis_recipe"] == ctc["ours"]
-
-
-def biased_link1(rows):
-    return _row(rows, "NFL, thesis recipe + biases, 300 epochs, peak error link 1")["thesis_recipe"]
 
 
 def test_at_rest_analysis_in_the_why_note(reproduction):
