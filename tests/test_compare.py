@@ -409,6 +409,11 @@ def test_measured_data_controllers_learn_through_an_encoder_and_a_delay():
     # and NFL 0.87 / 0.59 N m, against 29 / 14 unsmoothed. What remains over
     # drive-friction's 0.27 / 0.17 is the label error the smoothed counts still carry:
     # quantising an ideal run's positions afterwards and smoothing them at 201 leaves
-    # 0.70 / 0.40 N m RMS (the quantisation left over and the filter's bias).
-    for described in networks:
-        assert max(described["train_rms"]) < 1.2
+    # 0.70 / 0.40 N m RMS (the quantisation left over and the filter's bias). Over
+    # training seeds 0-9 (benchmarks/README.md) NCTC's worse joint fits to 0.82-0.89 N m,
+    # NFL's (α̂ + β̂ v, a harder fit of the same labels) to 0.87-1.57: bounds 1.2 and 2 N m,
+    # at least 7 times below the unsmoothed fits' 14 / 29 N m (seed 0's NFL was within
+    # the former single bound of 1.2; 5 of the 10 seeds are not).
+    bounds = {"nctc": 1.2, "nfl": 2.0}
+    for key, described in comparison.settings["networks"].items():
+        assert max(described["train_rms"]) < bounds[key.split()[0]], key
