@@ -346,7 +346,8 @@ def test_measured_data_controllers_beat_the_nominal_model_on_unmodelled_drives()
     assert worst("ctc") == pytest.approx(worst("fl"), rel=1e-9)
     assert worst("ctc") > 1e-2
     # measured-data controllers, same outer loop (with feed-forward): >= 5x better
-    # (measured 32x for NCTC, 9.7x for NFL with feed-forward)
+    # (measured 32x for NCTC, 9.7x for NFL with feed-forward; over training seeds 0-9
+    # 14-32x and 7.7-29x, and each bound below held on every seed: benchmarks/README.md)
     assert worst("ctc") >= 5 * worst("nctc-retrained")
     assert worst("fl") >= 5 * worst("nfl-ff-retrained")
     # why NCTC fits: joint 2's network sees q̇_2, and its torque error is then below the
